@@ -1,0 +1,2 @@
+def generate(*a, **k):
+    raise NotImplementedError

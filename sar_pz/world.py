@@ -1,0 +1,246 @@
+"""The rules of the SAR world, in one place.
+
+A grid of ``rows x cols`` cells ``(row, col)``, row 0 at the north. Cells are free or *ditches*;
+named *landmarks* form the gazetteer. One or more *victims* wait to be saved. *Hazards* (fire,
+smoke, collapse, flood, ...) are ground truth the robot cannot see: it learns of them only from
+what informants say. *Information points*, one per information type (``X``, ``Y``, ``Z``, ...),
+must be collected in the scenario's required order (the information space).
+
+This module compiles a `Scenario` into flat transition tables (as Gymnasium's Taxi does) and
+defines the two functions that make a step: `transition` and `episode_end`. They are written with
+plain indexing and arithmetic, so the same code steps one robot (tables as Python lists, ints) in
+the PettingZoo env and the single-agent env, and thousands of robots at once (tables as NumPy
+arrays, int arrays) in a batched trainer. There is no second copy of the dynamics.
+
+Robot state
+    ``s = cell * (K + 1) + k`` with ``cell = row * cols + col`` and ``k`` the number of
+    information types held. Types are collected in order, so the held set is always the first
+    ``k`` of the order. Which victims are saved is a bit mask shared by all robots.
+
+Actions (``Discrete(14)``, the paper's order)
+    ``0 up, 1 down, 2 left, 3 right, 4 collect X, 5 collect Y, 6 collect Z, 7 collect A,
+    8 collect B, 9 collect C, 10 save, 11 use, 12 remove, 13 carry``.
+
+    * A move shifts the robot one cell; at the border it stays put. Moving into a ditch ends
+      that robot's episode (event ``ditch``).
+    * ``collect T`` is right (event ``collect``) on the point of type ``T`` when ``T`` is the next
+      type in the order. Any other collect is wrong. A robot *asks* the informant standing at that
+      point whenever it performs ``collect T`` there while holding every type before ``T``
+      (a repeated question is asked, and penalised as wrong).
+    * ``save`` is right (event ``save``) on an unsaved victim's cell with every type held.
+    * ``use``, ``remove`` and ``carry`` are never right in the built-in scenarios.
+    Every action is allowed (``action_mask`` all ones) unless the scenario sets
+    ``"action_mask": "useful"``, in which case the mask hides the actions that would be wrong.
+
+Rewards (from the scenario's table, ``reward="dense"`` or ``"sparse"``)
+    Each step earns ``step`` plus the term of its event: ``collect``, ``wrong`` (which replaces
+    every other term), ``ditch`` or ``save``; entering a hazard cell adds ``hazard_penalty``.
+    A robot still running when the step limit is reached also gets ``timeout``. The paper
+    scenario: step -1, collect +10 (dense) / 0 (sparse), wrong -5, ditch -30, save +100,
+    timeout -5, hazard penalty 0.
+
+Collisions
+    Entering a hazard cell counts in ``infos["hazard_entries"]``. It is a *collision*
+    (``infos["collisions"]``) once the robot holds the information type whose informant knows of
+    that hazard: the robot had been told, as in the paper, where fires only count after Z's
+    verbal input.
+
+Episode end
+    All victims saved: every agent *terminated* (success). A robot entering a ditch: that robot
+    *terminated* (failure); when no robot is left, everyone is. The step limit (``max_cycles``,
+    50 in the paper scenario): everyone still running is *truncated*.
+
+Version history
+    v0: initial release (the paper's world, several robots and informants).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+
+from sar_pz.scenarios import INFO_TYPES, Scenario
+
+ACTIONS: tuple[str, ...] = (
+    "up", "down", "left", "right",
+    "collect X", "collect Y", "collect Z", "collect A", "collect B", "collect C",
+    "save", "use", "remove", "carry",
+)
+N_ACTIONS = len(ACTIONS)
+UP, DOWN, LEFT, RIGHT = 0, 1, 2, 3
+COLLECT_FIRST = 4
+SAVE = 10
+MOVE_DELTAS = ((-1, 0), (1, 0), (0, -1), (0, 1))
+
+# Events of a step; `transition` returns one of these codes.
+EV_MOVE, EV_COLLECT, EV_WRONG, EV_DITCH, EV_SAVE = 0, 1, 2, 3, 4
+EVENTS: tuple[str, ...] = ("move", "collect", "wrong", "ditch", "save")
+
+
+def action_index(name: str) -> int:
+    """The index of an action by its name (``"collect Z"`` -> 6)."""
+    return ACTIONS.index(name)
+
+
+@dataclass(frozen=True)
+class RobotView:
+    """A robot state decoded: where it stands and how many information types it holds."""
+
+    row: int
+    col: int
+    held: int
+
+
+class World:
+    """The compiled rules of one scenario under one reward mode.
+
+    ``tables`` holds flat NumPy arrays indexed by ``s * N_ACTIONS + a``; ``lists`` holds the same
+    tables as Python lists for fast scalar stepping. Both are read by `transition`.
+    """
+
+    def __init__(self, scenario: Scenario, reward: str = "dense") -> None:
+        if reward not in scenario.rewards:
+            raise ValueError(f"reward must be one of {sorted(scenario.rewards)}, got {reward!r}")
+        self.scenario = scenario
+        self.reward_mode = reward
+        self.rows, self.cols = scenario.rows, scenario.cols
+        self.n_cells = self.rows * self.cols
+        self.n_held = len(scenario.info_order) + 1  # k in 0..K
+        self.n_states = self.n_cells * self.n_held
+        self.n_victims = len(scenario.victims)
+        self.all_saved = (1 << self.n_victims) - 1
+        self.tables = self._compile(scenario, scenario.rewards[reward])
+        self.lists = SimpleNamespace(**{k: (v.tolist() if isinstance(v, np.ndarray) else v)
+                                        for k, v in vars(self.tables).items()})
+
+    # -- encoding -----------------------------------------------------------------------
+    def encode(self, row: int, col: int, held: int = 0) -> int:
+        """The state index of a robot at (row, col) holding `held` information types."""
+        return (row * self.cols + col) * self.n_held + held
+
+    def decode(self, s: int) -> RobotView:
+        cell, held = divmod(int(s), self.n_held)
+        return RobotView(*divmod(cell, self.cols), held)
+
+    def start_states(self) -> list[int]:
+        return [self.encode(r, c, 0) for r, c in self.scenario.starts]
+
+    def action_mask(self, s: int, saved: int) -> np.ndarray:
+        """The int8 mask of the robot in state `s` when the victims in `saved` are saved."""
+        t = self.lists
+        mask = np.array(t.mask[s * N_ACTIONS:(s + 1) * N_ACTIONS], dtype=np.int8)
+        if t.mask_saved_victims and saved & t.victim_bit[s * N_ACTIONS + SAVE]:
+            mask[SAVE] = 0
+        return mask
+
+    # -- compilation ----------------------------------------------------------------------
+    def _compile(self, sc: Scenario, rt: Any) -> SimpleNamespace:
+        R, C, H = self.rows, self.cols, self.n_held
+        K = H - 1
+        cells = np.arange(self.n_cells)
+        rr, cc = np.divmod(cells, C)
+        ditch = np.zeros(self.n_cells, bool)
+        for r, c in sc.ditches:
+            ditch[r * C + c] = True
+        hazard = np.zeros(self.n_cells, bool)
+        for h in sc.hazards:
+            hazard[h.cell[0] * C + h.cell[1]] = True
+        victim_of = np.full(self.n_cells, -1)
+        for i, (r, c) in enumerate(sc.victims):
+            victim_of[r * C + c] = i
+        # A hazard is "revealed" (entering it is a collision) once the robot holds the type whose
+        # informant knows it: held >= position of that type + 1.
+        reveal_at = np.full(self.n_cells, K + 1)
+        for seat in sc.informants:
+            if seat.point is None:
+                continue
+            need = sc.info_order.index(seat.point) + 1
+            for fact in seat.knows:
+                if fact.category == "hazard":
+                    i = fact.cell[0] * C + fact.cell[1]
+                    reveal_at[i] = min(reveal_at[i], need)
+        seat_at_point = {seat.point: j for j, seat in enumerate(sc.informants) if seat.point is not None}
+
+        shape = (self.n_cells, H, N_ACTIONS)
+        held = np.broadcast_to(np.arange(H)[None, :], (self.n_cells, H))
+        cell2 = np.broadcast_to(cells[:, None], (self.n_cells, H))
+        nxt = np.empty(shape, np.int64)
+        event = np.full(shape, EV_WRONG, np.int64)
+        entered_hazard = np.zeros(shape, bool)
+        collision = np.zeros(shape, bool)
+        asked = np.zeros(shape, np.int64)  # informant index + 1, 0 = nobody
+        victim_bit = np.zeros(shape, np.int64)
+        stay = cell2 * H + held
+        nxt[:] = stay[..., None]
+
+        for a, (dr, dc) in enumerate(MOVE_DELTAS):
+            tr = np.clip(rr + dr, 0, R - 1)
+            tc = np.clip(cc + dc, 0, C - 1)
+            tgt = tr * C + tc
+            nxt[:, :, a] = tgt[:, None] * H + held
+            event[:, :, a] = np.where(ditch[tgt], EV_DITCH, EV_MOVE)[:, None]
+            entering = hazard[tgt] & (tgt != cells)
+            entered_hazard[:, :, a] = entering[:, None]
+            collision[:, :, a] = entering[:, None] & (held >= reveal_at[tgt][:, None])
+
+        for pos, t in enumerate(sc.info_order):
+            a = COLLECT_FIRST + INFO_TYPES.index(t)
+            r, c = sc.info_points[t]
+            i = r * C + c
+            event[i, pos, a] = EV_COLLECT
+            nxt[i, pos, a] = i * H + pos + 1
+            if t in seat_at_point:
+                asked[i, pos:, a] = seat_at_point[t] + 1
+
+        for v, (r, c) in enumerate(sc.victims):
+            i = r * C + c
+            event[i, K, SAVE] = EV_SAVE
+            victim_bit[i, K, SAVE] = 1 << v
+
+        event_reward = np.array([0.0, rt.collect, rt.wrong, rt.ditch, rt.save])
+        reward = rt.step + event_reward[event] + sc.hazard_penalty * entered_hazard
+        if sc.action_mask == "all":
+            mask = np.ones(shape, np.int8)
+        else:
+            mask = (event != EV_WRONG).astype(np.int8)
+        flat = lambda x: np.ascontiguousarray(x.reshape(-1))  # noqa: E731
+        return SimpleNamespace(
+            next_state=flat(nxt), event=flat(event), reward=flat(reward.astype(np.float64)),
+            entered_hazard=flat(entered_hazard.astype(np.int64)), collision=flat(collision.astype(np.int64)),
+            asked=flat(asked), victim_bit=flat(victim_bit), mask=flat(mask),
+            wrong_reward=float(rt.step + rt.wrong), timeout_reward=float(rt.timeout),
+            all_saved=self.all_saved, max_cycles=sc.max_cycles,
+            mask_saved_victims=sc.action_mask == "useful",
+        )
+
+
+def transition(t: Any, s: Any, a: Any, saved: Any) -> tuple[Any, Any, Any, Any, Any, Any, Any]:
+    """One robot step: ``(next_state, event, reward, saved, entered_hazard, collision, asked)``.
+
+    `t` is `World.lists` with int arguments, or `World.tables` with NumPy int arrays (a batch).
+    `asked` is the index + 1 of the informant the robot asked (0: nobody). Saving a victim that
+    is already saved is wrong.
+    """
+    i = s * N_ACTIONS + a
+    vbit = t.victim_bit[i]
+    already = ((saved & vbit) != 0) * 1
+    ev = t.event[i]
+    ev = ev + already * (EV_WRONG - ev)
+    r = t.reward[i]
+    r = r + already * (t.wrong_reward - r)
+    saved = saved | (vbit * (1 - already))
+    return t.next_state[i], ev, r, saved, t.entered_hazard[i], t.collision[i], t.asked[i]
+
+
+def episode_end(t: Any, event: Any, saved: Any, cycle: Any) -> tuple[Any, Any]:
+    """``(terminated, truncated)`` of a robot after its step in cycle `cycle` (1-based).
+
+    Terminated: it entered a ditch, or every victim is saved. Truncated: the step limit is
+    reached and it was not terminated; it then also earns ``timeout_reward``.
+    """
+    terminated = (event == EV_DITCH) | (saved == t.all_saved)
+    truncated = (cycle >= t.max_cycles) & (terminated == 0)
+    return terminated, truncated
