@@ -34,7 +34,8 @@ class Informant:
         self.scenario: Any = None
         self.seat: Any = None
         self.seat_index: int | None = None
-        self.np_random = np.random.default_rng()
+        self._seed: int | None = None
+        self._rng: np.random.Generator | None = None
 
     def attach(self, scenario: Any, seat_index: int) -> None:
         """Bind the script to a scenario and one of its informant seats."""
@@ -44,8 +45,15 @@ class Informant:
 
     def reset(self, seed: int | None = None) -> None:
         """Start a new episode; the same seed gives the same utterances."""
-        self.np_random = np.random.default_rng(seed)
+        self._seed, self._rng = seed, None
         self.said = []
+
+    @property
+    def np_random(self) -> np.random.Generator:
+        """The script's random generator, seeded by `reset` (made on first use)."""
+        if self._rng is None:
+            self._rng = np.random.default_rng(self._seed)
+        return self._rng
 
     def act(self, observation: Mapping[str, Any]) -> str:
         """The utterance for this cycle; the base informant says nothing."""

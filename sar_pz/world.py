@@ -101,9 +101,12 @@ class World:
     tables as Python lists for fast scalar stepping. Both are read by `transition`.
     """
 
-    def __init__(self, scenario: Scenario, reward: str = "dense") -> None:
+    def __init__(self, scenario: Scenario, reward: str = "dense", max_cycles: int | None = None) -> None:
         if reward not in scenario.rewards:
             raise ValueError(f"reward must be one of {sorted(scenario.rewards)}, got {reward!r}")
+        if max_cycles is not None and (not isinstance(max_cycles, (int, np.integer)) or max_cycles < 1):
+            raise ValueError(f"max_cycles must be a positive integer, got {max_cycles!r}")
+        self.max_cycles = int(max_cycles) if max_cycles is not None else scenario.max_cycles
         self.scenario = scenario
         self.reward_mode = reward
         self.rows, self.cols = scenario.rows, scenario.cols
@@ -212,7 +215,7 @@ class World:
             entered_hazard=flat(entered_hazard.astype(np.int64)), collision=flat(collision.astype(np.int64)),
             asked=flat(asked), victim_bit=flat(victim_bit), mask=flat(mask),
             wrong_reward=float(rt.step + rt.wrong), timeout_reward=float(rt.timeout),
-            all_saved=self.all_saved, max_cycles=sc.max_cycles,
+            all_saved=self.all_saved, max_cycles=self.max_cycles,
             mask_saved_victims=sc.action_mask == "useful",
         )
 

@@ -212,7 +212,10 @@ def _is_int(x: Any) -> bool:
 
 
 def _is_num(x: Any) -> bool:
-    return (_is_int(x) or isinstance(x, float)) and math.isfinite(x)
+    try:
+        return (_is_int(x) or isinstance(x, float)) and math.isfinite(x)
+    except OverflowError:  # an int too large for a float
+        return False
 
 
 class _Reader:
@@ -351,8 +354,8 @@ class _Reader:
         out: dict[str, Landmark] = {}
         seen: set[str] = set()
         for name, spec in x.items():
-            w = f"landmarks.{name[:40]}"
-            if not name.strip() or len(name) > 80:
+            w = f"landmarks.{str(name)[:40]}"
+            if not isinstance(name, str) or not name.strip() or len(name) > 80:
                 raise ScenarioError(w, "a name must be 1..80 characters")
             if isinstance(spec, dict):
                 cell_spec, aliases = spec.get("cell"), spec.get("aliases", [])
@@ -406,7 +409,7 @@ class _Reader:
             if not isinstance(spec, dict):
                 raise ScenarioError(w, "must be an object")
             point = spec.get("point")
-            if point is not None and point not in points:
+            if point is not None and (not isinstance(point, str) or point not in points):
                 raise ScenarioError(f"{w}.point", f"{str(point)[:10]!r} is not an information type of this scenario")
             if point is not None and any(s.point == point for s in seats):
                 raise ScenarioError(f"{w}.point", f"another informant already answers at {point}")
@@ -431,10 +434,12 @@ class _Reader:
                 if cat not in FACT_CATEGORIES:
                     raise ScenarioError(f"{kw}.category", f"must be one of {', '.join(FACT_CATEGORIES)}")
                 loc = k.get("location")
-                if loc is not None and loc not in self.landmarks:
+                if loc is not None and (not isinstance(loc, str) or loc not in self.landmarks):
                     raise ScenarioError(f"{kw}.location", f"unknown landmark {str(loc)[:40]!r}")
                 if "cell" in k:
                     kcell = self._cell(k["cell"], f"{kw}.cell")
+                    if loc is not None and kcell != self.landmarks[loc].cell:
+                        raise ScenarioError(f"{kw}.cell", f"{list(kcell)} is not the cell of landmark {loc[:40]!r}")
                 elif loc is not None:
                     kcell = self.landmarks[loc].cell
                 else:

@@ -1,0 +1,386 @@
+"""The AEC environment: who the agents are, the turn order, what each observes and hears.
+
+The rules themselves (moves, collects, rewards, episode end) live in `sar_pz.world`; this module
+only schedules them among several parties.
+
+Agents
+    ``robot_0 .. robot_{n-1}`` then ``informant_0 .. informant_{m-1}``; every cycle each live
+    agent acts once in that order, so informants answer in the cycle they were asked.
+
+Robot spaces
+    Action ``Discrete(14)`` (see `sar_pz.world.ACTIONS`). Observation ``Dict``:
+    ``position`` (``MultiDiscrete([rows, cols])``), ``information`` (``MultiBinary(K)``, the
+    types held, in the scenario's order), ``victims_saved`` (``MultiBinary(V)``),
+    ``action_mask`` (int8, 14), ``utterance`` (``Text``: what an informant said last cycle,
+    ``""`` when nobody spoke) and ``speaker`` (``Discrete(m + 1)``: 0 nobody, ``j + 1`` for
+    ``informant_j``). Utterances are broadcast to every robot; when several informants speak in
+    one cycle, a robot hears them one per cycle, in order.
+
+Informant spaces
+    Action ``Text(0..2048 printable characters)``; ``""`` is silence. Observation ``Dict`` of
+    arrays: ``hazards``, ``victims``, ``safe_places`` (``MultiBinary([rows, cols])``: its share
+    of the ground truth), ``asked`` (``MultiBinary(n)``: which robots asked it this cycle),
+    ``time`` (cycles elapsed), ``position`` and ``robot_positions``.
+
+Infos
+    Robots: ``event`` (move, collect, wrong, ditch, save), ``collisions`` and ``hazard_entries``
+    (episode totals), ``action_mask``. Informants: ``{}``.
+"""
+
+from __future__ import annotations
+
+import string
+from collections import deque
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from pettingzoo import AECEnv
+
+from informants.base import MAX_UTTERANCE
+from sar_pz import scenarios
+from sar_pz.world import EV_DITCH, EVENTS, N_ACTIONS, World, episode_end, transition
+
+CHARSET = string.printable
+_CHARSET_SET = frozenset(CHARSET)
+FACT_CATEGORIES = ("hazard", "victim", "poi")
+INFORMANT_OBS_KEYS = ("hazards", "victims", "safe_places", "asked", "time", "position", "robot_positions")
+
+
+def text_space() -> spaces.Text:
+    """The space of utterances: 0..MAX_UTTERANCE printable characters."""
+    return spaces.Text(max_length=MAX_UTTERANCE, min_length=0, charset=CHARSET)
+
+
+class raw_env(AECEnv):
+    """A SAR robot (or several) and civilian informants in one world. See the module docstring
+    and `sar_pz.world` for the rules. Keyword arguments: `scenario` (a built-in name, a JSON path
+    or a `Scenario`), `reward` ("dense" or "sparse"), `max_cycles` (default: the scenario's),
+    `render_mode` ("ansi", "rgb_array", "human")."""
+
+    metadata = {
+        "name": "sar_v0",
+        "render_modes": ["ansi", "rgb_array", "human"],
+        "is_parallelizable": True,
+        "render_fps": 4,
+    }
+
+    def __init__(self, scenario: scenarios.ScenarioLike = "paper", reward: str = "dense",
+                 max_cycles: int | None = None, render_mode: str | None = None) -> None:
+        super().__init__()
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        self.scenario = scenarios.load(scenario)
+        self.world = World(self.scenario, reward, max_cycles)
+        self.reward_mode = reward
+        self.max_cycles = self.world.max_cycles
+        self.render_mode = render_mode
+        sc = self.scenario
+        self.n_robots, self.n_informants = sc.n_robots, sc.n_informants
+        self.robots = [f"robot_{i}" for i in range(self.n_robots)]
+        self.informant_agents = [f"informant_{j}" for j in range(self.n_informants)]
+        self.possible_agents = self.robots + self.informant_agents
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        self._build_spaces()
+        self._knowledge = [self._knowledge_grids(seat) for seat in sc.informants]
+        for grids, seat in zip(self._knowledge, sc.informants):
+            grids["position"] = np.array(seat.cell, np.int64)
+            grids["position"].flags.writeable = False
+        self.agents: list[str] = []
+
+    # -- spaces -----------------------------------------------------------------------------
+    def _build_spaces(self) -> None:
+        sc = self.scenario
+        K, V = len(sc.info_order), len(sc.victims)
+        grid = [sc.rows, sc.cols]
+        robot_obs = spaces.Dict({
+            "position": spaces.MultiDiscrete(grid),
+            "information": spaces.MultiBinary(K),
+            "victims_saved": spaces.MultiBinary(V),
+            "action_mask": spaces.Box(0, 1, (N_ACTIONS,), np.int8),
+            "utterance": text_space(),
+            "speaker": spaces.Discrete(self.n_informants + 1),
+        })
+        informant_obs = spaces.Dict({
+            "hazards": spaces.MultiBinary(grid),
+            "victims": spaces.MultiBinary(grid),
+            "safe_places": spaces.MultiBinary(grid),
+            "asked": spaces.MultiBinary(self.n_robots),
+            "time": spaces.Box(0, self.max_cycles, (1,), np.int64),
+            "position": spaces.MultiDiscrete(grid),
+            "robot_positions": spaces.MultiDiscrete(np.array([grid] * self.n_robots)),
+        })
+        self.observation_spaces = {}
+        self.action_spaces = {}
+        for agent in self.robots:
+            self.observation_spaces[agent] = robot_obs if agent == self.robots[0] else _copy_space(robot_obs)
+            self.action_spaces[agent] = spaces.Discrete(N_ACTIONS)
+        for agent in self.informant_agents:
+            self.observation_spaces[agent] = _copy_space(informant_obs)
+            self.action_spaces[agent] = text_space()
+
+    def observation_space(self, agent: str) -> spaces.Space:
+        try:
+            return self.observation_spaces[agent]
+        except KeyError:
+            raise KeyError(f"unknown agent {agent!r}; agents are {self.possible_agents}") from None
+
+    def action_space(self, agent: str) -> spaces.Space:
+        try:
+            return self.action_spaces[agent]
+        except KeyError:
+            raise KeyError(f"unknown agent {agent!r}; agents are {self.possible_agents}") from None
+
+    def _knowledge_grids(self, seat: scenarios.InformantSeat) -> dict[str, np.ndarray]:
+        sc = self.scenario
+        grids = {c: np.zeros((sc.rows, sc.cols), np.int8) for c in FACT_CATEGORIES}
+        for fact in seat.knows:
+            grids[fact.category][fact.cell] = 1
+        for g in grids.values():
+            g.flags.writeable = False
+        return {"hazards": grids["hazard"], "victims": grids["victim"], "safe_places": grids["poi"]}
+
+    # -- episode ----------------------------------------------------------------------------
+    def reset(self, seed: int | None = None, options: dict | None = None) -> None:
+        if seed is not None or not hasattr(self, "np_random_seed"):
+            self.np_random, self.np_random_seed = seeding.np_random(seed)
+        self.agents = self.possible_agents[:]
+        self.rewards = {a: 0.0 for a in self.agents}
+        self._cumulative_rewards = {a: 0.0 for a in self.agents}
+        self.terminations = {a: False for a in self.agents}
+        self.truncations = {a: False for a in self.agents}
+        self.infos = {a: {} for a in self.agents}
+        self.states = self.world.start_states()
+        self.saved = 0
+        self.cycle = 0
+        self.alive = [True] * self.n_robots
+        self._ending: set[str] = set()
+        self.collisions = [0] * self.n_robots
+        self.hazard_entries = [0] * self.n_robots
+        self.events = ["move"] * self.n_robots
+        self._queues: list[deque] = [deque() for _ in range(self.n_robots)]
+        self.heard: list[tuple[str, int]] = [("", 0)] * self.n_robots
+        self._asked = [np.zeros(self.n_robots, np.int8) for _ in range(self.n_informants)]
+        self.spoken: list[str] = [""] * self.n_informants
+        self.revealed: dict[str, set] = {c: set() for c in FACT_CATEGORIES}
+        for i, agent in enumerate(self.robots):
+            self.infos[agent] = self._robot_info(i)
+        self._turn = 0
+        self.agent_selection = self.possible_agents[0]
+        self._skip_agent_selection = None
+
+    def observe(self, agent: str) -> dict[str, Any]:
+        i = self._index[agent]
+        if i < self.n_robots:
+            return self._observe_robot(i)
+        return self._observe_informant(i - self.n_robots)
+
+    def _observe_robot(self, i: int) -> dict[str, Any]:
+        w = self.world
+        cell, held = divmod(self.states[i], w.n_held)
+        info = np.zeros(w.n_held - 1, np.int8)
+        info[:held] = 1
+        saved = np.array([(self.saved >> v) & 1 for v in range(w.n_victims)], np.int8)
+        text, speaker = self.heard[i]
+        return {
+            "position": np.array(divmod(cell, w.cols), np.int64),
+            "information": info,
+            "victims_saved": saved,
+            "action_mask": w.action_mask(self.states[i], self.saved),
+            "utterance": text,
+            "speaker": speaker,
+        }
+
+    def _observe_informant(self, j: int) -> dict[str, Any]:
+        return {key: self.informant_obs_item(j, key) for key in INFORMANT_OBS_KEYS}
+
+    def informant_obs_item(self, j: int, key: str) -> Any:
+        """One entry of informant `j`'s observation (scripts read them lazily)."""
+        if key == "asked":
+            return self._asked[j].copy()
+        if key == "time":
+            return np.array([min(self.cycle, self.max_cycles)], np.int64)
+        if key == "robot_positions":
+            w = self.world
+            return np.array([divmod(s // w.n_held, w.cols) for s in self.states], np.int64)
+        return self._knowledge[j][key]
+
+    def robot_position(self, i: int) -> tuple[int, int]:
+        """The cell of robot `i`."""
+        return divmod(self.states[i] // self.world.n_held, self.world.cols)
+
+    def _robot_info(self, i: int) -> dict[str, Any]:
+        return {
+            "event": self.events[i],
+            "collisions": self.collisions[i],
+            "hazard_entries": self.hazard_entries[i],
+            "action_mask": self.world.action_mask(self.states[i], self.saved),
+        }
+
+    def step(self, action: Any) -> None:
+        agent = self.agent_selection
+        if self.terminations[agent] or self.truncations[agent]:
+            self._was_dead_step(action)
+            return
+        self._cumulative_rewards[agent] = 0.0
+        self._clear_rewards()
+        i = self._index[agent]
+        if i < self.n_robots:
+            self._robot_step(i, action)
+        else:
+            self._informant_step(i - self.n_robots, action)
+        self._advance()
+        self._accumulate_rewards()
+        self._deads_step_first()
+
+    def _robot_step(self, i: int, action: Any) -> None:
+        a = _robot_action(self.robots[i], action)
+        t = self.world.lists
+        s, ev, r, saved, entered, collided, asked = transition(t, self.states[i], a, self.saved)
+        self.states[i], self.saved = s, saved
+        self.events[i] = EVENTS[ev]
+        self.collisions[i] += collided
+        self.hazard_entries[i] += entered
+        if asked:
+            self._asked[asked - 1][i] = 1
+        self.rewards[self.robots[i]] = r
+        terminated, _ = episode_end(t, ev, saved, self.cycle + 1)
+        if terminated:
+            self.alive[i] = ev != EV_DITCH
+            self._ending.add(self.robots[i])
+        self.infos[self.robots[i]] = self._robot_info(i)
+
+    def _informant_step(self, j: int, action: Any) -> None:
+        text = _utterance(self.informant_agents[j], action)
+        self.spoken[j] = text
+        self._asked[j][:] = 0
+        if text:
+            for i in range(self.n_robots):
+                if self.alive[i]:
+                    self._queues[i].append((text, j + 1))
+
+    def _advance(self) -> None:
+        """Select the next live agent; at the end of a cycle deliver utterances and apply the
+        step limit."""
+        order = self.possible_agents
+        live = lambda a: a in self.terminations and not (self.terminations[a] or self.truncations[a])  # noqa: E731
+        for k in range(self._turn + 1, len(order)):
+            if live(order[k]):
+                self._turn = k
+                self.agent_selection = order[k]
+                return
+        self._end_cycle()
+        for k, agent in enumerate(order):
+            if agent in self.terminations:
+                self._turn = k
+                self.agent_selection = agent
+                if live(agent):
+                    return
+        # Nobody is live: keep the selection on a remaining agent for its dead step.
+        for k, agent in enumerate(order):
+            if agent in self.terminations:
+                self._turn, self.agent_selection = k, agent
+                return
+
+    def _end_cycle(self) -> None:
+        """Deaths happen here, at the end of a cycle (as PettingZoo's parallel form requires):
+        robots that entered a ditch, everyone once every victim is saved or no robot is left,
+        everyone still running at the step limit (robots also earn the timeout reward)."""
+        self.cycle += 1
+        for i, queue in enumerate(self._queues):
+            self.heard[i] = queue.popleft() if queue else ("", 0)
+        t = self.world.lists
+        everyone = self.saved == t.all_saved or not any(self.alive)
+        for agent in self.agents:
+            if self.terminations[agent] or self.truncations[agent]:
+                continue
+            if everyone or agent in self._ending:
+                self.terminations[agent] = True
+                continue
+            _, truncated = episode_end(t, 0, self.saved, self.cycle)
+            if truncated:
+                self.truncations[agent] = True
+                if self._index[agent] < self.n_robots:
+                    self.rewards[agent] += t.timeout_reward
+        self._ending.clear()
+
+    def record_facts(self, speaker: int, facts: list[dict]) -> None:
+        """Note the facts informant `speaker` literally expressed (ground truth of what was said,
+        shown by `render`). Called by wrappers that know them, such as the scripted-informant
+        wrapper."""
+        for fact in facts:
+            if fact.get("category") in self.revealed:
+                self.revealed[fact["category"]].add(tuple(fact["cell"]))
+
+    # -- rendering --------------------------------------------------------------------------
+    def frame(self, show_truth: bool = False) -> Any:
+        """The current state as a `sar_pz.render.Frame`."""
+        from sar_pz.render import Frame
+
+        text, speaker = next(((t, s) for t, s in self.heard if t), ("", 0))
+        return Frame(
+            scenario=self.scenario,
+            robots=[self.robot_position(i) for i in range(self.n_robots)],
+            robots_alive=list(self.alive),
+            held=[s % self.world.n_held for s in self.states],
+            saved=[bool((self.saved >> v) & 1) for v in range(self.world.n_victims)],
+            revealed_hazards=set(self.revealed["hazard"]),
+            revealed_pois=set(self.revealed["poi"]),
+            revealed_victims=set(self.revealed["victim"]),
+            cycle=self.cycle,
+            utterance=text,
+            speaker=f"informant_{speaker - 1}" if speaker else "",
+            show_truth=show_truth,
+        )
+
+    def render(self) -> Any:
+        if self.render_mode is None:
+            import gymnasium
+
+            gymnasium.logger.warn("render() called without a render_mode; pass render_mode='ansi' or 'rgb_array'.")
+            return None
+        if not hasattr(self, "states"):
+            raise RuntimeError("call reset() before render()")
+        from sar_pz import render
+
+        if self.render_mode == "rgb_array":
+            return render.render_rgb(self.frame())
+        text = render.render_ansi(self.frame())
+        if self.render_mode == "human":
+            print(text)
+            return None
+        return text
+
+    def close(self) -> None:
+        pass
+
+
+def _copy_space(space: spaces.Dict) -> spaces.Dict:
+    """An equal but distinct Dict space (each agent owns its space object)."""
+    import copy
+
+    return copy.deepcopy(space)
+
+
+def _robot_action(agent: str, action: Any) -> int:
+    if isinstance(action, (int, np.integer)) and not isinstance(action, bool):
+        a = int(action)
+    elif isinstance(action, np.ndarray) and action.shape in ((), (1,)) and np.issubdtype(action.dtype, np.integer):
+        a = int(action.reshape(-1)[0])
+    else:
+        raise TypeError(f"{agent}: action must be an integer in 0..{N_ACTIONS - 1}, got {action!r}")
+    if not 0 <= a < N_ACTIONS:
+        raise ValueError(f"{agent}: action {a} is outside Discrete({N_ACTIONS})")
+    return a
+
+
+def _utterance(agent: str, action: Any) -> str:
+    if not isinstance(action, str):
+        raise TypeError(f"{agent}: an informant's action is a string (its utterance, '' for silence), got {type(action).__name__}")
+    if len(action) > MAX_UTTERANCE:
+        raise ValueError(f"{agent}: utterance of {len(action)} characters is longer than {MAX_UTTERANCE}")
+    if not _CHARSET_SET.issuperset(action):
+        bad = next(c for c in action if c not in _CHARSET_SET)
+        raise ValueError(f"{agent}: utterance contains {bad!r}, outside the printable characters of the Text space")
+    return action
