@@ -385,7 +385,7 @@ def check_generated(s, rows, cols, n_victims, n_informants, n_robots):
     assert set(s.info_meaning) == set(types)
 
 
-@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
 @given(
     rows=st.integers(3, 40), cols=st.integers(3, 40), seed=st.integers(0, 2 ** 32 - 1),
     n_victims=st.integers(1, 3), n_informants=st.integers(1, 6), n_robots=st.integers(1, 3),
@@ -409,8 +409,10 @@ def test_generated_tiny_grids(seed):
     assert not s.hazards and not s.safe_places and not s.ditches
     s = generate(3, 3, seed, n_victims=1, n_informants=6, n_robots=1)
     check_generated(s, 3, 3, 1, 6, 1)
-    s = generate(1, 2, seed, n_informants=1)
-    check_generated(s, 1, 2, 1, 1, 1)
+    s = generate(1, 3, seed, n_informants=1)
+    check_generated(s, 1, 3, 1, 1, 1)
+    with pytest.raises(ValueError, match="3 distinct cells"):
+        generate(1, 2, seed, n_informants=1)
 
 
 def test_generated_64x64_is_fast_and_valid():

@@ -68,6 +68,8 @@ def load_file(path: str | os.PathLike) -> Scenario:
         raise ScenarioError("file", f"{p} is nested too deeply") from None
     except json.JSONDecodeError as err:
         raise ScenarioError("file", f"{p} is not valid JSON: {err.msg} at line {err.lineno} column {err.colno}") from None
+    except ValueError as err:  # e.g. an integer too long to convert
+        raise ScenarioError("file", f"{p} is not usable JSON: {err}") from None
     try:
         return Scenario.from_dict(data)
     except RecursionError:

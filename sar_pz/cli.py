@@ -1,0 +1,160 @@
+"""The ``sar-pz`` command line.
+
+    sar-pz demo [--scenario NAME|PATH] [--reward dense|sparse] [--out DIR]
+    sar-pz scenario show NAME|PATH [--format json|ansi|png] [--out FILE]
+    sar-pz scenario generate ROWS COLS [--seed N] [--victims N] [--informants N] [--robots N] [--out FILE]
+    sar-pz validate PATH
+
+Exit codes: 0 success, 2 bad input (a one-line ``sar-pz: error: ...`` message), 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from sar_pz import scenarios
+
+
+class UsageError(Exception):
+    """Bad input from the user: reported in one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2, as for every other bad input
+        raise UsageError(f"{self.prog}: {message}")
+
+
+def _scenario(spec: str) -> scenarios.Scenario:
+    try:
+        return scenarios.load(spec)
+    except scenarios.ScenarioError as err:
+        raise UsageError(str(err)) from None
+
+
+# -- sar-pz demo -----------------------------------------------------------------------------
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    """Run the scenario with a scripted robot twice, deaf and listening, and report."""
+    from sar_pz.demo import run_scripted_demo
+
+    run_scripted_demo(_scenario(args.scenario), reward=args.reward, out=Path(args.out))
+    return 0
+
+
+# -- sar-pz scenario ... ---------------------------------------------------------------------
+
+def cmd_show(args: argparse.Namespace) -> int:
+    sc = _scenario(args.scenario)
+    if args.format == "json":
+        text = scenarios.as_json(sc)
+        _emit(text, args.out)
+    elif args.format == "ansi":
+        from sar_pz.render import render_ansi, scenario_frame
+
+        _emit(render_ansi(scenario_frame(sc, show_truth=True), color=args.out is None and sys.stdout.isatty()), args.out)
+    else:
+        from PIL import Image
+
+        from sar_pz.render import render_rgb, scenario_frame
+
+        out = args.out or f"{sc.name}.png"
+        Image.fromarray(render_rgb(scenario_frame(sc, show_truth=True))).save(out)
+        print(f"wrote {out}")
+    return 0
+
+
+def cmd_generate(args: argparse.Namespace) -> int:
+    try:
+        sc = scenarios.generate(args.rows, args.cols, seed=args.seed, n_victims=args.victims,
+                                n_informants=args.informants, n_robots=args.robots)
+    except (ValueError, scenarios.ScenarioError) as err:
+        raise UsageError(str(err)) from None
+    _emit(scenarios.as_json(sc), args.out)
+    return 0
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    try:
+        sc = scenarios.load_file(args.path)
+        _check_kinds(sc)
+    except scenarios.ScenarioError as err:
+        raise UsageError(f"{args.path}: {err}") from None
+    print(f"ok: {sc.name} ({sc.rows} x {sc.cols}, {sc.n_robots} robot(s), {len(sc.victims)} victim(s), "
+          f"{sc.n_informants} informant(s), order {'-'.join(sc.info_order)})")
+    return 0
+
+
+def _check_kinds(sc: scenarios.Scenario) -> None:
+    import informants
+
+    known = informants.available()
+    for j, seat in enumerate(sc.informants):
+        if seat.kind not in known:
+            raise scenarios.ScenarioError(f"informants[{j}].kind",
+                                          f"unknown informant kind {seat.kind!r}; available: {', '.join(known)}")
+
+
+def _emit(text: str, out: str | None) -> None:
+    if out:
+        Path(out).write_text(text + ("" if text.endswith("\n") else "\n"))
+        print(f"wrote {out}")
+    else:
+        print(text)
+
+
+# -- wiring ----------------------------------------------------------------------------------
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="sar-pz", description="Language-guided search and rescue (PettingZoo).")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    d = sub.add_parser("demo", help="run the default scenario offline and report what happened")
+    d.add_argument("--scenario", default="paper", help="built-in name or JSON path (default: paper)")
+    d.add_argument("--reward", default="dense", help="reward table of the scenario (dense or sparse)")
+    d.add_argument("--out", default="out/demo", help="directory for the GIFs (default: out/demo)")
+    d.set_defaults(func=cmd_demo)
+
+    s = sub.add_parser("scenario", help="show or generate scenarios")
+    ssub = s.add_subparsers(dest="action", required=True, parser_class=_Parser)
+    show = ssub.add_parser("show", help="print a scenario as JSON or a map, or save a PNG")
+    show.add_argument("scenario", help="built-in name (" + ", ".join(scenarios.builtin_names()) + ") or JSON path")
+    show.add_argument("--format", choices=("json", "ansi", "png"), default="ansi")
+    show.add_argument("--out", help="write to this file instead of standard output")
+    show.set_defaults(func=cmd_show)
+    gen = ssub.add_parser("generate", help="print a procedurally generated, solvable scenario")
+    gen.add_argument("rows", type=int)
+    gen.add_argument("cols", type=int)
+    gen.add_argument("--seed", type=int, default=0)
+    gen.add_argument("--victims", type=int, default=1)
+    gen.add_argument("--informants", type=int, default=3)
+    gen.add_argument("--robots", type=int, default=1)
+    gen.add_argument("--out", help="write to this file instead of standard output")
+    gen.set_defaults(func=cmd_generate)
+
+    v = sub.add_parser("validate", help="check a scenario file (exit 0 valid, 2 not)")
+    v.add_argument("path")
+    v.set_defaults(func=cmd_validate)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        return int(args.func(args) or 0)
+    except UsageError as err:
+        print(f"sar-pz: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("sar-pz: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
