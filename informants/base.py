@@ -28,8 +28,9 @@ class Informant:
     script the gazetteer (`scenario.landmarks`) and its seat (`seat`, including `seat.knows`).
     """
 
-    def __init__(self, **params: Any) -> None:
-        self.params: Mapping[str, Any] = params
+    def __init__(self) -> None:
+        """Subclasses that take parameters declare them in their own `__init__` (so that an
+        unknown parameter is an error) and call ``super().__init__()``."""
         self.said: list[Fact] = []
         self.scenario: Any = None
         self.seat: Any = None
@@ -61,5 +62,4 @@ class Informant:
         return ""
 
     def __repr__(self) -> str:
-        params = ", ".join(f"{k}={v!r}" for k, v in self.params.items())
-        return f"{type(self).__name__}({params})"
+        return f"{type(self).__name__}(seat={self.seat_index})"

@@ -1,0 +1,1 @@
+"""Benchmarks for sar-pz (run ``python benchmarks/throughput.py``)."""

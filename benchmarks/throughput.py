@@ -1,0 +1,350 @@
+"""Throughput of the sar-pz environments, next to reference environments measured in the same run.
+
+    python benchmarks/throughput.py [--quick] [--json FILE] [--seconds S]
+
+or, from Python, ``from benchmarks.throughput import run; run(quick=True)`` (returns a dict).
+
+Measured, on the paper scenario and on ``scenarios.generate(32, 32, seed=0)``:
+
+* ``aec``: turns/s of ``sar_v0.env(scenario=...)`` (as `env()` returns it, order enforcing),
+  driven by the usual ``agent_iter`` / ``last`` / ``step`` loop: random moves (0..3) for robots,
+  ``""`` (silence) for informants, ``None`` for done agents; every ``env.step`` is one turn;
+  reset when ``env.agents`` is empty.
+* ``parallel``: cycles/s of ``sar_v0.parallel_env(scenario=...)`` (one ``step(actions)`` with an
+  action for every live agent is one cycle; reset when every agent is done).
+* ``single``: steps/s of ``gym.make("sar_pz/SAR-v0", scenario=...)`` with random moves, reset
+  on terminated / truncated.
+
+References, with the same loop shapes:
+
+* ``taxi``: steps/s of ``gym.make("Taxi-v4")``, random actions 0..5.
+* ``minimal``: turns/s of `MinimalGame`, a two-agent PettingZoo AEC game (Discrete(2) actions
+  and observations, 0/1 rewards, 100-cycle episodes) wrapped as PettingZoo wraps its own envs
+  (``AssertOutOfBoundsWrapper`` then ``OrderEnforcingWrapper``).
+
+Ratios: AEC (paper and 32x32) / minimal game, goal >= 1.0; single-agent / Taxi, goal >= 0.5.
+
+Every measurement warms up briefly, then runs its loop for a fixed wall time (2 s; 0.3 s with
+``--quick``), three times (once with ``--quick``), and reports the median rate. Random actions
+are drawn before the clock starts (pre-generated lists cycled through), so the RNG cost stays
+outside the timed loops. The environments are used as they are, unmodified.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+from typing import Any, Callable, Iterator
+
+if __package__ in (None, ""):  # run as a script: make the repository importable
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import AECEnv
+from pettingzoo.utils import wrappers
+
+try:
+    from pettingzoo.utils import AgentSelector
+except ImportError:  # PettingZoo before 1.25
+    from pettingzoo.utils import agent_selector as AgentSelector  # type: ignore[no-redef]
+
+import sar_pz  # noqa: F401  (registers sar_pz/SAR-v0)
+from sar_pz import sar_v0, scenarios
+
+__all__ = ["MinimalGame", "minimal_env", "run", "main", "GOALS", "GENERATED"]
+
+SECONDS = 2.0
+QUICK_SECONDS = 0.3
+REPEATS = 3
+QUICK_REPEATS = 1
+WARMUP_FRACTION = 0.25  # warm-up wall time, as a share of one measurement (at most 0.5 s)
+N_PREDRAWN = 1 << 16  # pre-generated random actions per stream, cycled through
+CHECK_EVERY = 32  # the clock is read once every this many steps (a power of two)
+SEED = 0
+GENERATED = (32, 32, 0)  # rows, cols, seed of the generated scenario
+
+# ratio name -> (numerator result, denominator result, goal)
+GOALS: dict[str, tuple[str, str, float]] = {
+    "aec_paper/minimal": ("aec_paper", "minimal_aec", 1.0),
+    "aec_32x32/minimal": ("aec_32x32", "minimal_aec", 1.0),
+    "single_paper/taxi": ("single_paper", "taxi", 0.5),
+    "single_32x32/taxi": ("single_32x32", "taxi", 0.5),
+}
+
+
+# -- the reference two-agent game ---------------------------------------------------------------
+class MinimalGame(AECEnv):
+    """Matching pennies for two agents, the smallest sensible PettingZoo AEC game.
+
+    Actions ``Discrete(2)``; each agent observes the other's previous move (``Discrete(2)``,
+    0 before the first). At the end of every cycle ``player_0`` earns 1 when the moves match and
+    ``player_1`` earns 1 when they differ (0 otherwise). Episodes are truncated after
+    `max_cycles` cycles. Written as PettingZoo's own classic games are (an `AgentSelector`,
+    ``_clear_rewards`` / ``_accumulate_rewards`` / ``_was_dead_step``).
+    """
+
+    metadata = {"name": "minimal_v0", "render_modes": [], "is_parallelizable": True}
+
+    def __init__(self, max_cycles: int = 100) -> None:
+        super().__init__()
+        self.max_cycles = max_cycles
+        self.possible_agents = ["player_0", "player_1"]
+        self.observation_spaces = {a: spaces.Discrete(2) for a in self.possible_agents}
+        self.action_spaces = {a: spaces.Discrete(2) for a in self.possible_agents}
+        self.render_mode = None
+        self.agents: list[str] = []
+
+    def observation_space(self, agent: str) -> spaces.Space:
+        return self.observation_spaces[agent]
+
+    def action_space(self, agent: str) -> spaces.Space:
+        return self.action_spaces[agent]
+
+    def reset(self, seed: int | None = None, options: dict | None = None) -> None:
+        self.agents = self.possible_agents[:]
+        self.rewards = {a: 0 for a in self.agents}
+        self._cumulative_rewards = {a: 0 for a in self.agents}
+        self.terminations = {a: False for a in self.agents}
+        self.truncations = {a: False for a in self.agents}
+        self.infos = {a: {} for a in self.agents}
+        self.moves = {a: 0 for a in self.agents}
+        self.observations = {a: 0 for a in self.agents}
+        self.num_cycles = 0
+        self._agent_selector = AgentSelector(self.agents)
+        self.agent_selection = self._agent_selector.reset()
+
+    def observe(self, agent: str) -> np.ndarray:
+        return np.array(self.observations[agent])  # as PettingZoo's rock-paper-scissors does
+
+    def step(self, action: Any) -> None:
+        agent = self.agent_selection
+        if self.terminations[agent] or self.truncations[agent]:
+            self._was_dead_step(action)
+            return
+        self._cumulative_rewards[agent] = 0
+        self.moves[agent] = int(action)
+        if self._agent_selector.is_last():
+            a0, a1 = self.moves["player_0"], self.moves["player_1"]
+            self.rewards["player_0"] = int(a0 == a1)
+            self.rewards["player_1"] = int(a0 != a1)
+            self.observations["player_0"], self.observations["player_1"] = a1, a0
+            self.num_cycles += 1
+            done = self.num_cycles >= self.max_cycles
+            self.truncations = {a: done for a in self.agents}
+        else:
+            self._clear_rewards()
+        self.agent_selection = self._agent_selector.next()
+        self._accumulate_rewards()
+
+    def close(self) -> None:
+        pass
+
+
+def minimal_env(**kwargs: Any) -> AECEnv:
+    """`MinimalGame`, wrapped in the conventional PettingZoo order (bounds check, then order
+    enforcing)."""
+    env: AECEnv = MinimalGame(**kwargs)
+    env = wrappers.AssertOutOfBoundsWrapper(env)
+    env = wrappers.OrderEnforcingWrapper(env)
+    return env
+
+
+# -- pre-generated actions ------------------------------------------------------------------------
+def _predrawn(n_actions: int, seed: int) -> Iterator[int]:
+    """An endless stream of random ints in ``0..n_actions-1``, drawn in advance (plain ints)."""
+    values = np.random.default_rng(seed).integers(0, n_actions, N_PREDRAWN).tolist()
+    return itertools.cycle(values)
+
+
+# -- the timed loops --------------------------------------------------------------------------------
+# Each loop runs until `seconds` of wall time have passed and returns (count, elapsed).
+def _aec_loop(env: AECEnv, moves: Iterator[int], int_agents: frozenset, seconds: float) -> tuple[int, float]:
+    env.reset(seed=SEED)
+    draw = moves.__next__
+    count = 0
+    start = time.perf_counter()
+    deadline = start + seconds
+    while True:
+        for agent in env.agent_iter():
+            obs, reward, termination, truncation, info = env.last()
+            if termination or truncation:
+                action = None
+            elif agent in int_agents:
+                action = draw()
+            else:
+                action = ""
+            env.step(action)
+            count += 1
+            if not count & (CHECK_EVERY - 1) and time.perf_counter() >= deadline:
+                return count, time.perf_counter() - start
+        env.reset()
+
+
+def _parallel_loop(env: Any, moves: Iterator[int], int_agents: frozenset, seconds: float) -> tuple[int, float]:
+    env.reset(seed=SEED)
+    draw = moves.__next__
+    count = 0
+    start = time.perf_counter()
+    deadline = start + seconds
+    while True:
+        actions = {agent: draw() if agent in int_agents else "" for agent in env.agents}
+        observations, rewards, terminations, truncations, infos = env.step(actions)
+        count += 1
+        if not env.agents:
+            env.reset()
+        if not count & (CHECK_EVERY - 1) and time.perf_counter() >= deadline:
+            return count, time.perf_counter() - start
+
+
+def _gym_loop(env: gym.Env, moves: Iterator[int], seconds: float) -> tuple[int, float]:
+    env.reset(seed=SEED)
+    draw = moves.__next__
+    count = 0
+    start = time.perf_counter()
+    deadline = start + seconds
+    while True:
+        obs, reward, terminated, truncated, info = env.step(draw())
+        count += 1
+        if terminated or truncated:
+            env.reset()
+        if not count & (CHECK_EVERY - 1) and time.perf_counter() >= deadline:
+            return count, time.perf_counter() - start
+
+
+# -- measurements --------------------------------------------------------------------------------
+def _measure(name: str, kind: str, scenario: str, unit: str, make: Callable[[], Any],
+             loop: Callable[[Any, float], tuple[int, float]], seconds: float, repeats: int) -> dict[str, Any]:
+    env = make()
+    try:
+        loop(env, min(0.5, max(0.01, seconds * WARMUP_FRACTION)))  # warm-up, not counted
+        runs = [loop(env, seconds) for _ in range(repeats)]
+    finally:
+        env.close()
+    rates = [count / elapsed for count, elapsed in runs]
+    return {
+        "name": name,
+        "kind": kind,
+        "scenario": scenario,
+        "unit": unit,
+        "rate": statistics.median(rates),
+        "rates": rates,
+        "counts": [count for count, _ in runs],
+        "seconds": [elapsed for _, elapsed in runs],
+    }
+
+
+def _sar_cases(label: str, scenario: Any) -> list[tuple]:
+    probe = sar_v0.env(scenario=scenario)
+    robots = frozenset(probe.unwrapped.robots)
+    probe.close()
+    moves = 4  # 0 up, 1 down, 2 left, 3 right: always allowed
+    seed = {"paper": 1, "32x32": 2}.get(label, 3)
+    return [
+        (f"aec_{label}", "AEC sar_v0.env", label, "turns/s",
+         lambda: sar_v0.env(scenario=scenario),
+         lambda env, s, it=_predrawn(moves, seed): _aec_loop(env, it, robots, s)),
+        (f"parallel_{label}", "parallel sar_v0.parallel_env", label, "cycles/s",
+         lambda: sar_v0.parallel_env(scenario=scenario),
+         lambda env, s, it=_predrawn(moves, seed + 10): _parallel_loop(env, it, robots, s)),
+        (f"single_{label}", "gym sar_pz/SAR-v0", label, "steps/s",
+         lambda: gym.make(sar_pz.ENV_ID, scenario=scenario),
+         lambda env, s, it=_predrawn(moves, seed + 20): _gym_loop(env, it, s)),
+    ]
+
+
+def _reference_cases() -> list[tuple]:
+    players = frozenset(MinimalGame().possible_agents)
+    return [
+        ("taxi", "gym Taxi-v4", "-", "steps/s", lambda: gym.make("Taxi-v4"),
+         lambda env, s, it=_predrawn(6, 100): _gym_loop(env, it, s)),
+        ("minimal_aec", "AEC minimal 2-agent game", "-", "turns/s", minimal_env,
+         lambda env, s, it=_predrawn(2, 101): _aec_loop(env, it, players, s)),
+    ]
+
+
+def _ratios(results: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    rate = {r["name"]: r["rate"] for r in results}
+    out = {}
+    for key, (num, den, goal) in GOALS.items():
+        value = rate[num] / rate[den]
+        out[key] = {"numerator": num, "denominator": den, "value": value, "goal": goal, "pass": value >= goal}
+    return out
+
+
+def run(quick: bool = False, seconds: float | None = None, repeats: int | None = None,
+        verbose: bool = False) -> dict[str, Any]:
+    """Run every measurement; return ``{"results": [...], "ratios": {...}, "quick": bool, ...}``.
+
+    `seconds` (wall time of one measurement) and `repeats` override the defaults (2.0 s x 3, or
+    0.3 s x 1 when `quick`). With `verbose`, each measurement is printed as it finishes."""
+    seconds = float(seconds if seconds is not None else (QUICK_SECONDS if quick else SECONDS))
+    repeats = int(repeats if repeats is not None else (QUICK_REPEATS if quick else REPEATS))
+    if seconds <= 0 or repeats < 1:
+        raise ValueError("seconds must be > 0 and repeats >= 1")
+    rows, cols, gen_seed = GENERATED
+    cases = (_reference_cases() + _sar_cases("paper", scenarios.load("paper"))
+             + _sar_cases(f"{rows}x{cols}", scenarios.generate(rows, cols, seed=gen_seed)))
+    results = []
+    for name, kind, scenario, unit, make, loop in cases:
+        result = _measure(name, kind, scenario, unit, make, loop, seconds, repeats)
+        results.append(result)
+        if verbose:
+            print(f"  {name:<16} {result['rate']:>12,.0f} {unit}", file=sys.stderr, flush=True)
+    return {
+        "results": results,
+        "ratios": _ratios(results),
+        "quick": bool(quick),
+        "seconds": seconds,
+        "repeats": repeats,
+        "generated": {"rows": rows, "cols": cols, "seed": gen_seed},
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+    }
+
+
+def format_table(report: dict[str, Any]) -> str:
+    """The report as a plain-text table: one row per measurement, the ratios under their
+    numerators."""
+    by_num = {v["numerator"]: (k, v) for k, v in report["ratios"].items()}
+    header = f"{'name':<16} {'what':<30} {'rate':>14}  {'unit':<9} {'ratio':>7} {'goal':>6}  result"
+    lines = [header, "-" * len(header)]
+    for r in report["results"]:
+        ratio = goal = verdict = ""
+        if r["name"] in by_num:
+            key, v = by_num[r["name"]]
+            ratio, goal = f"{v['value']:.2f}", f">={v['goal']:g}"
+            verdict = f"{'PASS' if v['pass'] else 'below'} (vs {v['denominator']})"
+        lines.append(f"{r['name']:<16} {r['kind']:<30} {r['rate']:>14,.0f}  {r['unit']:<9} {ratio:>7} {goal:>6}  {verdict}")
+    mode = "quick" if report["quick"] else "full"
+    lines.append(f"({mode}: median of {report['repeats']} x {report['seconds']:g} s per row; "
+                 f"Python {report['python']})")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help=f"{QUICK_SECONDS} s x {QUICK_REPEATS} per measurement")
+    parser.add_argument("--json", metavar="FILE", help="also write the report as JSON to FILE")
+    parser.add_argument("--seconds", type=float, help="wall time of one measurement (overrides the default)")
+    parser.add_argument("--repeats", type=int, help="repeats per measurement (the median is kept)")
+    args = parser.parse_args(argv)
+    report = run(quick=args.quick, seconds=args.seconds, repeats=args.repeats, verbose=True)
+    print(format_table(report))
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as f:
+            json.dump(report, f, indent=2)
+            f.write("\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,109 @@
+"""The sar-pz command line: exit codes, one-line errors, outputs."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+from PIL import Image
+
+from sar_pz import scenarios
+from sar_pz.cli import main
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_validate_ok(capsys, tmp_path):
+    path = tmp_path / "paper.json"
+    path.write_text(scenarios.as_json(scenarios.load("paper")))
+    code, out, _ = run(capsys, "validate", str(path))
+    assert code == 0 and out.startswith("ok: paper (7 x 7")
+
+
+@pytest.mark.parametrize("content, field", [
+    ("", "file"),
+    ("{not json", "file"),
+    ('{"grid": [7, 7]}', "robots"),
+    ("[1, 2]", "scenario"),
+])
+def test_validate_bad_files_exit_2_with_one_line(capsys, tmp_path, content, field):
+    path = tmp_path / "bad.json"
+    path.write_text(content)
+    code, out, err = run(capsys, "validate", str(path))
+    assert code == 2 and out == ""
+    assert err.count("\n") == 1 and f"{field}:" in err and "Traceback" not in err
+
+
+def test_validate_names_the_field(capsys, tmp_path):
+    data = scenarios.load("paper").to_dict()
+    data["ditches"].append([9, 2])
+    path = tmp_path / "off.json"
+    path.write_text(json.dumps(data))
+    code, _, err = run(capsys, "validate", str(path))
+    assert code == 2 and "ditches[13]" in err and "off the 7 x 7 grid" in err
+
+
+def test_validate_unknown_informant_kind(capsys, tmp_path):
+    data = scenarios.load("paper").to_dict()
+    data["informants"][1]["kind"] = "gossip"
+    path = tmp_path / "kind.json"
+    path.write_text(json.dumps(data))
+    code, _, err = run(capsys, "validate", str(path))
+    assert code == 2 and "informants[1].kind" in err and "gossip" in err
+
+
+def test_validate_missing_file_and_bad_options(capsys, tmp_path):
+    code, _, err = run(capsys, "validate", str(tmp_path / "missing.json"))
+    assert code == 2 and "cannot read" in err
+    code, _, err = run(capsys, "scenario", "show", "paper", "--format", "svg")
+    assert code == 2 and err.count("\n") == 1
+    code, _, err = run(capsys, "frobnicate")
+    assert code == 2
+
+
+def test_show_json_round_trips(capsys):
+    code, out, _ = run(capsys, "scenario", "show", "paper", "--format", "json")
+    assert code == 0
+    assert scenarios.Scenario.from_dict(json.loads(out)) == scenarios.load("paper")
+
+
+def test_show_ansi_and_png(capsys, tmp_path):
+    code, out, _ = run(capsys, "scenario", "show", "paper", "--format", "ansi")
+    assert code == 0 and "hospital" in out and "#" in out
+    png = tmp_path / "map.png"
+    code, _, _ = run(capsys, "scenario", "show", "paper", "--format", "png", "--out", str(png))
+    assert code == 0 and Image.open(png).size[0] > 100
+
+
+def test_show_unknown_scenario(capsys):
+    code, _, err = run(capsys, "scenario", "show", "atlantis")
+    assert code == 2 and "atlantis" in err
+
+
+def test_generate_writes_a_valid_scenario(capsys, tmp_path):
+    path = tmp_path / "g.json"
+    code, _, _ = run(capsys, "scenario", "generate", "12", "10", "--seed", "4", "--victims", "2", "--out", str(path))
+    assert code == 0
+    sc = scenarios.load_file(path)
+    assert (sc.rows, sc.cols, len(sc.victims)) == (12, 10, 2)
+    code, _, err = run(capsys, "scenario", "generate", "0", "10")
+    assert code == 2 and err.count("\n") == 1
+
+
+def test_demo_runs_the_paper_scenario(capsys, tmp_path):
+    code, out, _ = run(capsys, "demo", "--out", str(tmp_path))
+    assert code == 0
+    assert "heard informant_2" in out and "fact: hazard train station" in out
+    assert "deaf          24    +106          3     True" in out
+    assert "listening     26    +104          0     True" in out
+    assert Image.open(tmp_path / "listening.gif").n_frames >= 26
+
+
+def test_console_script_is_installed():
+    res = subprocess.run([sys.executable, "-m", "sar_pz.cli", "validate", "/nonexistent.json"],
+                         capture_output=True, text=True)
+    assert res.returncode == 2 and res.stderr.startswith("sar-pz: error:")
