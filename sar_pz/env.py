@@ -45,6 +45,7 @@ from sar_pz.world import EV_DITCH, EVENTS, N_ACTIONS, World, episode_end, transi
 CHARSET = string.printable
 _CHARSET_SET = frozenset(CHARSET)
 FACT_CATEGORIES = ("hazard", "victim", "poi")
+_SILENCE = ("", 0)
 INFORMANT_OBS_KEYS = ("hazards", "victims", "safe_places", "asked", "time", "position", "robot_positions")
 
 
@@ -87,6 +88,8 @@ class raw_env(AECEnv):
         for grids, seat in zip(self._knowledge, sc.informants):
             grids["position"] = np.array(seat.cell, np.int64)
             grids["position"].flags.writeable = False
+        self._nobody_asked = np.zeros(self.n_robots, np.int8)
+        self._nobody_asked.flags.writeable = False
         self.agents: list[str] = []
 
     # -- spaces -----------------------------------------------------------------------------
@@ -160,8 +163,8 @@ class raw_env(AECEnv):
         self.hazard_entries = [0] * self.n_robots
         self.events = ["move"] * self.n_robots
         self._queues: list[deque] = [deque() for _ in range(self.n_robots)]
-        self.heard: list[tuple[str, int]] = [("", 0)] * self.n_robots
-        self._asked = [np.zeros(self.n_robots, np.int8) for _ in range(self.n_informants)]
+        self.heard: list[tuple[str, int]] = [_SILENCE] * self.n_robots
+        self._asked = [[0] * self.n_robots for _ in range(self.n_informants)]
         self.spoken: list[str] = [""] * self.n_informants
         self.revealed: dict[str, set] = {c: set() for c in FACT_CATEGORIES}
         for i, agent in enumerate(self.robots):
@@ -187,7 +190,7 @@ class raw_env(AECEnv):
             "position": np.array(divmod(cell, w.cols), np.int64),
             "information": info,
             "victims_saved": saved,
-            "action_mask": w.action_mask(self.states[i], self.saved),
+            "action_mask": w.action_mask(self.states[i], self.saved).copy(),
             "utterance": text,
             "speaker": speaker,
         }
@@ -198,7 +201,7 @@ class raw_env(AECEnv):
     def informant_obs_item(self, j: int, key: str) -> Any:
         """One entry of informant `j`'s observation (scripts read them lazily)."""
         if key == "asked":
-            return self._asked[j].copy()
+            return np.array(self._asked[j], np.int8) if 1 in self._asked[j] else self._nobody_asked
         if key == "time":
             return np.array([min(self.cycle, self.max_cycles)], np.int64)
         if key == "robot_positions":
@@ -215,7 +218,7 @@ class raw_env(AECEnv):
             "event": self.events[i],
             "collisions": self.collisions[i],
             "hazard_entries": self.hazard_entries[i],
-            "action_mask": self.world.action_mask(self.states[i], self.saved),
+            "action_mask": self.world.action_mask(self.states[i], self.saved).copy(),
         }
 
     def step(self, action: Any) -> None:
@@ -252,9 +255,10 @@ class raw_env(AECEnv):
         self.infos[self.robots[i]] = self._robot_info(i)
 
     def _informant_step(self, j: int, action: Any) -> None:
-        text = _utterance(self.informant_agents[j], action)
+        text = "" if action == "" else _utterance(self.informant_agents[j], action)
         self.spoken[j] = text
-        self._asked[j][:] = 0
+        if 1 in self._asked[j]:
+            self._asked[j] = [0] * self.n_robots
         if text:
             for i in range(self.n_robots):
                 if self.alive[i]:
@@ -289,16 +293,18 @@ class raw_env(AECEnv):
         everyone still running at the step limit (robots also earn the timeout reward)."""
         self.cycle += 1
         for i, queue in enumerate(self._queues):
-            self.heard[i] = queue.popleft() if queue else ("", 0)
+            self.heard[i] = queue.popleft() if queue else _SILENCE
         t = self.world.lists
         everyone = self.saved == t.all_saved or not any(self.alive)
+        _, truncated = episode_end(t, 0, self.saved, self.cycle)
+        if not (everyone or truncated or self._ending):
+            return
         for agent in self.agents:
             if self.terminations[agent] or self.truncations[agent]:
                 continue
             if everyone or agent in self._ending:
                 self.terminations[agent] = True
                 continue
-            _, truncated = episode_end(t, 0, self.saved, self.cycle)
             if truncated:
                 self.truncations[agent] = True
                 if self._index[agent] < self.n_robots:

@@ -64,9 +64,7 @@ class SAREnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
-        if seed is None:
-            seed = int(self.np_random.integers(2**31))
-        self.multi.reset(seed=seed)
+        self.multi.reset(seed=seed, options=options)
         self._told = np.zeros((len(CHANNELS), self._cells), np.float32)
         self._done = False
         return self._observe()
@@ -99,8 +97,8 @@ class SAREnv(gym.Env):
         if self.language != "none":
             obs[self._head:] = self._told.reshape(-1)
         info = dict(env.infos["robot_0"])
-        info.update(utterance=text, speaker=speaker, facts=facts, state=s,
-                    ground_truth=self.multi.infos.get("robot_0", {}).get("ground_truth", []))
+        info.update(utterance=text, speaker=speaker, facts=[dict(f) for f in facts], state=s,
+                    ground_truth=list(self.multi._last_log))
         return obs, info
 
     def _apply(self, facts: list[dict]) -> None:

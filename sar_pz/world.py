@@ -116,6 +116,7 @@ class World:
         self.n_victims = len(scenario.victims)
         self.all_saved = (1 << self.n_victims) - 1
         self.tables = self._compile(scenario, scenario.rewards[reward])
+        self._masks: dict = {}
         self.lists = SimpleNamespace(**{k: (v.tolist() if isinstance(v, np.ndarray) else v)
                                         for k, v in vars(self.tables).items()})
 
@@ -132,11 +133,18 @@ class World:
         return [self.encode(r, c, 0) for r, c in self.scenario.starts]
 
     def action_mask(self, s: int, saved: int) -> np.ndarray:
-        """The int8 mask of the robot in state `s` when the victims in `saved` are saved."""
+        """The int8 mask of the robot in state `s` when the victims in `saved` are saved
+        (a shared read-only array: copy it before changing it)."""
         t = self.lists
-        mask = np.array(t.mask[s * N_ACTIONS:(s + 1) * N_ACTIONS], dtype=np.int8)
-        if t.mask_saved_victims and saved & t.victim_bit[s * N_ACTIONS + SAVE]:
-            mask[SAVE] = 0
+        blocked = bool(t.mask_saved_victims and saved & t.victim_bit[s * N_ACTIONS + SAVE])
+        key = (s, blocked) if t.mask_saved_victims else 0
+        mask = self._masks.get(key)
+        if mask is None:
+            mask = np.array(t.mask[s * N_ACTIONS:(s + 1) * N_ACTIONS], dtype=np.int8)
+            if blocked:
+                mask[SAVE] = 0
+            mask.flags.writeable = False
+            self._masks[key] = mask
         return mask
 
     # -- compilation ----------------------------------------------------------------------

@@ -29,7 +29,7 @@ GROUND_TRUTH_KEY = "ground_truth"
 def clean_utterance(text: Any) -> str:
     """Make a script's output a valid utterance: a string of printable characters (others
     become spaces), at most `MAX_UTTERANCE` long. ``None`` is silence."""
-    if text is None:
+    if text is None or text == "":
         return ""
     if not isinstance(text, str):
         text = str(text)
@@ -119,8 +119,16 @@ class ScriptedInformants(AECEnv):
 
     def reset(self, seed: int | None = None, options: dict | None = None) -> None:
         self.env.reset(seed=seed, options=options)
+        # Scripts are seeded from the episode seed; unseeded resets continue the sequence of the
+        # last seeded one (or of a random base), so runs repeat exactly.
+        if seed is not None or not hasattr(self, "_episode"):
+            self._seed_base = seed if seed is not None else int(self.env.np_random.integers(2**62))
+            self._episode = 0
+        else:
+            self._episode += 1
+        base = self._seed_base + self._episode * 104_729
         for j, script in enumerate(self.scripts):
-            script.reset(seed=None if seed is None else script_seed(seed, j))
+            script.reset(seed=script_seed(base, j))
         self.facts_by_utterance = {}
         self._log: list[dict] = []
         self._last_log: list[dict] = []
@@ -166,13 +174,15 @@ class ScriptedInformants(AECEnv):
         agent = env.informant_agents[j]
         script = self.scripts[j]
         text = clean_utterance(script.act(InformantView(env, j)))
-        said = [dict(f) for f in (script.said or [])] if text else []
+        if not text:
+            env.step(text) if env.agent_selection == agent else env._informant_step(j, text)
+            return
+        said = [dict(f) for f in (script.said or [])]
         cycle = env.cycle
         env.step(text) if env.agent_selection == agent else env._informant_step(j, text)
-        if text:
-            env.record_facts(j, said)
-            self.facts_by_utterance[(j + 1, text)] = said
-            self._log.append({"speaker": agent, "text": text, "facts": said, "cycle": cycle})
+        env.record_facts(j, said)
+        self.facts_by_utterance[(j + 1, text)] = said
+        self._log.append({"speaker": agent, "text": text, "facts": said, "cycle": cycle})
 
     def step_cycle(self, action: Any) -> float:
         """One whole cycle for a single-robot world, without the AEC bookkeeping: the robot acts,
