@@ -255,7 +255,7 @@ class raw_env(AECEnv):
         self.infos[self.robots[i]] = self._robot_info(i)
 
     def _informant_step(self, j: int, action: Any) -> None:
-        text = "" if action == "" else _utterance(self.informant_agents[j], action)
+        text = "" if isinstance(action, str) and not action else _utterance(self.informant_agents[j], action)
         self.spoken[j] = text
         if 1 in self._asked[j]:
             self._asked[j] = [0] * self.n_robots

@@ -222,10 +222,26 @@ class World:
             next_state=flat(nxt), event=flat(event), reward=flat(reward.astype(np.float64)),
             entered_hazard=flat(entered_hazard.astype(np.int64)), collision=flat(collision.astype(np.int64)),
             asked=flat(asked), victim_bit=flat(victim_bit), mask=flat(mask),
-            wrong_reward=float(rt.step + rt.wrong), timeout_reward=float(rt.timeout),
+            wrong_reward=np.full(event.size, float(rt.step + rt.wrong)), timeout_reward=float(rt.timeout),
             all_saved=self.all_saved, max_cycles=self.max_cycles,
             mask_saved_victims=sc.action_mask == "useful",
         )
+
+
+def stack_worlds(worlds: list[World]) -> tuple[SimpleNamespace, np.ndarray]:
+    """One table set for several reward modes of the same scenario, so a batch can mix them:
+    world `w`'s states are offset by ``w * n_states``. Returns (tables, offsets)."""
+    first = worlds[0]
+    if any(w.scenario != first.scenario or w.max_cycles != first.max_cycles for w in worlds):
+        raise ValueError("stack_worlds needs worlds of one scenario and one step limit")
+    offsets = np.arange(len(worlds)) * first.n_states
+    cat = lambda key: np.concatenate([getattr(w.tables, key) for w in worlds])  # noqa: E731
+    tables = SimpleNamespace(**vars(first.tables))
+    for key in ("event", "reward", "entered_hazard", "collision", "asked", "victim_bit", "mask", "wrong_reward"):
+        setattr(tables, key, cat(key))
+    tables.next_state = np.concatenate([w.tables.next_state + off for w, off in zip(worlds, offsets)])
+    tables.timeout_reward = np.array([w.tables.timeout_reward for w in worlds])
+    return tables, offsets
 
 
 def transition(t: Any, s: Any, a: Any, saved: Any) -> tuple[Any, Any, Any, Any, Any, Any, Any]:
@@ -241,7 +257,7 @@ def transition(t: Any, s: Any, a: Any, saved: Any) -> tuple[Any, Any, Any, Any, 
     ev = t.event[i]
     ev = ev + already * (EV_WRONG - ev)
     r = t.reward[i]
-    r = r + already * (t.wrong_reward - r)
+    r = r + already * (t.wrong_reward[i] - r)
     saved = saved | (vbit * (1 - already))
     return t.next_state[i], ev, r, saved, t.entered_hazard[i], t.collision[i], t.asked[i]
 

@@ -29,7 +29,7 @@ GROUND_TRUTH_KEY = "ground_truth"
 def clean_utterance(text: Any) -> str:
     """Make a script's output a valid utterance: a string of printable characters (others
     become spaces), at most `MAX_UTTERANCE` long. ``None`` is silence."""
-    if text is None or text == "":
+    if text is None or (isinstance(text, str) and not text):
         return ""
     if not isinstance(text, str):
         text = str(text)

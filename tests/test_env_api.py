@@ -382,7 +382,7 @@ def to_informant(env):
     assert env.agent_selection == "informant_0"
 
 
-@pytest.mark.parametrize("utterance", [5, None, b"hello", ["hi"]])
+@pytest.mark.parametrize("utterance", [5, None, b"hello", ["hi"], 3.5, np.array(5), np.array([1, 2]), np.array(["a", "b"])])
 def test_informant_non_string(paper_env, utterance):
     to_informant(paper_env)
     with pytest.raises(TypeError, match="informant_0"):
