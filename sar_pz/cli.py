@@ -45,6 +45,16 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench_paper(args: argparse.Namespace) -> int:
+    from benchmarks.paper import main_args
+
+    try:
+        main_args(args)
+    except (ValueError, scenarios.ScenarioError) as err:
+        raise UsageError(str(err)) from None
+    return 0
+
+
 # -- sar-pz scenario ... ---------------------------------------------------------------------
 
 def cmd_show(args: argparse.Namespace) -> int:
@@ -96,6 +106,10 @@ def _check_kinds(sc: scenarios.Scenario) -> None:
         if seat.kind not in known:
             raise scenarios.ScenarioError(f"informants[{j}].kind",
                                           f"unknown informant kind {seat.kind!r}; available: {', '.join(known)}")
+        try:  # the parameters: build the script as the env would
+            informants.create(seat.kind, **seat.params).attach(sc, j)
+        except (TypeError, ValueError) as err:
+            raise scenarios.ScenarioError(f"informants[{j}].params", " ".join(str(err).split())) from None
 
 
 def _emit(text: str, out: str | None) -> None:
@@ -134,6 +148,13 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--robots", type=int, default=1)
     gen.add_argument("--out", help="write to this file instead of standard output")
     gen.set_defaults(func=cmd_generate)
+
+    b = sub.add_parser("bench", help="benchmarks: the paper's experiment")
+    bsub = b.add_subparsers(dest="bench", required=True, parser_class=_Parser)
+    from benchmarks.paper import build_parser as paper_parser
+
+    bp = paper_parser(bsub.add_parser("paper", help="reproduce the paper's Table I and Fig. 2"))
+    bp.set_defaults(func=cmd_bench_paper)
 
     v = sub.add_parser("validate", help="check a scenario file (exit 0 valid, 2 not)")
     v.add_argument("path")

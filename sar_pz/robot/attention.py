@@ -1,0 +1,107 @@
+"""Attention space: turns the context (facts heard) into policy shaping of the Q-tables.
+
+The ``paper`` preset reproduces the paper exactly: once the verbal input is grounded, for every
+hazard cell each move into it from a neighbouring cell gets Q = -100, for every point of interest
+Q = +2, and ``save`` at a victim's cell Q = +100, in the states where every information type is
+held (the paper's (row, col, X, Y, Z)). The values, the combination (set or add), the states
+shaped and confidence weighting are parameters.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterable
+
+import numpy as np
+
+from sar_pz.robot.context import Context
+from sar_pz.world import MOVE_DELTAS, SAVE, World
+
+
+@dataclass(frozen=True)
+class AttentionSpace:
+    """How facts shape Q: ``hazard_move``, ``poi_move``, ``victim_save`` values; ``combine``
+    "set" (overwrite, the paper) or "add"; ``held`` "all" (only states holding every type, the
+    paper) or "any"; ``use_confidence`` scales values by the fact's confidence;
+    ``victim_is_poi`` also shapes moves into a victim's cell as a point of interest (the paper
+    counts the hospital, the victim's place, among its five points of interest)."""
+
+    hazard_move: float = -100.0
+    poi_move: float = 2.0
+    victim_save: float = 100.0
+    combine: str = "set"
+    held: str = "all"
+    use_confidence: bool = False
+    min_confidence: float = 0.0
+    victim_is_poi: bool = True
+
+    def __post_init__(self) -> None:
+        if self.combine not in ("set", "add"):
+            raise ValueError("combine must be 'set' or 'add'")
+        if self.held not in ("all", "any"):
+            raise ValueError("held must be 'all' or 'any'")
+
+    @classmethod
+    def preset(cls, name: str = "paper", **overrides) -> "AttentionSpace":
+        """A named preset (``paper``), with optional overrides."""
+        if name != "paper":
+            raise ValueError(f"unknown attention preset {name!r} (known: paper)")
+        return cls(**overrides)
+
+    def entries(self, world: World, context: Context | Iterable[dict]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The shaping as arrays (learner state, action, value); learner states are
+        ``saved_mask * world.n_states + world state``."""
+        facts = _facts(context)
+        sc = world.scenario
+        ditches = sc.ditches
+        K = world.n_held - 1
+        helds = [K] if self.held == "all" else list(range(world.n_held))
+        masks = range(1 << world.n_victims)
+        victims = {tuple(v): i for i, v in enumerate(sc.victims)}
+        out: dict[tuple[int, int], float] = {}
+        for cell, category, confidence in facts:
+            if confidence < self.min_confidence:
+                continue
+            weight = confidence if self.use_confidence else 1.0
+            if category == "victim" and self.victim_is_poi:
+                category_moves = "poi"
+            else:
+                category_moves = category
+            if category_moves in ("hazard", "poi"):
+                value = (self.hazard_move if category_moves == "hazard" else self.poi_move) * weight
+                r, c = cell
+                for a, (dr, dc) in enumerate(MOVE_DELTAS):
+                    nr, nc = r - dr, c - dc  # the neighbour from which action `a` enters `cell`
+                    if 0 <= nr < world.rows and 0 <= nc < world.cols and (nr, nc) not in ditches:
+                        for k in helds:
+                            for m in masks:
+                                out[(m * world.n_states + world.encode(nr, nc, k), a)] = value
+            if category == "victim" and cell in victims:
+                bit = 1 << victims[cell]
+                for k in helds:
+                    for m in masks:
+                        if not m & bit:
+                            out[(m * world.n_states + world.encode(*cell, k), SAVE)] = self.victim_save * weight
+        if not out:
+            return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
+        keys = np.array(list(out.keys()), np.int64)
+        return keys[:, 0], keys[:, 1], np.array(list(out.values()), np.float64)
+
+    def apply(self, q: np.ndarray, entries: tuple[np.ndarray, np.ndarray, np.ndarray], runs: np.ndarray | None = None) -> None:
+        """Shape Q-tables `q` (runs, states, actions) in place, for the runs selected by `runs`."""
+        xs, acts, values = entries
+        if xs.size == 0:
+            return
+        idx = np.arange(q.shape[0]) if runs is None else np.flatnonzero(runs)
+        if idx.size == 0:
+            return
+        if self.combine == "set":
+            q[idx[:, None], xs[None, :], acts[None, :]] = values[None, :]
+        else:
+            q[idx[:, None], xs[None, :], acts[None, :]] += values[None, :]
+
+
+def _facts(context: Context | Iterable[dict]) -> list[tuple[tuple[int, int], str, float]]:
+    if isinstance(context, Context):
+        return [(h.cell, h.category, h.confidence) for h in context.entries.values()]
+    return [((int(f["cell"][0]), int(f["cell"][1])), f["category"], float(f.get("confidence", 1.0))) for f in context]

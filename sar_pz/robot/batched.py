@@ -1,0 +1,194 @@
+"""The batched trainer: many independent runs (arms, reward modes, seeds) stepped at once.
+
+It steps the world with `sar_pz.world.transition` on the compiled NumPy tables, the same
+function the PettingZoo env uses on Python lists, so there is one copy of the dynamics. Each run
+is asynchronous: it resets when its own episode ends, until every run has done its episodes.
+
+Language enters exactly as in the env: when a run asks an informant, the facts that informant's
+utterance grounds to (computed once by `heard_facts`, through the informant script and the
+extractor) reach the run before its next decision; attention arms then shape their Q-tables and
+act greedily for the rest of the episode.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from sar_pz.robot.attention import AttentionSpace
+from sar_pz.robot.learner import ARMS, Hyperparameters, TabularLearner
+from sar_pz.scenarios import Scenario
+from sar_pz.world import World, episode_end, stack_worlds, transition
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One training run: which arm, which reward mode."""
+
+    arm: str
+    reward: str
+
+
+@dataclass
+class BatchResult:
+    """Learning curves (runs x episodes), greedy-episode metrics per run, and the learner."""
+
+    specs: list[RunSpec]
+    curves: np.ndarray
+    greedy_steps: np.ndarray
+    greedy_collisions: np.ndarray
+    greedy_success: np.ndarray
+    greedy_return: np.ndarray
+    learner: TabularLearner = field(repr=False)
+    copies: dict[str, int] = field(default_factory=dict)
+
+
+def heard_facts(scenario: Scenario, language: str = "oracle", extractor: Any = None, seed: int = 0) -> list[list[dict]]:
+    """For every informant seat: the facts a robot grounds from its answer when asked.
+
+    The seat's script is asked once (seeded); ``oracle`` takes its `said`, otherwise `extractor`
+    (an `sar_pz.language.Extractor`) grounds the text; ``none`` hears nothing.
+    """
+    from sar_pz.env import raw_env
+    from sar_pz.wrappers import InformantView, build_scripts, clean_utterance, script_seed
+
+    if language == "none":
+        return [[] for _ in scenario.informants]
+    env = raw_env(scenario=scenario)
+    env.reset(seed=seed)
+    out = []
+    for j, script in enumerate(build_scripts(env)):
+        script.reset(seed=script_seed(seed, j))
+        env._asked[j] = [1] * env.n_robots
+        text = clean_utterance(script.act(InformantView(env, j)))
+        if not text:
+            out.append([])
+        elif language == "oracle" or extractor is None:
+            from sar_pz.language import load_knowledge, oracle_facts
+
+            out.append(oracle_facts(script.said or [], load_knowledge(scenario)))
+        else:
+            out.append(extractor.extract(text))
+    return out
+
+
+def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparameters | None = None,
+                  seed: int = 0, facts: list[list[dict]] | None = None, attention: AttentionSpace | None = None,
+                  progress: Callable[[int], None] | None = None) -> BatchResult:
+    """Train every run of `specs` (one seed stream) and evaluate its greedy policy."""
+    hp = hp or Hyperparameters()
+    if scenario.n_robots != 1:
+        raise ValueError("the batched trainer drives one robot per run")
+    modes = sorted({s.reward for s in specs})
+    worlds = [World(scenario, m) for m in modes]
+    tables, offsets = stack_worlds(worlds)
+    copy_of = np.array([modes.index(s.reward) for s in specs])
+    rng = np.random.default_rng(seed)
+    runs = len(specs)
+    learner = TabularLearner(worlds[0], [ARMS[s.arm] for s in specs], runs, hp, rng, copies=len(modes))
+    attention = attention or AttentionSpace.preset("paper")
+    facts = facts if facts is not None else heard_facts(scenario)
+    # Attention entries per (informant, reward copy), in learner-state coordinates.
+    shaping = {}
+    for j, fs in enumerate(facts):
+        if fs:
+            xs, acts, vals = attention.entries(worlds[0], fs)
+            for c in range(len(modes)):
+                shaping[(j, c)] = (learner.lift(xs, c), acts, vals)
+    speaking = [j for j, fs in enumerate(facts) if fs]
+
+    start = worlds[0].start_states()[0] + offsets[copy_of]
+    block = learner.block
+    timeout = tables.timeout_reward[copy_of]
+    s = start.copy()
+    m = np.zeros(runs, np.int64)
+    t = np.zeros(runs, np.int64)
+    ep = np.zeros(runs, np.int64)
+    ret = np.zeros(runs)
+    heard = np.zeros(runs, bool)
+    shaped = np.zeros((runs, len(facts)), bool)
+    curves = np.zeros((runs, hp.episodes))
+    done_episodes = 0
+    active = np.ones(runs, bool)
+    while True:
+        x = m * block + s
+        a, opts = learner.choose(x, greedy_only=heard & learner.att)
+        s2, ev, r, m2, _, _, asked = transition(tables, s, a, m)
+        t += 1
+        terminated, truncated = episode_end(tables, ev, m2, t)
+        r = r + truncated * timeout
+        learner.learn(x, a, r, m2 * block + s2, terminated, active, opts)
+        ret += r
+        if speaking and asked.any():
+            for j in speaking:
+                hit = active & (asked == j + 1)
+                if hit.any():
+                    heard |= hit
+                    new = hit & ~shaped[:, j] & learner.att
+                    for c in range(len(modes)):
+                        sel = new & (copy_of == c)
+                        if sel.any():
+                            attention.apply(learner.q, shaping[(j, c)], sel)
+                    shaped[:, j] |= hit
+        done = (terminated | truncated) & active
+        if done.any():
+            idx = np.flatnonzero(done)
+            curves[idx, ep[idx]] = ret[idx]
+            learner.end_episodes(done, heard)
+            ep += done
+            active = ep < hp.episodes
+            if not active.any():
+                break
+            s = np.where(done, start, s2)
+            m = np.where(done, 0, m2)
+            t = np.where(done, 0, t)
+            ret = np.where(done, 0.0, ret)
+            heard &= ~done
+            if progress is not None:
+                finished = int(ep.sum())
+                progress(finished - done_episodes)
+                done_episodes = finished
+        else:
+            s, m = s2, m2
+
+    steps, collisions, success, greedy_ret = _evaluate(learner, tables, start, timeout, shaping, speaking,
+                                                        shaped, copy_of, len(modes), attention)
+    return BatchResult(list(specs), curves, steps, collisions, success, greedy_ret, learner,
+                       {mode: i for i, mode in enumerate(modes)})
+
+
+def _evaluate(learner, tables, start, timeout, shaping, speaking, shaped, copy_of, n_copies, attention):
+    """One greedy episode per run (attention arms still shape on first hearing)."""
+    runs = learner.runs
+    block = learner.block
+    s, m = start.copy(), np.zeros(runs, np.int64)
+    t = np.zeros(runs, np.int64)
+    alive = np.ones(runs, bool)
+    steps = np.zeros(runs, np.int64)
+    collisions = np.zeros(runs, np.int64)
+    success = np.zeros(runs, bool)
+    total = np.zeros(runs)
+    shaped = shaped.copy()
+    while alive.any():
+        a = learner.greedy(m * block + s)
+        s2, ev, r, m2, _, col, asked = transition(tables, s, a, m)
+        t += 1
+        terminated, truncated = episode_end(tables, ev, m2, t)
+        r = r + truncated * timeout
+        steps += alive
+        collisions += np.where(alive, col, 0)
+        total += np.where(alive, r, 0.0)
+        for j in speaking:
+            new = alive & (asked == j + 1) & ~shaped[:, j] & learner.att
+            for c in range(n_copies):
+                sel = new & (copy_of == c)
+                if sel.any():
+                    attention.apply(learner.q, shaping[(j, c)], sel)
+            shaped[:, j] |= alive & (asked == j + 1)
+        finished = alive & (terminated | truncated)
+        success |= finished & terminated & (m2 == tables.all_saved)
+        alive &= ~finished
+        s, m = np.where(alive, s2, s), np.where(alive, m2, m)
+    return steps, collisions, success, total

@@ -1,0 +1,208 @@
+"""Tabular Q-learners, vectorised over independent runs (one Q-table per run).
+
+Arms (the paper's four, and a learned manager):
+
+=============  ============  =========  ==========================================
+arm            hierarchical  attention  manager
+=============  ============  =========  ==========================================
+``flat``       no            no         one Q-table over all 14 actions
+``flat-att``   no            yes
+``hrl``        yes           no         rule-based (the paper's switching)
+``hrl-att``    yes           yes        rule-based
+``hrl-smdp``   yes           no         learned, SMDP Q-learning over the 3 options
+``hrl-smdp-att`` yes         yes        learned
+=============  ============  =========  ==========================================
+
+Workers are one Q-learner per option over its slice of primitive actions (kept as slices of one
+(runs, states, 14) array; a worker bootstraps from its own slice, as in the paper's code).
+Exploration follows the paper: epsilon starts at 1.0 and falls by ``decay_rate / episodes`` per
+episode while above 0.1, then stays at 0.01; an attention arm acts greedily for the rest of an
+episode once it has heard the verbal input, and after such an episode epsilon is 0.01.
+The same learner drives the batched trainer (many runs at once) and the env trainer (one run
+through the PettingZoo env).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from sar_pz.robot.manager import COLLECT, EXPLORE, OPERATE, OPTION_ACTIONS, OPTION_MASK, option_ends, rule_options
+from sar_pz.world import N_ACTIONS, World
+
+
+@dataclass(frozen=True)
+class Hyperparameters:
+    """Learning settings; the defaults are the paper's."""
+
+    episodes: int = 1500
+    alpha: float = 0.1
+    gamma: float = 0.98
+    epsilon_start: float = 1.0
+    epsilon_floor: float = 0.1
+    epsilon_min: float = 0.01
+    decay_rate: float = 2.0
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class Arm:
+    """One kind of learner."""
+
+    name: str
+    hierarchical: bool
+    attention: bool
+    manager: str = "rule"  # "rule" or "smdp"
+
+
+ARMS = {a.name: a for a in (
+    Arm("flat", False, False), Arm("flat-att", False, True),
+    Arm("hrl", True, False), Arm("hrl-att", True, True),
+    Arm("hrl-smdp", True, False, "smdp"), Arm("hrl-smdp-att", True, True, "smdp"),
+)}
+
+
+# Row o + 1: 0 for the actions of option o, -inf for the others; row 0 (flat): all allowed.
+_PENALTY = np.vstack([np.zeros(N_ACTIONS), np.where(OPTION_MASK, 0.0, -np.inf)])
+
+
+def epsilon_schedule(hp: Hyperparameters) -> np.ndarray:
+    """Epsilon at the start of every episode, for a learner that never hears the verbal input."""
+    eps = np.empty(hp.episodes)
+    e = hp.epsilon_start
+    for i in range(hp.episodes):
+        eps[i] = e
+        e = e - hp.decay_rate / hp.episodes if e > hp.epsilon_floor else hp.epsilon_min
+    return eps
+
+
+class TabularLearner:
+    """`runs` independent learners on one world; each run has its own arm (`arms`: one arm for
+    all, or a list with one per run). With ``copies=W`` the learner states cover W stacked
+    reward modes of the world (see `sar_pz.world.stack_worlds`)."""
+
+    def __init__(self, world: World, arms: Arm | str | list, runs: int, hp: Hyperparameters | None = None,
+                 rng: np.random.Generator | None = None, copies: int = 1) -> None:
+        self.world = world
+        if isinstance(arms, (str, Arm)):
+            arms = [arms] * runs
+        self.arms = [ARMS[a] if isinstance(a, str) else a for a in arms]
+        if len(self.arms) != runs:
+            raise ValueError(f"{len(self.arms)} arms for {runs} runs")
+        self.hp = hp or Hyperparameters()
+        self.runs = runs
+        self.rng = rng if rng is not None else np.random.default_rng()
+        self.copies = copies
+        self.n_masks = 1 << world.n_victims
+        self.block = copies * world.n_states  # learner state = mask * block + stacked world state
+        self.n_states = self.n_masks * self.block
+        self.q = np.zeros((runs, self.n_states, N_ACTIONS))
+        self.epsilon = np.full(runs, self.hp.epsilon_start)
+        self.hier = np.array([a.hierarchical for a in self.arms])
+        self.att = np.array([a.attention for a in self.arms])
+        self.smdp = np.array([a.manager == "smdp" for a in self.arms])
+        self.options = self._tile(rule_options(world))
+        self._rows = np.arange(runs)
+        self._lo = np.array([a for a, _ in OPTION_ACTIONS])
+        self._width = np.array([b - a for a, b in OPTION_ACTIONS])
+        self.option = np.full(runs, -1)  # the learned manager's running option (-1: choose anew)
+        self._any_smdp = bool(self.smdp.any())
+        self._any_hier = bool(self.hier.any())
+        self._flat_index = self._rows * self.n_states  # row offsets into q viewed as (runs * states, 14)
+        if self._any_smdp:
+            self.q_manager = np.zeros((runs, self.n_states, 3))
+            self._ends = np.stack([self._tile(e) for e in option_ends(self.world).T], axis=1)
+            self._opt_start = np.zeros(runs, np.int64)
+            self._opt_return = np.zeros(runs)
+            self._opt_discount = np.ones(runs)
+
+    def _tile(self, per_state: np.ndarray) -> np.ndarray:
+        """A table over (mask, world state) repeated for the stacked copies."""
+        by_mask = per_state.reshape(self.n_masks, self.world.n_states)
+        return np.tile(by_mask, (1, self.copies)).reshape(-1)
+
+    def lift(self, x: np.ndarray, copy: int) -> np.ndarray:
+        """Learner states of a single world (``mask * n_states + s``) in stacked copy `copy`."""
+        mask, s = np.divmod(np.asarray(x), self.world.n_states)
+        return mask * self.block + copy * self.world.n_states + s
+
+    # -- acting --------------------------------------------------------------------------
+    def current_options(self, x: np.ndarray) -> np.ndarray:
+        """The option each run is in (-1 for flat runs)."""
+        options = np.where(self.hier, self.options[x], -1) if self._any_hier else np.full(self.runs, -1)
+        if self._any_smdp:
+            need = self.smdp & (self.option < 0)
+            if need.any():
+                greedy = self.q_manager[self._rows, x].argmax(axis=1)
+                explore = self.rng.random(self.runs) < self.epsilon
+                chosen = np.where(explore, self.rng.integers(0, 3, self.runs), greedy)
+                self.option = np.where(need, chosen, self.option)
+                self._opt_start = np.where(need, x, self._opt_start)
+                self._opt_return = np.where(need, 0.0, self._opt_return)
+                self._opt_discount = np.where(need, 1.0, self._opt_discount)
+            options = np.where(self.smdp, self.option, options)
+        return options
+
+    def allowed(self, options: np.ndarray) -> np.ndarray:
+        """(runs, 14) bool: the primitive actions each run's current worker chooses among."""
+        return _PENALTY[options + 1] == 0
+
+    def choose(self, x: np.ndarray, greedy_only: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Epsilon-greedy actions for learner states `x`; runs in `greedy_only` act greedily.
+        Returns (actions, options)."""
+        options = self.current_options(x)
+        q_rows = self.q.reshape(-1, N_ACTIONS)[self._flat_index + x]
+        greedy = (q_rows + _PENALTY[options + 1]).argmax(axis=1) if self._any_hier else q_rows.argmax(axis=1)
+        eps = self.epsilon if greedy_only is None else np.where(greedy_only, 0.0, self.epsilon)
+        explore = self.rng.random(self.runs) < eps
+        u = self.rng.random(self.runs)
+        opt = np.maximum(options, 0)
+        lo = np.where(options >= 0, self._lo[opt], 0)
+        width = np.where(options >= 0, self._width[opt], N_ACTIONS)
+        random_a = lo + (u * width).astype(np.int64)
+        return np.where(explore, random_a, greedy), options
+
+    def greedy(self, x: np.ndarray, heard: np.ndarray | None = None) -> np.ndarray:
+        """Greedy actions (no exploration), for evaluation."""
+        return self.choose(x, greedy_only=np.ones(self.runs, bool))[0]
+
+    # -- learning ------------------------------------------------------------------------
+    def learn(self, x, a, r, x2, terminated, active, options) -> None:
+        """One Q-learning update per active run; workers bootstrap from their own slice."""
+        q_next = self.q.reshape(-1, N_ACTIONS)[self._flat_index + x2]
+        q2 = (q_next + _PENALTY[options + 1]).max(axis=1) if self._any_hier else q_next.max(axis=1)
+        target = r + self.hp.gamma * np.where(terminated, 0.0, q2)
+        flat = self.q.reshape(-1)
+        i = (self._flat_index + x) * N_ACTIONS + a
+        old = flat[i]
+        flat[i] = np.where(active, old + self.hp.alpha * (target - old), old)
+        if self._any_smdp:
+            self._learn_manager(r, x2, terminated, active & self.smdp)
+
+    def _learn_manager(self, r, x2, terminated, active) -> None:
+        self._opt_return = self._opt_return + self._opt_discount * r
+        self._opt_discount = self._opt_discount * self.hp.gamma
+        opt = np.maximum(self.option, 0)
+        ends = (self._ends[x2, opt] | terminated) & active & (self.option >= 0)
+        if ends.any():
+            rows = self._rows
+            future = np.where(terminated, 0.0, self.q_manager[rows, x2].max(axis=1))
+            target = self._opt_return + self._opt_discount * future
+            old = self.q_manager[rows, self._opt_start, opt]
+            self.q_manager[rows, self._opt_start, opt] = np.where(ends, old + self.hp.alpha * (target - old), old)
+            self.option = np.where(ends, -1, self.option)
+
+    def end_episodes(self, done: np.ndarray, heard: np.ndarray) -> None:
+        """Advance epsilon for the runs whose episode ended (`done`); `heard`: runs that heard
+        the verbal input during it (attention arms then keep epsilon at its minimum)."""
+        hp = self.hp
+        decayed = np.where(self.epsilon > hp.epsilon_floor, self.epsilon - hp.decay_rate / hp.episodes, hp.epsilon_min)
+        decayed = np.where(self.att & heard, hp.epsilon_min, decayed)
+        self.epsilon = np.where(done, decayed, self.epsilon)
+        self.option = np.where(done, -1, self.option)
+
+
+__all__ = ["ARMS", "Arm", "COLLECT", "EXPLORE", "Hyperparameters", "OPERATE", "TabularLearner", "epsilon_schedule"]
