@@ -1,19 +1,31 @@
 """Informant scripts: civilians who speak to the SAR robot, and the plug-in point for new ones.
 
 >>> import informants
->>> sorted(informants.available())[:2]
-['silent', 'witness']
->>> w = informants.create("witness")
+>>> sorted(informants.available())[:4]
+['human', 'late', 'liar', 'llm']
+>>> w = informants.create("witness", verbatim=False, proactive_radius=2)
+
+Built-in kinds, one module each: `witness` (truthful), `unreliable` (wrong with probability
+``p_wrong``), `liar` (systematically misleading), `late` (answers after ``k`` questions or from
+cycle ``t``), `silent`, `replay` (a transcript file), `human` (a callback or standard input) and
+`llm` (an Ollama model). Shared wording lives in `informants.phrasing`.
 
 Write your own by subclassing `Informant` and decorating it with ``@informants.register("name")``,
 or publish it from another distribution under the entry-point group ``sar_pz.informants``.
 """
 
-from informants.base import MAX_UTTERANCE, Fact, Informant
+from informants.base import CATEGORIES, MAX_UTTERANCE, Fact, Informant, InformantError
 from informants.registry import ENTRY_POINT_GROUP, available, create, lookup, register
 
-# Built-in kinds register themselves on import.
+# Built-in kinds register themselves on import (none of them imports a heavy library).
 from informants import silent as _silent  # noqa: E402,F401
 from informants import witness as _witness  # noqa: E402,F401
+from informants import unreliable as _unreliable  # noqa: E402,F401
+from informants import liar as _liar  # noqa: E402,F401
+from informants import late as _late  # noqa: E402,F401
+from informants import replay as _replay  # noqa: E402,F401
+from informants import human as _human  # noqa: E402,F401
+from informants import llm as _llm  # noqa: E402,F401
 
-__all__ = ["ENTRY_POINT_GROUP", "MAX_UTTERANCE", "Fact", "Informant", "available", "create", "lookup", "register"]
+__all__ = ["CATEGORIES", "ENTRY_POINT_GROUP", "MAX_UTTERANCE", "Fact", "Informant", "InformantError", "available",
+           "create", "lookup", "register"]

@@ -9,6 +9,13 @@ import numpy as np
 MAX_UTTERANCE = 2048
 """The longest utterance (characters) an informant may emit; the Text spaces use it."""
 Fact = dict  # {"location": str | None, "cell": [row, col], "category": "hazard"|"victim"|"poi"|"clear"}
+CATEGORIES = ("hazard", "victim", "poi", "clear")
+"""Fact categories: a hazard, a victim, a safe place or route (``poi``), and ``clear`` (a
+retraction: no hazard and nobody left on that cell)."""
+
+
+class InformantError(RuntimeError):
+    """An informant cannot produce its utterance (e.g. its language model cannot be reached)."""
 
 
 class Informant:
@@ -63,3 +70,57 @@ class Informant:
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(seat={self.seat_index})"
+
+
+# -- parameter checks shared by the built-in kinds (each raises a one-line ValueError) ---------
+
+def check_probability(name: str, value: Any) -> float:
+    """`value` as a float in [0, 1]."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or not 0 <= float(value) <= 1:
+        raise ValueError(f"{name} must be a number in [0, 1], got {value!r}")
+    return float(value)
+
+
+def check_int(name: str, value: Any, low: int = 0, allow_none: bool = False) -> int | None:
+    """`value` as an int >= `low` (or None when allowed)."""
+    if value is None and allow_none:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+        extra = " or null" if allow_none else ""
+        raise ValueError(f"{name} must be an integer >= {low}{extra}, got {value!r}")
+    return int(value)
+
+
+def check_bool(name: str, value: Any) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be true or false, got {value!r}")
+    return bool(value)
+
+
+def check_choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {', '.join(map(repr, choices))}, got {value!r}")
+    return value
+
+
+def check_number(name: str, value: Any, low: float = 0.0, strict: bool = True) -> float:
+    """`value` as a finite float > `low` (>= when not `strict`)."""
+    ok = not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating)) \
+        and np.isfinite(value) and (value > low if strict else value >= low)
+    if not ok:
+        raise ValueError(f"{name} must be a number {'>' if strict else '>='} {low:g}, got {value!r}")
+    return float(value)
+
+
+def asked_robots(observation: Mapping[str, Any]) -> list[int]:
+    """Indices of the robots that asked this cycle."""
+    return [int(i) for i in np.flatnonzero(np.asarray(observation["asked"]))]
+
+
+def now(observation: Mapping[str, Any]) -> int:
+    """The cycle the observation was made at (0 when the observation has no ``time``)."""
+    try:
+        return int(np.asarray(observation["time"]).reshape(-1)[0])
+    except (KeyError, IndexError):
+        return 0

@@ -64,3 +64,5 @@ def create(name: str, **params: Any) -> Informant:
         return cls(**params)
     except TypeError as err:
         raise TypeError(f"informant kind {name!r}: bad parameters {params}: {err}") from None
+    except ValueError as err:
+        raise ValueError(f"informant kind {name!r}: {err}") from None

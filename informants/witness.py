@@ -1,30 +1,172 @@
-"""`witness`: a truthful informant that tells everything it knows when a robot asks."""
+"""`witness`: a truthful informant that tells everything it knows when a robot asks.
+
+Parameters (all optional)
+
+* ``verbatim`` (default ``True``): a fact with a ``report`` in the scenario is spoken exactly as
+  that report, without fillers or hedges (so the paper's Z informant says the paper's text). With
+  ``False`` every fact is phrased from the templates of `informants.phrasing`.
+* ``proactive_radius`` (default ``None``): when a robot comes within this Manhattan distance of
+  the informant and it has not yet told that robot anything this episode, it calls out unasked
+  ("Hey, over here! ..."). A robot counts as told once it has asked, or been called out to.
+* ``references``: which kinds of place reference it may use, a subset of
+  ``["name", "alias", "coords", "direction"]`` (default all); coordinates are the fallback.
+* ``fillers``, ``hedges``, ``connectors``: the probability of a filler ("Uh,"), a hedge ("I
+  think") and a connector ("Also,") on each phrased sentence (defaults 0.25, 0.2, 0.3).
+* ``shuffle`` (default ``False``): tell the facts in a random order instead of the seat's order.
+
+What it says: when asked (by any robot), every fact of its seat's knowledge, one sentence each,
+joined by single spaces, cut before the sentence that would pass `MAX_UTTERANCE`. Without a seat
+(`attach` not called) it tells what its observation's grids show, by coordinates. `said` lists
+the facts in the order spoken; ``location`` is the landmark's name only when the sentence names
+that landmark (see `informants.phrasing`). `sentences` keeps the last utterance's `Sentence`s.
+"""
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from dataclasses import dataclass
+from typing import Any, Iterable, Mapping, Sequence
 
-from informants.base import MAX_UTTERANCE, Informant
-from informants.phrasing import phrase
+import numpy as np
+
+from informants import phrasing
+from informants.base import (
+    MAX_UTTERANCE,
+    Informant,
+    asked_robots,
+    check_bool,
+    check_int,
+    check_probability,
+)
 from informants.registry import register
+
+Cell = tuple[int, int]
+
+
+@dataclass(frozen=True)
+class Claim:
+    """Something an informant is about to say: `category` at `cell`. `report` is the
+    scenario's wording (only for a true fact, unchanged); `location` its landmark, if known."""
+
+    category: str
+    cell: Cell
+    report: str | None = None
+    location: str | None = None
+
+    def as_fact(self) -> dict[str, Any]:
+        return {"location": self.location, "cell": list(self.cell), "category": self.category}
+
+
+def _references(value: Any) -> tuple[str, ...] | None:
+    if value is None:
+        return None
+    if isinstance(value, str) or not isinstance(value, (list, tuple)) or not value:
+        raise ValueError(f"references must be a non-empty list drawn from {list(phrasing.REFERENCE_KINDS)}, got {value!r}")
+    for v in value:
+        if v not in phrasing.REFERENCE_KINDS:
+            raise ValueError(f"references: unknown kind {v!r}; kinds are {', '.join(phrasing.REFERENCE_KINDS)}")
+    return tuple(value)
 
 
 @register("witness")
 class Witness(Informant):
-    """Answers each question with every fact of its seat's knowledge, in order, one sentence a
-    fact (the fact's own ``report`` wording when the scenario gives one). Silent when not asked."""
+    """Truthful: tells every fact it knows when asked (see the module docstring)."""
 
+    def __init__(self, verbatim: bool = True, proactive_radius: int | None = None,
+                 references: Sequence[str] | None = None, fillers: float = 0.25, hedges: float = 0.2,
+                 connectors: float = 0.3, shuffle: bool = False) -> None:
+        super().__init__()
+        self.verbatim = check_bool("verbatim", verbatim)
+        self.proactive_radius = check_int("proactive_radius", proactive_radius, 0, allow_none=True)
+        self.references = _references(references)
+        self.fillers = check_probability("fillers", fillers)
+        self.hedges = check_probability("hedges", hedges)
+        self.connectors = check_probability("connectors", connectors)
+        self.shuffle = check_bool("shuffle", shuffle)
+        self.sentences: list[phrasing.Sentence] = []
+        self._told: set[int] = set()
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        self.sentences = []
+        self._told = set()
+
+    # -- when to speak --------------------------------------------------------------------
     def act(self, observation: Mapping[str, Any]) -> str:
-        self.said = []
-        if not observation["asked"].any() or self.seat is None:
+        self.said, self.sentences = [], []
+        reason = self.reason_to_speak(observation)
+        if reason is None:
             return ""
-        sentences: list[str] = []
+        return self.compose(self.claims(observation), attention=reason == "proactive")
+
+    def reason_to_speak(self, observation: Mapping[str, Any]) -> str | None:
+        """``"asked"``, ``"proactive"`` or None (stay silent). Marks the robots told."""
+        asked = asked_robots(observation)
+        if asked:
+            self._told.update(asked)
+            return "asked"
+        near = self.robots_near(observation)
+        if near:
+            self._told.update(near)
+            return "proactive"
+        return None
+
+    def robots_near(self, observation: Mapping[str, Any]) -> list[int]:
+        """Robots within `proactive_radius` that it has not told yet (none without a radius)."""
+        if self.proactive_radius is None:
+            return []
+        here = np.asarray(observation["position"]).reshape(2)
+        robots = np.asarray(observation["robot_positions"]).reshape(-1, 2)
+        dist = np.abs(robots - here).sum(axis=1)
+        return [i for i in range(len(robots)) if dist[i] <= self.proactive_radius and i not in self._told]
+
+    # -- what to say ----------------------------------------------------------------------
+    def knowledge(self, observation: Mapping[str, Any]) -> list[Claim]:
+        """What the informant knows, as true claims: the seat's facts in order, or (without a
+        seat) the observation's grids in row-major order, hazards, victims, safe places."""
+        if self.seat is not None:
+            return [Claim(k.category, tuple(k.cell), k.report, k.location) for k in self.seat.knows]
+        out = []
+        for key, category in (("hazards", "hazard"), ("victims", "victim"), ("safe_places", "poi")):
+            grid = observation.get(key) if hasattr(observation, "get") else None
+            if grid is None:
+                continue
+            for r, c in np.argwhere(np.asarray(grid) > 0):
+                out.append(Claim(category, (int(r), int(c))))
+        return out
+
+    def claims(self, observation: Mapping[str, Any]) -> list[Claim]:
+        """What it will say this time; a witness says what it knows. Subclasses distort it."""
+        return self.knowledge(observation)
+
+    def compose(self, claims: Iterable[Claim], attention: bool = False) -> str:
+        """The utterance for `claims`; sets `said` and `sentences`."""
+        claims = list(claims)
+        if self.shuffle and len(claims) > 1:
+            claims = [claims[i] for i in self.np_random.permutation(len(claims))]
+        parts: list[str] = []
         length = -1
-        for fact in self.seat.knows:
-            sentence = phrase(self.scenario, fact, self.np_random)
-            if length + 1 + len(sentence) > MAX_UTTERANCE:
+        if attention:
+            opener = phrasing._choice(self.np_random, phrasing.ATTENTION)
+            parts.append(opener)
+            length = len(opener)
+        for claim in claims:
+            s = self.say(claim, first=not self.sentences)
+            if length + 1 + len(s.text) > MAX_UTTERANCE:
                 break
-            sentences.append(sentence)
-            length += 1 + len(sentence)
-            self.said.append(fact.as_fact())
-        return " ".join(sentences)
+            parts.append(s.text)
+            length += 1 + len(s.text)
+            self.sentences.append(s)
+            self.said.append(dict(s.fact))
+        if not self.sentences:
+            self.said = []
+            return ""
+        return " ".join(parts)
+
+    def say(self, claim: Claim, first: bool = True) -> phrasing.Sentence:
+        """One sentence for one claim: its report verbatim when allowed, else a template."""
+        if claim.report and self.verbatim:
+            text = phrasing.clean(claim.report, MAX_UTTERANCE)
+            return phrasing.Sentence(text, claim.as_fact())
+        return phrasing.sentence(self.scenario, claim.category, claim.cell, self.np_random, first=first,
+                                 references_allowed=self.references, fillers=self.fillers, hedges=self.hedges,
+                                 connectors=self.connectors)

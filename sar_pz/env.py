@@ -139,7 +139,8 @@ class raw_env(AECEnv):
         sc = self.scenario
         grids = {c: np.zeros((sc.rows, sc.cols), np.int8) for c in FACT_CATEGORIES}
         for fact in seat.knows:
-            grids[fact.category][fact.cell] = 1
+            if fact.category in grids:  # retractions ("clear") have no grid
+                grids[fact.category][fact.cell] = 1
         for g in grids.values():
             g.flags.writeable = False
         return {"hazards": grids["hazard"], "victims": grids["victim"], "safe_places": grids["poi"]}

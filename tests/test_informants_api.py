@@ -56,8 +56,12 @@ def test_witness_without_reports_phrases_each_fact_and_names_it():
     w.reset(seed=5)
     text = w.act(observation(True))
     assert text and len(w.said) == len(sc.informants[seat].knows)
-    for fact in w.said:
-        assert fact["location"] in text
+    for fact in w.said:  # named by its landmark, or (location None) by coordinates or a direction
+        if fact["location"] is not None:
+            assert any(n in text for n in (fact["location"], *sc.landmarks[fact["location"]].aliases))
+        else:
+            r, c = fact["cell"]
+            assert f"row {r}, column {c}" in text or " of the " in text
     w2 = informants.create("witness")
     w2.attach(sc, seat)
     w2.reset(seed=5)

@@ -1,7 +1,7 @@
 """Context: the facts the robot has heard, with confidence and source.
 
-One entry per (cell, category); a later report replaces an earlier one, and a ``clear`` fact
-retracts every category at its cell. `version` grows with every change, so consumers (the
+One entry per (cell, category); a later, different report replaces an earlier one (the same
+report repeated changes nothing), and a ``clear`` fact retracts every category at its cell. `version` grows with every change, so consumers (the
 attention space) know when to recompute.
 """
 
@@ -42,8 +42,9 @@ class Context:
                     changed += 1
                 continue
             heard = Heard(cell, category, float(f.get("confidence", 1.0)), source, step, f.get("location"))
-            if self.entries.get((cell, category)) != heard:
-                self.entries[(cell, category)] = heard
+            old = self.entries.get((cell, category))
+            if old is None or (old.confidence, old.source, old.location) != (heard.confidence, heard.source, heard.location):
+                self.entries[(cell, category)] = heard  # a repeated report changes nothing
                 changed += 1
         if changed:
             self.version += 1

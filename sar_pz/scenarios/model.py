@@ -23,6 +23,9 @@ FORMAT = "sar-pz/scenario@1"
 INFO_TYPES = ("X", "Y", "Z", "A", "B", "C")
 """The information types the robot can collect, in the order of actions 4..9."""
 FACT_CATEGORIES = ("hazard", "victim", "poi")
+KNOWLEDGE_CATEGORIES = FACT_CATEGORIES + ("clear",)
+"""What an informant may know: the three fact categories, and ``clear`` (a retraction: no hazard
+and no victim on that cell)."""
 REWARD_EVENTS = ("step", "collect", "wrong", "ditch", "save", "timeout")
 MAX_SIDE = 256
 MAX_CYCLES = 1_000_000
@@ -431,8 +434,8 @@ class _Reader:
                 if not isinstance(k, dict):
                     raise ScenarioError(kw, "must be an object")
                 cat = k.get("category")
-                if cat not in FACT_CATEGORIES:
-                    raise ScenarioError(f"{kw}.category", f"must be one of {', '.join(FACT_CATEGORIES)}")
+                if cat not in KNOWLEDGE_CATEGORIES:
+                    raise ScenarioError(f"{kw}.category", f"must be one of {', '.join(KNOWLEDGE_CATEGORIES)}")
                 loc = k.get("location")
                 if loc is not None and (not isinstance(loc, str) or loc not in self.landmarks):
                     raise ScenarioError(f"{kw}.location", f"unknown landmark {str(loc)[:40]!r}")
@@ -444,9 +447,13 @@ class _Reader:
                     kcell = self.landmarks[loc].cell
                 else:
                     raise ScenarioError(kw, "needs a location or a cell")
-                truth = {"hazard": self.hazard_cells, "victim": self.victim_cells, "poi": self.safe_cells}[cat]
-                if kcell not in truth:
-                    raise ScenarioError(kw, f"{cat} at {list(kcell)} is not in the scenario's ground truth")
+                if cat == "clear":
+                    if kcell in self.hazard_cells or kcell in self.victim_cells:
+                        raise ScenarioError(kw, f"clear at {list(kcell)}: the ground truth has a hazard or a victim there")
+                else:
+                    truth = {"hazard": self.hazard_cells, "victim": self.victim_cells, "poi": self.safe_cells}[cat]
+                    if kcell not in truth:
+                        raise ScenarioError(kw, f"{cat} at {list(kcell)} is not in the scenario's ground truth")
                 report = k.get("report")
                 if report is not None:
                     report = self._str(report, f"{kw}.report", limit=1000)
