@@ -38,10 +38,27 @@ def _scenario(spec: str) -> scenarios.Scenario:
 # -- sar-pz demo -----------------------------------------------------------------------------
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    """Run the scenario with a scripted robot twice, deaf and listening, and report."""
-    from sar_pz.demo import run_scripted_demo
+    """Train HRL with and without attention through the env, with language in the loop."""
+    from sar_pz.demo import run_demo
 
-    run_scripted_demo(_scenario(args.scenario), reward=args.reward, out=Path(args.out))
+    sc = _scenario(args.scenario)
+    if args.reward not in sc.rewards:
+        raise UsageError(f"--reward {args.reward}: scenario {sc.name!r} has {', '.join(sorted(sc.rewards))}")
+    if args.episodes < 1:
+        raise UsageError("--episodes must be at least 1")
+    run_demo(sc, reward=args.reward, out=Path(args.out), episodes=args.episodes, language=args.language,
+             seed=args.seed)
+    return 0
+
+
+def cmd_play(args: argparse.Namespace) -> int:
+    from sar_pz.play import play
+    from sar_pz.robot.checkpoint import CheckpointError
+
+    try:
+        play(_scenario(args.scenario), seat=args.seat, checkpoint=args.checkpoint, language=args.language)
+    except (CheckpointError, ValueError) as err:
+        raise UsageError(str(err)) from None
     return 0
 
 
@@ -129,8 +146,19 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("demo", help="run the default scenario offline and report what happened")
     d.add_argument("--scenario", default="paper", help="built-in name or JSON path (default: paper)")
     d.add_argument("--reward", default="dense", help="reward table of the scenario (dense or sparse)")
-    d.add_argument("--out", default="out/demo", help="directory for the GIFs (default: out/demo)")
+    d.add_argument("--out", default="out/demo", help="directory for the PNG and GIFs (default: out/demo)")
+    d.add_argument("--episodes", type=int, default=1500, help="training episodes per arm (default: 1500)")
+    d.add_argument("--language", default="embedded", choices=("embedded", "ollama", "oracle", "none"),
+                   help="how the robot grounds what it hears (default: embedded, offline)")
+    d.add_argument("--seed", type=int, default=0)
     d.set_defaults(func=cmd_demo)
+
+    pl = sub.add_parser("play", help="take an informant's seat and talk to the robot")
+    pl.add_argument("--scenario", default="paper")
+    pl.add_argument("--seat", type=int, help="informant seat to take (default: the last one)")
+    pl.add_argument("--checkpoint", help="a trained robot (.npz); default: train one now")
+    pl.add_argument("--language", default="embedded", choices=("embedded", "ollama"))
+    pl.set_defaults(func=cmd_play)
 
     s = sub.add_parser("scenario", help="show or generate scenarios")
     ssub = s.add_subparsers(dest="action", required=True, parser_class=_Parser)

@@ -1,87 +1,81 @@
-"""The main job of ``make demo`` (until the learning robot lands): the scenario played through
-the PettingZoo env with scripted informants and a scripted robot, once deaf to what it hears and
-once listening, printed as it happens."""
+"""The main job of ``make demo``: HRL with attention trained on the paper scenario through the
+PettingZoo env, the scripted informants speaking and the offline extractor grounding what the
+robot hears, next to HRL without attention; a results table, a learning-curve PNG and a GIF of
+each greedy episode."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import time
 from pathlib import Path
 
-from sar_pz import sar_v0
+import numpy as np
+
+from sar_pz.robot.env_trainer import EnvTrainingResult, train_in_env
+from sar_pz.robot.learner import Hyperparameters
 from sar_pz.scenarios import Scenario
-from sar_pz.scripted_robot import ShortestPathRobot
-from sar_pz.world import ACTIONS
 
 
-@dataclass
-class EpisodeReport:
-    """What happened in one episode of one robot."""
-
-    route: list[tuple[int, int]] = field(default_factory=list)
-    actions: list[str] = field(default_factory=list)
-    heard: list[tuple[str, str, list[dict]]] = field(default_factory=list)
-    reward: float = 0.0
-    collisions: int = 0
-    hazard_entries: int = 0
-    success: bool = False
-
-
-def play(scenario: Scenario, robot: ShortestPathRobot, reward: str = "dense", seed: int = 0,
-         frames: list | None = None) -> EpisodeReport:
-    """One episode through the robots-only PettingZoo env; `frames` collects RGB frames."""
-    env = sar_v0.scripted_env(scenario=scenario, reward=reward,
-                              render_mode="rgb_array" if frames is not None else None)
-    env.reset(seed=seed)
-    robot.reset()
-    rep = EpisodeReport()
-    agent = env.possible_agents[0]
-    for name in env.agent_iter():
-        obs, rew, term, trunc, info = env.last()
-        if name == agent:
-            rep.reward += rew
-            rep.route.append((int(obs["position"][0]), int(obs["position"][1])))
-            rep.collisions, rep.hazard_entries = info["collisions"], info["hazard_entries"]
-            if frames is not None:
-                frames.append(env.render())
-            if obs["utterance"]:
-                facts = env.env.facts_of(obs["speaker"], obs["utterance"])
-                rep.heard.append((f"informant_{obs['speaker'] - 1}", obs["utterance"], facts))
-                robot.hear(facts)
-        if term or trunc:
-            if name == agent:
-                rep.success = term and bool(obs["victims_saved"].all())
-            env.step(None)
-            continue
-        action = robot.act(obs) if name == agent else 0
-        if name == agent:
-            rep.actions.append(ACTIONS[action])
-        env.step(action)
-    return rep
-
-
-def run_scripted_demo(scenario: Scenario, reward: str = "dense", out: Path = Path("out/demo")) -> dict[str, EpisodeReport]:
-    """Play deaf and listening robots, print the story and a table, save one GIF each."""
+def run_demo(scenario: Scenario, reward: str = "dense", out: Path = Path("out/demo"), episodes: int = 1500,
+             language: str = "embedded", seed: int = 0, arms: tuple[str, ...] = ("hrl-att", "hrl")) -> dict[str, EnvTrainingResult]:
+    """Train the arms through the env, print what they heard and how they did, save pictures."""
     from sar_pz.render import save_gif
 
     out.mkdir(parents=True, exist_ok=True)
     print(f"scenario {scenario.name}: {scenario.rows} x {scenario.cols}, information order "
-          f"{' -> '.join(scenario.info_order)}, {len(scenario.victims)} victim(s), reward {reward}\n")
-    reports = {}
-    for label, listen in (("deaf", False), ("listening", True)):
-        frames: list = []
-        rep = play(scenario, ShortestPathRobot(scenario, listen=listen), reward=reward, frames=frames)
-        reports[label] = rep
-        gif = out / f"{label}.gif"
-        save_gif(frames, gif)
-        print(f"== scripted robot, {label} ==")
-        for speaker, text, facts in rep.heard:
-            print(f"  heard {speaker}: {text!r}")
-            for f in facts:
-                print(f"    fact: {f['category']:<6} {f.get('location') or '-':<15} {tuple(f['cell'])}")
-        print(f"  route ({len(rep.actions)} steps): " + " ".join(f"{r},{c}" for r, c in rep.route))
-        print(f"  return {rep.reward:+.0f}, collisions {rep.collisions}, hazard entries {rep.hazard_entries}, "
-              f"{'victims saved' if rep.success else 'FAILED'}; episode GIF: {gif}\n")
-    print(f"{'robot':<10} {'steps':>5} {'return':>7} {'collisions':>10} {'success':>8}")
-    for label, rep in reports.items():
-        print(f"{label:<10} {len(rep.actions):>5} {rep.reward:>+7.0f} {rep.collisions:>10} {str(rep.success):>8}")
-    return reports
+          f"{' -> '.join(scenario.info_order)}, {len(scenario.victims)} victim(s); reward {reward}; "
+          f"{episodes} episodes per arm; language: {language}")
+    extractor = None
+    if language not in ("none", "oracle"):
+        from sar_pz.language import make_extractor
+
+        t0 = time.perf_counter()
+        extractor = make_extractor(language, knowledge=scenario)
+        extractor.extract("warm up: the bank")
+        print(f"extractor ready in {time.perf_counter() - t0:.1f} s")
+    results: dict[str, EnvTrainingResult] = {}
+    for arm in arms:
+        t0 = time.perf_counter()
+        res = train_in_env(scenario, arm, reward, hp=Hyperparameters(episodes=episodes), seed=seed, language=language,
+                           extractor=extractor, record_frames=True)
+        results[arm] = res
+        print(f"\n== {arm}: trained in {time.perf_counter() - t0:.1f} s ==")
+        for h in res.heard:
+            print(f"  heard {h.speaker} (first in episode {h.episode}): {h.text!r}")
+            for f in h.facts:
+                print(f"    grounded: {f['category']:<6} {f.get('location') or '-':<15} {tuple(f['cell'])} "
+                      f"confidence {f.get('confidence', 1.0):.2f}")
+        g = res.greedy
+        gif = out / f"greedy_{arm}.gif"
+        save_gif(g.frames, gif)
+        print(f"  greedy route ({g.steps} steps): " + " ".join(f"{r},{c}" for r, c in g.route))
+        print(f"  return {g.reward:+.0f}, collisions {g.collisions}, {'victims saved' if g.success else 'FAILED'}; GIF: {gif}")
+    curve_png = out / "curves.png"
+    _plot(results, curve_png)
+    print(f"\n{'arm':<9} {'curve mean':>10} {'last 100':>9} {'steps':>6} {'collisions':>10} {'success':>8}")
+    for arm, res in results.items():
+        g = res.greedy
+        print(f"{arm:<9} {res.curve.mean():>10.2f} {res.curve[-100:].mean():>9.1f} {g.steps:>6} "
+              f"{g.collisions:>10} {str(g.success):>8}")
+    print(f"\nlearning curves: {curve_png}")
+    return results
+
+
+def _plot(results: dict[str, EnvTrainingResult], path: Path, window: int = 20) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4), dpi=110)
+    for arm, res in results.items():
+        c = res.curve
+        smooth = np.convolve(c, np.ones(window) / window, mode="valid") if c.size >= window else c
+        ax.plot(np.arange(smooth.size) + 1, smooth, label=arm, lw=1.4)
+    ax.set_xlabel("episode")
+    ax.set_ylabel(f"return (moving average of {window})")
+    ax.set_title("HRL with and without attention, trained through the PettingZoo env")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)

@@ -78,10 +78,9 @@ class AttentionSpace:
                                 out[(m * world.n_states + world.encode(nr, nc, k), a)] = value
             if category == "victim" and cell in victims:
                 bit = 1 << victims[cell]
-                for k in helds:
-                    for m in masks:
-                        if not m & bit:
-                            out[(m * world.n_states + world.encode(*cell, k), SAVE)] = self.victim_save * weight
+                for m in masks:  # a save is only right with every type held
+                    if not m & bit:
+                        out[(m * world.n_states + world.encode(*cell, K), SAVE)] = self.victim_save * weight
         if not out:
             return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
         keys = np.array(list(out.keys()), np.int64)

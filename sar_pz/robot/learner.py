@@ -119,6 +119,15 @@ class TabularLearner:
             self._opt_return = np.zeros(runs)
             self._opt_discount = np.ones(runs)
 
+    def take(self, run: int) -> "TabularLearner":
+        """A one-run learner holding a copy of run `run` (its arm, Q-tables and epsilon)."""
+        one = TabularLearner(self.world, [self.arms[run]], 1, self.hp, self.rng, self.copies)
+        one.q[0] = self.q[run]
+        one.epsilon[0] = self.epsilon[run]
+        if self._any_smdp and one._any_smdp:
+            one.q_manager[0] = self.q_manager[run]
+        return one
+
     def _tile(self, per_state: np.ndarray) -> np.ndarray:
         """A table over (mask, world state) repeated for the stacked copies."""
         by_mask = per_state.reshape(self.n_masks, self.world.n_states)
