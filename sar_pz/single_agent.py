@@ -11,8 +11,12 @@ Observation: ``Box(0, 1, float32)``, the concatenation of
       of each cell: hazard, point of interest, victim (the fact's confidence, 1 for ``oracle``;
       a ``clear`` fact wipes its cell).
 Action: ``Discrete(14)``; ``info["action_mask"]`` (int8) lists the allowed ones.
-``language``: ``"none"`` (utterances are ignored) or ``"oracle"`` (the facts are taken from
-the informant's `said`, so language errors are isolated away).
+``language``: ``"none"`` (utterances are ignored), ``"oracle"`` (the facts are taken from the
+informant's `said`, so language errors are isolated away), ``"embedded"`` (the offline
+extractor grounds the text) or ``"ollama"`` (an Ollama model grounds it, falling back to
+``embedded``). Pass ``extractor=`` to share one extractor between envs (it is built once per
+process and knowledge base anyway), and ``extractor_options=`` for the backend's options.
+``info["facts"]`` holds what the robot grounded from the utterance it heard this step.
 Rewards and episode end: those of `sar_pz.world`, for the scenario's single robot.
 """
 
@@ -28,7 +32,7 @@ from sar_pz import scenarios
 from sar_pz.env import raw_env
 from sar_pz.wrappers import ScriptedInformants
 
-LANGUAGE_MODES = ("none", "oracle")
+LANGUAGE_MODES = ("none", "oracle", "embedded", "ollama")
 CHANNELS = ("hazard", "poi", "victim")
 
 
@@ -39,7 +43,8 @@ class SAREnv(gym.Env):
 
     def __init__(self, scenario: scenarios.ScenarioLike = "paper", reward: str = "dense",
                  language: str = "none", max_cycles: int | None = None, render_mode: str | None = None,
-                 informants: Mapping[Any, Informant] | None = None) -> None:
+                 informants: Mapping[Any, Informant] | None = None, extractor: Any = None,
+                 extractor_options: Mapping[str, Any] | None = None) -> None:
         if language not in LANGUAGE_MODES:
             raise ValueError(f"language must be one of {', '.join(LANGUAGE_MODES)}, got {language!r}")
         self.multi = ScriptedInformants(raw_env(scenario=scenario, reward=reward, max_cycles=max_cycles,
@@ -50,6 +55,13 @@ class SAREnv(gym.Env):
                              f"{self.world_env.n_robots}. Use sar_pz.sar_v0 for several robots.")
         self.scenario = self.world_env.scenario
         self.language = language
+        self._grounded: dict[tuple[int, str], list[dict]] = {}
+        self._extractor = extractor
+        if language in ("embedded", "ollama") and extractor is None:
+            from sar_pz.language import make_extractor
+
+            self._extractor = make_extractor(language, knowledge=self.scenario, **dict(extractor_options or {}))
+        self._knowledge = None
         self.render_mode = render_mode
         w = self.world_env.world
         self._world = w
@@ -85,8 +97,8 @@ class SAREnv(gym.Env):
         s = env.states[0]
         cell, held = divmod(s, self._world.n_held)
         text, speaker = env.heard[0]
-        facts = self.multi.facts_of(speaker, text) if text else []
-        if facts and self.language != "none":
+        facts = self._ground(speaker, text) if text else []
+        if facts:
             self._apply(facts)
         obs = np.zeros(self.observation_space.shape, np.float32)
         obs[cell] = 1.0
@@ -100,6 +112,23 @@ class SAREnv(gym.Env):
         info.update(utterance=text, speaker=speaker, facts=[dict(f) for f in facts], state=s,
                     ground_truth=list(self.multi._last_log))
         return obs, info
+
+    def _ground(self, speaker: int, text: str) -> list[dict]:
+        """The facts the robot takes from an utterance (cached per speaker and text)."""
+        if self.language == "none":
+            return []
+        key = (speaker, text)
+        if key not in self._grounded:
+            if self.language == "oracle":
+                from sar_pz.language import load_knowledge, oracle_facts
+
+                if self._knowledge is None:
+                    self._knowledge = load_knowledge(self.scenario)
+                facts = oracle_facts(self.multi.facts_of(speaker, text), self._knowledge)
+            else:
+                facts = self._extractor.extract(text)
+            self._grounded[key] = facts
+        return self._grounded[key]
 
     def _apply(self, facts: list[dict]) -> None:
         cols = self._world.cols

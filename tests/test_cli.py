@@ -94,13 +94,22 @@ def test_generate_writes_a_valid_scenario(capsys, tmp_path):
     assert code == 2 and err.count("\n") == 1
 
 
-def test_demo_runs_the_paper_scenario(capsys, tmp_path):
-    code, out, _ = run(capsys, "demo", "--out", str(tmp_path))
+def test_demo_trains_through_the_env_and_reports(capsys, tmp_path):
+    code, out, _ = run(capsys, "demo", "--episodes", "150", "--language", "oracle", "--out", str(tmp_path))
     assert code == 0
-    assert "heard informant_2" in out and "fact: hazard train station" in out
-    assert "deaf          24    +106          3     True" in out
-    assert "listening     26    +104          0     True" in out
-    assert Image.open(tmp_path / "listening.gif").n_frames >= 26
+    assert "heard informant_2" in out and "grounded: hazard train station   (5, 6)" in out
+    assert "== hrl-att: trained" in out and "== hrl: trained" in out
+    table = out.split("curve mean")[1]
+    assert "hrl-att" in table and "hrl " in table
+    assert (tmp_path / "curves.png").stat().st_size > 1000
+    assert Image.open(tmp_path / "greedy_hrl-att.gif").n_frames >= 2
+
+
+def test_demo_rejects_bad_options(capsys):
+    code, _, err = run(capsys, "demo", "--reward", "medium")
+    assert code == 2 and "medium" in err
+    code, _, err = run(capsys, "demo", "--episodes", "0")
+    assert code == 2
 
 
 def test_console_script_is_installed():

@@ -99,10 +99,14 @@ def test_observation_layout_along_the_26_step_route(language, size):
             held += 1
         if k == len(TO_Z) - 1:  # the collect-Z step: the answer arrives with its observation
             assert info["speaker"] == 3 and info["utterance"].startswith("Hey, there's a victim")
-            assert len(info["facts"]) == 9
             (said,) = info["ground_truth"]
             assert said["speaker"] == "informant_2" and said["text"] == info["utterance"]
-            assert said["facts"] == info["facts"]
+            assert len(said["facts"]) == 9
+            if language == "oracle":  # info["facts"]: what the robot grounded (the said facts, confidence 1)
+                assert [{k: f[k] for k in ("location", "cell", "category")} for f in info["facts"]] == said["facts"]
+                assert all(f["confidence"] == 1.0 for f in info["facts"])
+            else:
+                assert info["facts"] == []
         else:
             assert info["speaker"] == 0 and info["utterance"] == "" and info["ground_truth"] == []
     assert term and not trunc and r == 99.0
