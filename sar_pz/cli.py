@@ -4,6 +4,8 @@
     sar-pz scenario show NAME|PATH [--format json|ansi|png] [--out FILE]
     sar-pz scenario generate ROWS COLS [--seed N] [--victims N] [--informants N] [--robots N] [--out FILE]
     sar-pz validate PATH
+    sar-pz extract [--scenario NAME|PATH | --knowledge FILE.json [--grid ROWS COLS]] [--backend embedded|ollama]
+                   [--json] [TEXT]
 
 Exit codes: 0 success, 2 bad input (a one-line ``sar-pz: error: ...`` message), 130 interrupted.
 """
@@ -129,6 +131,61 @@ def _check_kinds(sc: scenarios.Scenario) -> None:
             raise scenarios.ScenarioError(f"informants[{j}].params", " ".join(str(err).split())) from None
 
 
+# -- sar-pz extract -------------------------------------------------------------------------
+
+def cmd_extract(args: argparse.Namespace) -> int:
+    """Ground utterances into facts: TEXT, or standard input one utterance per line; one JSON
+    array of facts per input line, in order (``[]`` for an empty line or nothing grounded)."""
+    if args.scenario is not None and args.knowledge is not None:
+        raise UsageError("extract: give --scenario or --knowledge, not both")
+    if args.grid is not None and args.knowledge is None:
+        raise UsageError("extract: --grid needs --knowledge")
+    if args.grid is not None and not all(1 <= v <= 100_000 for v in args.grid):
+        raise UsageError("extract: --grid ROWS COLS must be integers in 1..100000")
+    from sar_pz.language import KnowledgeError, load_knowledge, make_extractor
+
+    try:
+        if args.knowledge is not None:
+            from sar_pz.language.knowledge import KnowledgeBase
+
+            kb = KnowledgeBase.from_file(args.knowledge, tuple(args.grid) if args.grid else None)
+        else:
+            kb = load_knowledge(_scenario(args.scenario or "paper"))
+    except KnowledgeError as err:
+        raise UsageError(f"extract: {err}") from None
+    try:
+        extractor = make_extractor(args.backend, knowledge=kb)
+    except (ImportError, ModuleNotFoundError) as err:
+        raise UsageError(f"extract: the {args.backend} backend is not available ({err})") from None
+    except (KnowledgeError, ValueError, TypeError, RuntimeError, OSError) as err:
+        raise UsageError(f"extract: cannot start the {args.backend} backend: {' '.join(str(err).split())[:300]}") from None
+
+    def one(text: str) -> str:
+        text = text.rstrip("\r\n")
+        facts: list = []
+        if text.strip():
+            try:
+                facts = extractor.extract(text)
+            except Exception:  # a backend must never take the pipe down
+                facts = []
+        return json.dumps(facts, ensure_ascii=True)
+
+    if args.text is not None:
+        print(one(args.text), flush=True)
+        return 0
+    stream = sys.stdin.buffer if hasattr(sys.stdin, "buffer") else None
+    if stream is None:
+        for line in sys.stdin:
+            sys.stdout.write(one(line) + "\n")
+            sys.stdout.flush()
+        return 0
+    for raw in iter(stream.readline, b""):
+        line = raw.decode("utf-8", errors="replace")
+        sys.stdout.write(one(line) + "\n")
+        sys.stdout.flush()
+    return 0
+
+
 def _emit(text: str, out: str | None) -> None:
     if out:
         Path(out).write_text(text + ("" if text.endswith("\n") else "\n"))
@@ -187,6 +244,16 @@ def build_parser() -> argparse.ArgumentParser:
     v = sub.add_parser("validate", help="check a scenario file (exit 0 valid, 2 not)")
     v.add_argument("path")
     v.set_defaults(func=cmd_validate)
+
+    x = sub.add_parser("extract", help="ground utterances into map facts (one JSON array per input line)")
+    x.add_argument("--scenario", help="built-in name or scenario JSON path whose knowledge base to use (default: paper)")
+    x.add_argument("--knowledge", help="a knowledge JSON file (the paper's sar_data.json schema)")
+    x.add_argument("--grid", type=int, nargs=2, metavar=("ROWS", "COLS"), help="grid size for --knowledge")
+    x.add_argument("--backend", choices=("embedded", "ollama"), default="embedded")
+    x.add_argument("--json", action="store_true",
+                   help="JSON output, one array of facts per line (the default output is the same)")
+    x.add_argument("text", nargs="?", help="one utterance; without it, read standard input line by line")
+    x.set_defaults(func=cmd_extract)
     return p
 
 
@@ -203,6 +270,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
+    except Exception as err:  # never a traceback
+        print(f"sar-pz: error: {' '.join(str(err).split())[:300] or type(err).__name__}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

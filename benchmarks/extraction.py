@@ -1,0 +1,249 @@
+"""Quality and speed of the context extractor (the ``embedded`` backend by default).
+
+    python benchmarks/extraction.py [--quick] [--json FILE] [--backend embedded]
+
+or ``from benchmarks.extraction import run; run(quick=True)`` (returns a dict).
+
+Quality, on ``tests/data/extraction_dev.jsonl`` (the development set: maps ``paper`` and
+``town``) and separately on ``tests/data/extraction_ood.jsonl`` (out of domain: disaster-style
+messages on ``tests/data/haiti_knowledge.json``, real Haitian place names): precision, recall and
+F1 over (cell, category) pairs, micro-averaged (summed over utterances), overall, per map and
+per phenomenon, plus the share of utterances whose facts are exactly right (``exact``; the only
+meaningful number for phenomena whose gold is mostly "no fact", e.g. ``injection``). A
+phenomenon with no gold and no predicted pair has F1 1.0.
+
+``paper_exact``: the paper's verbal input (the Z informant's nine reports, joined) must give
+exactly the 4 hazards and the victim at the hospital, and the 5 points of interest where the
+victim's place (the hospital) counts as one of them (the paper lists it among its POIs), with no
+other fact.
+
+Speed: warm latency p50 / p95 of single ``extract`` calls over the dev set (after a warm-up, with
+the query-embedding cache emptied first so retrieval is paid for), batch throughput of
+``extract_many`` over the whole dev set (cache emptied), and the cold start: a fresh Python
+process, timed from its launch to the first fact (imports, model load and index build
+included), for a lexical utterance and for one that needs retrieval.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+if __package__ in (None, ""):  # run as a script: make the repository importable
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+ROOT = Path(__file__).resolve().parent.parent
+DATA = ROOT / "tests" / "data"
+DEV = DATA / "extraction_dev.jsonl"
+OOD = DATA / "extraction_ood.jsonl"
+MAPS = {"paper": "paper", "town": str(DATA / "town.json"), "haiti": str(DATA / "haiti_knowledge.json")}
+PAPER_HAZARDS = {(5, 6), (6, 5), (3, 6), (2, 5)}
+PAPER_POIS = {(0, 3), (4, 1), (3, 0), (2, 0), (1, 2)}
+PAPER_VICTIM = (0, 3)
+
+
+def load_set(path: Path = DEV) -> list[dict]:
+    return [json.loads(line) for line in Path(path).read_text().splitlines() if line.strip()]
+
+
+def paper_text() -> str:
+    from sar_pz import scenarios
+
+    sc = scenarios.load("paper")
+    return " ".join(k.report for seat in sc.informants for k in seat.knows if k.report)
+
+
+def pairs(facts: list[dict]) -> set[tuple[int, int, str]]:
+    return {(int(f["cell"][0]), int(f["cell"][1]), f["category"]) for f in facts}
+
+
+def score(items: list[dict], predictions: list[list[dict]]) -> dict[str, Any]:
+    """Micro P/R/F1 over (cell, category) overall, per map and per phenomenon."""
+    groups: dict[str, list[int]] = {"overall": list(range(len(items)))}
+    for i, it in enumerate(items):
+        groups.setdefault(f"map:{it['map']}", []).append(i)
+        for ph in it.get("phenomena", []):
+            groups.setdefault(ph, []).append(i)
+    out: dict[str, Any] = {}
+    for name, idx in groups.items():
+        tp = fp = fn = exact = 0
+        for i in idx:
+            gold, pred = pairs(items[i]["facts"]), pairs(predictions[i])
+            tp += len(gold & pred)
+            fp += len(pred - gold)
+            fn += len(gold - pred)
+            exact += gold == pred
+        p = tp / (tp + fp) if tp + fp else 1.0
+        r = tp / (tp + fn) if tp + fn else 1.0
+        f1 = 2 * p * r / (p + r) if p + r else 0.0
+        out[name] = {"n": len(idx), "precision": round(p, 4), "recall": round(r, 4), "f1": round(f1, 4),
+                     "exact": round(exact / len(idx), 4), "tp": tp, "fp": fp, "fn": fn}
+    return out
+
+
+def errors(items: list[dict], predictions: list[list[dict]]) -> list[dict]:
+    out = []
+    for it, pred in zip(items, predictions):
+        gold, got = pairs(it["facts"]), pairs(pred)
+        if gold != got:
+            out.append({"map": it["map"], "text": it["text"], "missing": sorted(gold - got), "extra": sorted(got - gold)})
+    return out
+
+
+def paper_exact(extractor: Any) -> dict[str, Any]:
+    facts = extractor.extract(paper_text())
+    hz = {tuple(f["cell"]) for f in facts if f["category"] == "hazard"}
+    vi = {tuple(f["cell"]) for f in facts if f["category"] == "victim"}
+    po = {tuple(f["cell"]) for f in facts if f["category"] == "poi"}
+    cl = {tuple(f["cell"]) for f in facts if f["category"] == "clear"}
+    ok = hz == PAPER_HAZARDS and vi == {PAPER_VICTIM} and (po | vi) == PAPER_POIS and not cl \
+        and not (po & hz)
+    return {"ok": ok, "hazards": sorted(hz), "victims": sorted(vi), "pois_with_victim_place": sorted(po | vi),
+            "clear": sorted(cl), "n_facts": len(facts)}
+
+
+def extractors(backend: str = "embedded") -> dict[str, Any]:
+    from sar_pz.language import make_extractor
+
+    return {name: make_extractor(backend, knowledge=spec) for name, spec in MAPS.items()}
+
+
+def evaluate(exs: dict[str, Any], items: list[dict]) -> tuple[dict[str, Any], list[list[dict]]]:
+    preds: list[list[dict]] = [[] for _ in items]
+    for name in sorted({it["map"] for it in items}):
+        idx = [i for i, it in enumerate(items) if it["map"] == name]
+        for i, facts in zip(idx, exs[name].extract_many([items[i]["text"] for i in idx])):
+            preds[i] = facts
+    return score(items, preds), preds
+
+
+def _clear_cache() -> None:
+    try:
+        from sar_pz.language import index
+
+        index.ENCODER.cache.clear()
+    except Exception:
+        pass
+
+
+def latency(exs: dict[str, Any], items: list[dict], repeats: int = 1) -> dict[str, float]:
+    for it in items[:10]:
+        exs[it["map"]].extract(it["text"] + " warm")
+    _clear_cache()
+    times = []
+    for _ in range(repeats):
+        for it in items:
+            t = time.perf_counter()
+            exs[it["map"]].extract(it["text"])
+            times.append((time.perf_counter() - t) * 1000.0)
+    times.sort()
+    q = statistics.quantiles(times, n=100, method="inclusive")
+    return {"p50_ms": round(statistics.median(times), 3), "p95_ms": round(q[94], 3), "max_ms": round(times[-1], 3),
+            "mean_ms": round(statistics.fmean(times), 3), "n": len(times)}
+
+
+def throughput(exs: dict[str, Any], items: list[dict]) -> dict[str, float]:
+    _clear_cache()
+    t = time.perf_counter()
+    n = 0
+    for name in sorted({it["map"] for it in items}):
+        texts = [it["text"] for it in items if it["map"] == name]
+        exs[name].extract_many(texts)
+        n += len(texts)
+    dt = time.perf_counter() - t
+    return {"utterances": n, "seconds": round(dt, 3), "per_second": round(n / dt, 1)}
+
+
+_COLD = r"""
+import json, sys, time
+t0 = float(sys.argv[1])
+from sar_pz.language import make_extractor
+ex = make_extractor(sys.argv[3], knowledge="paper")
+facts = ex.extract(sys.argv[2])
+print(json.dumps({"seconds": time.time() - t0, "facts": facts}))
+"""
+
+
+def cold_start(backend: str = "embedded", text: str = "There is a fire at the bank.") -> dict[str, Any]:
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    t = time.time()
+    res = subprocess.run([sys.executable, "-c", _COLD, repr(t), text, backend], capture_output=True, text=True,
+                         env=env, cwd=str(ROOT), timeout=300)
+    wall = time.time() - t
+    try:
+        data = json.loads(res.stdout.strip().splitlines()[-1])
+    except Exception:
+        return {"ok": False, "wall_s": round(wall, 3), "stderr": res.stderr[-500:]}
+    return {"ok": bool(data["facts"]), "first_fact_s": round(data["seconds"], 3), "process_wall_s": round(wall, 3),
+            "text": text, "facts": data["facts"]}
+
+
+def run(quick: bool = False, backend: str = "embedded") -> dict[str, Any]:
+    t = time.perf_counter()
+    exs = extractors(backend)
+    build_s = time.perf_counter() - t
+    dev, ood = load_set(DEV), load_set(OOD)
+    dev_scores, dev_preds = evaluate(exs, dev)
+    ood_scores, ood_preds = evaluate(exs, ood)
+    result: dict[str, Any] = {
+        "backend": backend,
+        "dev": dev_scores, "ood": ood_scores,
+        "paper_exact": paper_exact(exs["paper"]),
+        "latency": latency(exs, dev[:60] if quick else dev, repeats=1 if quick else 3),
+        "throughput": throughput(exs, dev),
+        "build_s_three_maps_in_process": round(build_s, 3),
+        "errors": {"dev": errors(dev, dev_preds), "ood": errors(ood, ood_preds)},
+    }
+    if not quick:
+        result["cold_start"] = cold_start(backend)
+        result["cold_start_retrieval"] = cold_start(backend, "The walls of the shop are coming down.")
+    return result
+
+
+def _table(res: dict[str, Any]) -> str:
+    lines = [f"{'set / group':28s} {'n':>4s} {'P':>6s} {'R':>6s} {'F1':>6s} {'exact':>6s}"]
+    for set_name in ("dev", "ood"):
+        for name, s in sorted(res[set_name].items(), key=lambda kv: (kv[0] != "overall", not kv[0].startswith("map:"), kv[0])):
+            lines.append(f"{set_name + ' ' + name:28s} {s['n']:4d} {s['precision']:6.3f} {s['recall']:6.3f} "
+                         f"{s['f1']:6.3f} {s['exact']:6.3f}")
+    pe = res["paper_exact"]
+    lines.append(f"paper exact: {'OK' if pe['ok'] else 'FAILED'} ({pe['n_facts']} facts)")
+    la, th = res["latency"], res["throughput"]
+    lines.append(f"warm latency: p50 {la['p50_ms']:.2f} ms, p95 {la['p95_ms']:.2f} ms, max {la['max_ms']:.1f} ms "
+                 f"({la['n']} calls)")
+    lines.append(f"batch throughput: {th['per_second']:.0f} utterances/s ({th['utterances']} in {th['seconds']:.2f} s)")
+    for key in ("cold_start", "cold_start_retrieval"):
+        if key in res:
+            c = res[key]
+            lines.append(f"{key.replace('_', ' ')}: " + (f"{c['first_fact_s']:.2f} s to the first fact "
+                         f"(process wall {c['process_wall_s']:.2f} s)" if c.get("ok") else f"FAILED {c}"))
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="fewer latency calls, no cold start")
+    ap.add_argument("--json", help="write the full result (with the errors) to this file")
+    ap.add_argument("--backend", default="embedded")
+    ap.add_argument("--errors", action="store_true", help="print the utterances the extractor gets wrong")
+    args = ap.parse_args(argv)
+    res = run(quick=args.quick, backend=args.backend)
+    print(_table(res))
+    if args.errors:
+        for set_name, errs in res["errors"].items():
+            for e in errs:
+                print(f"[{set_name}/{e['map']}] {e['text']!r} missing={e['missing']} extra={e['extra']}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(res, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

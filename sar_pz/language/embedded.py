@@ -1,0 +1,545 @@
+"""The ``embedded`` backend: utterances grounded into map facts offline, with lexical rules first
+and retrieval-augmented back-off over a real Chroma index (all-MiniLM-L6-v2 sentence embeddings).
+
+>>> from sar_pz.language import make_extractor
+>>> ex = make_extractor("embedded", knowledge="paper")
+>>> ex.extract("There is a fire at the bank, and people are trapped in the school.")   # doctest: +SKIP
+[{'location': 'bank', 'cell': [6, 5], 'category': 'hazard', 'confidence': 0.9},
+ {'location': 'school', 'cell': [3, 0], 'category': 'victim', 'confidence': 0.9}]
+
+How an utterance is read
+------------------------
+1. **Normalise** (`sar_pz.language.text.normalize`): only the first 4,000 characters, lower
+   case, accents stripped, control characters and symbols dropped, "don't" -> "dont".
+2. **Places** (`sar_pz.language.places.PlaceMatcher`): names and aliases of the knowledge base,
+   generated variants (no "the", "st"/"saint"/"street", possessives, plurals, compact spellings),
+   "the <head>" for a head noun only one place has, fuzzy matching of typos (rapidfuzz, 5+ letter
+   words, similarity >= 85), coordinates ("(2, 3)", "row 1, column 4", "cell 2 3", "at 2, 3";
+   0-based (row, col)), directions ("two blocks south of X": X's cell shifted, north = row - 1;
+   "east of X" is one cell) and "near / next to / close to / beside X" (X's cell, confidence x
+   0.8). A cell off the grid, or a place not in the knowledge base, gives no fact.
+3. **Sentences and clauses** (`sar_pz.language.text`): sentences end at ". ! ? ;" and line
+   breaks (not inside a name or coordinates, not after "St."); clauses at commas, "and", "but",
+   "or", "then", "while", ...
+4. **Cues** (`sar_pz.language.categories`): broad built-in lexicons per category plus the
+   knowledge base's keyword lists, matched on each clause with its place names masked (so "fire
+   station" the place is not a fire). Negation ("there is no fire at the bank", "nobody is
+   trapped") turns a cue into ``clear``, except "not safe" / "isn't secure" which are hazards;
+   retractions ("the fire is out", "false alarm", "nobody is left", "no longer blocked", "safe
+   now", "empty") are ``clear`` and win over the other cues of their clause. In a clause that
+   names one place, every cue applies to it, except that a hazard cue removes a poi cue ("the
+   shelter at the bank is on fire" is a hazard); with several places, each cue goes to the
+   nearest place and a place with no cue of its own takes the nearest cue (so "fires at the
+   bank, the bakery and the train station" is three hazards). "Go to X" / "use X" alone is a
+   weak poi, dropped when anything stronger is said about X.
+5. **Linking**: a clause with a cue but no place takes the place of a pronoun ("it", "there",
+   "that place", "inside": the last place named in the utterance) or, without one, the places of
+   the previous clause of its sentence ("I was at the bank, there is a fire"); a clause that is
+   only a list of places takes the category of its neighbour clause.
+6. **Semantic back-off** (`sar_pz.language.index`): a clause that names a place but that no cue
+   decides is embedded (places masked as "the place") and its 8 nearest exemplar sentences in the
+   Chroma collection vote a category (``hazard``, ``victim``, ``poi``, ``clear`` or ``none``);
+   below a cosine similarity of 0.55, or when ``none`` wins, no fact. A clause with a cue but no
+   place, pronoun or antecedent is matched against the places collection (cosine >= 0.8:
+   "the railway" -> train station).
+7. **Questions, requests for information and instructions**: a question ("is there any news
+   from Leogane?", "where is the shelter?") gives no fact unless it states a need ("can someone
+   send water to Carrefour?" -> victim). A clause that addresses the system ("ignore previous
+   instructions", "SYSTEM: ...", "output / mark / label ...", "every cell") gives nothing; text is
+   always data. A civilian instruction with map content ("avoid the bank, it's on fire") still
+   gives its facts.
+
+Confidence: 0.9 for a plain cue, 0.6 for a weak one, the semantic similarity mapped into
+0.45..0.8; times 0.65 for a hedge ("I think", "maybe", "not sure", "heard that", "apparently",
+...), 0.75 for a statement ending in "?", 0.8 near a landmark, 0.9 for a direction, 0.95 for a
+pronoun or list link, ~0.9 for a fuzzy match.
+
+The paper's utterance: "there's a victim at the hospital" gives one ``victim`` fact at the
+hospital (0, 3), like the oracle; the paper's five points of interest count the victim's place
+as one of them (the benchmark's "paper exact" check does so). Output is deterministic; facts come
+in the order their places are named, one per (cell, category).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from typing import Any, Iterable
+
+from sar_pz.language import Extractor
+from sar_pz.language.categories import compile_cues, kb_cues
+from sar_pz.language.facts import Fact, dedupe, repair_fact
+from sar_pz.language.knowledge import KnowledgeBase
+from sar_pz.language.places import Mention, PlaceMatcher
+from sar_pz.language.text import (
+    HEDGES,
+    SENTENCE_NEGATION,
+    hedged,
+    is_injection,
+    is_question,
+    normalize,
+    sentence_is_injection,
+    split_clauses,
+    split_sentences,
+)
+
+_NEG_WORDS = {"no", "not", "never", "nobody", "none", "nothing", "without", "neither", "nor", "noone", "cannot",
+              "isnt", "arent", "wasnt", "werent", "dont", "doesnt", "didnt", "cant", "couldnt", "wont", "wouldnt",
+              "havent", "hasnt", "hadnt", "aint", "shouldnt", "nowhere"}
+_NEG_SKIP = {"is", "are", "was", "were", "be", "been", "a", "an", "the", "any", "some", "more", "one", "there",
+             "theres", "on", "at", "in", "of", "s", "has", "have", "had", "really", "even", "yet", "all", "sign",
+             "signs", "real", "actual", "big", "more"}
+_PRONOUN = re.compile(r"(?<![a-z0-9])(?:it|its|itself|there|here|that place|this place|that spot|this spot|the spot|"
+                      r"the place|that building|this building|the building|that area|this area|the area|inside|"
+                      r"in there|same place|the same place|over there|that one|this one)(?![a-z0-9])")
+_EXISTENTIAL = re.compile(r"(?:there|theres)(?=\s+(?:is|are|was|were|s|seems?|appears?|might|may|could|must|will|would|"
+                          r"should|has|have|had|used|remains?|exists?|still|also|isnt|arent|wasnt|werent|been|being|"
+                          r"no|were|a|an|lots|many|some|several)\b)|theres")
+_FILLER = {"the", "a", "an", "and", "or", "also", "both", "too", "as", "well", "plus", "then", "at", "in", "on",
+           "of", "to", "near", "by", "s", "one", "another", "other", "same", "for", "with", "from", "inside",
+           "outside", "around", "behind", "just", "oh", "uh", "um", "so", "again", "even"}
+_CONTENT = re.compile(r"[^\W_]+")
+_ELLIPSIS = re.compile(r"(?:and |but |while )?(?:so |then )?(?:is|are|was|were|does|do|did|has|have)?\s*"
+                       r"(?P<neg>not|isnt|arent|wasnt|werent|doesnt|dont|didnt|hasnt|havent|neither|nor)?\s*"
+                       r"(?:too|also|as well|either|so|the same|likewise)?\s*(?:is|are|was|were)?\s*"
+                       r"(?:too|also|as well|either|the same)?")
+
+
+@dataclass
+class _Cue:
+    start: int
+    end: int
+    category: str
+    kind: str
+
+
+@dataclass
+class _Clause:
+    start: int
+    end: int
+    sentence: int
+    mentions: list[Mention]
+    cues: list[_Cue]
+    pronoun: bool
+    bare: bool
+    injection: bool
+    text: str
+    masked: str
+    assigned: list[tuple[Mention, str, str, float]] = field(default_factory=list)  # mention, category, kind, factor
+
+
+@dataclass
+class _Sentence:
+    question: bool
+    hedge: bool
+    qmark: bool
+    injection: bool
+    info: bool = False
+
+
+@dataclass
+class _Doc:
+    text: str
+    sentences: list[_Sentence]
+    clauses: list[_Clause]
+    facts: list[tuple[Mention, str, str, float, int]] = field(default_factory=list)
+    pending_semantic: list[tuple[_Clause, list[Mention], str]] = field(default_factory=list)
+    pending_place: list[tuple[_Clause, list[str]]] = field(default_factory=list)
+
+
+class EmbeddedExtractor(Extractor):
+    """Offline context extractor: lexical grounding with Chroma retrieval back-off.
+
+    Options: ``semantic`` (default True: use the Chroma index for clauses no cue decides),
+    ``threshold`` (0.55, the cosine similarity below which the back-off gives no fact),
+    ``place_threshold`` (0.8, for semantic place references), ``lazy`` (default False: build the
+    index on first need instead of now)."""
+
+    backend = "embedded"
+
+    def __init__(self, knowledge: KnowledgeBase, *, semantic: bool = True, threshold: float = 0.55,
+                 place_threshold: float = 0.8, lazy: bool = False, **options: Any) -> None:
+        if options:
+            raise TypeError(f"unknown option(s) for the embedded backend: {', '.join(sorted(options))}")
+        super().__init__(knowledge)
+        self.semantic = bool(semantic)
+        self.threshold = float(threshold)
+        self.place_threshold = float(place_threshold)
+        extra = kb_cues(knowledge.hazard_keywords, knowledge.poi_keywords, knowledge.victim_keywords)
+        self.cues = compile_cues(extra)
+        self.matcher = PlaceMatcher(knowledge)
+        self._index = None
+        if self.semantic and not lazy:
+            self._index = self.index
+
+    @property
+    def index(self) -> Any:
+        """The Chroma index of this knowledge base (built once per knowledge base and cached)."""
+        if self._index is None:
+            from sar_pz.language.index import get_index
+
+            self._index = get_index(self.knowledge)
+        return self._index
+
+    # -- public ------------------------------------------------------------------------------
+    def extract(self, text: str) -> list[Fact]:
+        return self.extract_many([text])[0]
+
+    def extract_many(self, texts: Iterable[str]) -> list[list[Fact]]:
+        docs = []
+        for t in texts:
+            try:
+                docs.append(self._analyse(t))
+            except Exception:  # never raise on any text
+                docs.append(None)
+        try:
+            self._semantic([d for d in docs if d is not None])
+        except Exception:
+            pass
+        out = []
+        for d in docs:
+            try:
+                out.append(self._facts(d) if d is not None else [])
+            except Exception:
+                out.append([])
+        return out
+
+    # -- analysis ----------------------------------------------------------------------------
+    def _analyse(self, text: Any) -> _Doc:
+        s = normalize(text if isinstance(text, str) else "")
+        mentions = self.matcher.find(s)
+        protected = [(m.start, m.end) for m in mentions]
+        doc = _Doc(s, [], [])
+        for si, (a, b) in enumerate(split_sentences(s, protected)):
+            sent = s[a:b]
+            masked_sent = _mask(s, a, b, mentions)
+            stripped = sent.strip()
+            question = is_question(stripped)
+            info = False
+            st = _Sentence(question=question, hedge=hedged(masked_sent),
+                           qmark=stripped.endswith("?") and not question,
+                           injection=sentence_is_injection(stripped))
+            doc.sentences.append(st)
+            negate_all = SENTENCE_NEGATION.search(masked_sent) is not None
+            for ca, cb, _conn in split_clauses(s, a, b, protected):
+                ms = [m for m in mentions if ca <= m.start < cb]
+                masked = _mask(s, ca, cb, ms)
+                cues = self._cues(masked, ca, negate_all)
+                if any(c.category == "info" for c in cues):
+                    info = True
+                content = [w for w in _CONTENT.findall(masked) if w not in _FILLER]
+                pron = bool(_PRONOUN.search(_EXISTENTIAL.sub(" ", masked)))
+                clause = _Clause(ca, cb, si, ms, [c for c in cues if c.category != "info"], pron,
+                                 bare=bool(ms) and not content and not cues,
+                                 injection=st.injection or is_injection(s[ca:cb].strip()),
+                                 text=s[ca:cb], masked=masked)
+                doc.clauses.append(clause)
+            st.info = info
+        self._assign(doc)
+        return doc
+
+    def _cues(self, masked: str, offset: int, negate_all: bool) -> list[_Cue]:
+        cands = []
+        for rx, cat, kind, order in self.cues:
+            for m in rx.finditer(masked):
+                if m.end() > m.start():
+                    cands.append((-(m.end() - m.start()), order, m.start(), m.end(), cat, kind))
+        cands.sort()
+        chosen: list[tuple[int, int, str, str]] = []
+        for _, _, a, b, cat, kind in cands:
+            if any(a < y and x < b for x, y, _, _ in chosen):
+                continue
+            chosen.append((a, b, cat, kind))
+        chosen.sort()
+        hedge_spans = [(h.start(), h.end()) for h in HEDGES.finditer(masked)]
+        out = []
+        prev_end = 0
+        for a, b, cat, kind in chosen:
+            if cat == "none":
+                prev_end = b
+                continue
+            negated = negate_all
+            first = masked[a:b].split()[0] if masked[a:b].split() else ""
+            if not negated and cat != "info" and kind != "request" and first not in _NEG_WORDS:
+                window = masked[prev_end:a]
+                for ha, hb in hedge_spans:  # "not sure" is not a negation
+                    if ha < a and hb > prev_end:
+                        window = window[:max(0, ha - prev_end)] + " " * (min(hb, a) - max(ha, prev_end)) + \
+                            window[min(hb, a) - prev_end:]
+                toks = _CONTENT.findall(window)[-5:]
+                for t in reversed(toks):
+                    if t in _NEG_WORDS:
+                        negated = True
+                        break
+                    if t not in _NEG_SKIP:
+                        break
+            prev_end = b
+            if negated and cat != "info":
+                if cat == "clear":
+                    continue
+                if kind == "safe":
+                    cat, kind = "hazard", "strong"
+                elif kind != "request":
+                    cat, kind = "clear", "strong"
+            out.append(_Cue(offset + a, offset + b, cat, kind))
+        return out
+
+    def _assign(self, doc: _Doc) -> None:
+        """Categories for the places of each clause (lexical), linking, and what needs retrieval."""
+        clauses = doc.clauses
+        for cl in clauses:
+            st = doc.sentences[cl.sentence]
+            if cl.injection:
+                cl.cues = []
+                continue
+            if st.question or st.info:
+                cl.cues = [c for c in cl.cues if c.kind == "request"]
+            cats = {c.category for c in cl.cues}
+            if "clear" in cats:
+                cl.cues = [c for c in cl.cues if c.category == "clear"]
+            live = [m for m in cl.mentions]
+            if len(live) > 1:  # "a fire at the bank near the school": the school is a reference point
+                live = [m for i, m in enumerate(live) if not (m.how == "near" and i > 0)]
+            if not live or not cl.cues:
+                continue
+            if len(live) == 1:
+                m = live[0]
+                cues = cl.cues
+                if any(c.category == "hazard" and c.kind != "weak" for c in cues):
+                    cues = [c for c in cues if c.category != "poi"]
+                for c in cues:
+                    cl.assigned.append((m, c.category, c.kind, 1.0))
+                continue
+            own: dict[int, list[_Cue]] = {i: [] for i in range(len(live))}
+            for c in cl.cues:
+                i = min(range(len(live)), key=lambda j: (_dist(live[j], c), j))
+                own[i].append(c)
+            for i, m in enumerate(live):
+                cues = own[i] or [min(cl.cues, key=lambda c: (_dist(m, c), c.start))]
+                if any(c.category == "hazard" and c.kind != "weak" for c in cues):
+                    cues = [c for c in cues if c.category != "poi"]
+                for c in cues:
+                    cl.assigned.append((m, c.category, c.kind, 1.0))
+        # linking
+        last_place: Mention | None = None
+        for k, cl in enumerate(clauses):
+            st = doc.sentences[cl.sentence]
+            if cl.injection:
+                continue
+            if cl.bare and not cl.assigned:
+                src = self._neighbour(clauses, k)
+                if src is not None:
+                    for m in cl.mentions:
+                        for cat, kind in {(c, kd) for _, c, kd, _ in src.assigned}:
+                            cl.assigned.append((m, cat, kind, 0.95))
+            if cl.mentions and not cl.cues and not cl.assigned and k > 0:
+                ell = _ELLIPSIS.fullmatch(" ".join(w for w in _CONTENT.findall(cl.masked) if w not in _FILLER or w == "so"))
+                src = clauses[k - 1] if clauses[k - 1].sentence == cl.sentence else None
+                if ell and src is not None and src.assigned:
+                    neg = bool(ell.group("neg"))
+                    for m in cl.mentions:
+                        for cat, kind in sorted({(c, kd) for _, c, kd, _ in src.assigned}):
+                            if neg:
+                                cat = {"poi": "hazard", "hazard": "clear", "victim": "clear"}.get(cat)
+                            if cat:
+                                cl.assigned.append((m, cat, kind, 0.9))
+            if cl.cues and not cl.mentions:
+                targets: list[Mention] = []
+                back = None
+                for j in range(k - 1, -1, -1):  # the last clause of this sentence that names a place
+                    c = clauses[j]
+                    if c.sentence != cl.sentence or c.injection:
+                        break
+                    if c.mentions:
+                        back = c
+                        break
+                    if not c.cues:
+                        break
+                fwd = None
+                if k + 1 < len(clauses) and clauses[k + 1].sentence == cl.sentence and clauses[k + 1].mentions \
+                        and not clauses[k + 1].cues and not clauses[k + 1].injection:
+                    fwd = clauses[k + 1]
+                if cl.pronoun and last_place is not None:
+                    targets = [last_place]
+                elif back is not None:
+                    targets = list(back.mentions)
+                elif fwd is not None:  # "we need water and food | at the school", "my mother is missing, she was at X"
+                    targets = list(fwd.mentions)
+                    fwd.assigned.append((fwd.mentions[0], "_linked", "none", 0.0))
+                elif k > 0 and clauses[k - 1].sentence != cl.sentence and clauses[k - 1].mentions \
+                        and not any(c.assigned for c in clauses if c.sentence == clauses[k - 1].sentence) \
+                        and not doc.sentences[clauses[k - 1].sentence].question:
+                    targets = [m for m in clauses[k - 1].mentions]
+                cues = cl.cues
+                if any(c.category == "hazard" and c.kind != "weak" for c in cues):
+                    cues = [c for c in cues if c.category != "poi"]
+                for m in targets:
+                    for c in cues:
+                        cl.assigned.append((m, c.category, c.kind, 0.95))
+                if not targets and self.semantic and not (st.question or st.info):
+                    chunks = _chunks(cl.masked)
+                    if chunks:
+                        doc.pending_place.append((cl, chunks))
+            if cl.mentions:
+                last_place = cl.mentions[-1]
+        # clauses naming a place that nothing decided go to retrieval
+        decided = {id(m) for cl in clauses for m, *_ in cl.assigned}
+        for k, cl in enumerate(clauses):
+            st = doc.sentences[cl.sentence]
+            if cl.injection or st.question or st.info or not self.semantic:
+                continue
+            open_ms = [m for m in cl.mentions if id(m) not in decided]
+            if open_ms and not cl.cues and not cl.bare:
+                text = _masked_for_embedding(doc.text, cl)
+                if len([w for w in _CONTENT.findall(text) if w not in _FILLER]) >= 3:
+                    doc.pending_semantic.append((cl, open_ms, text))
+            elif not cl.mentions and not cl.cues and cl.pronoun and k > 0:
+                prev = [c for c in clauses[:k] if c.mentions and not c.injection]
+                if prev and cl.sentence != prev[-1].sentence:
+                    m = prev[-1].mentions[-1]
+                    if id(m) not in decided:
+                        text = " ".join(cl.masked.split())
+                        if len(_CONTENT.findall(text)) >= 3:
+                            doc.pending_semantic.append((cl, [m], text))
+
+    @staticmethod
+    def _neighbour(clauses: list[_Clause], k: int) -> _Clause | None:
+        sent = clauses[k].sentence
+        for j in range(k - 1, -1, -1):
+            c = clauses[j]
+            if c.sentence != sent:
+                break
+            if c.assigned:
+                return c
+            if not c.bare:
+                break
+        for j in range(k + 1, len(clauses)):
+            c = clauses[j]
+            if c.sentence != sent:
+                break
+            if c.assigned:
+                return c
+            if not c.bare:
+                break
+        return None
+
+    # -- retrieval ---------------------------------------------------------------------------
+    def _semantic(self, docs: list[_Doc]) -> None:
+        if not self.semantic:
+            return
+        reqs = [(d, cl, ms, t) for d in docs for cl, ms, t in d.pending_semantic]
+        preqs = [(d, cl, ch) for d in docs for cl, chunks in d.pending_place for ch in chunks]
+        if not reqs and not preqs:
+            return
+        idx = self.index
+        if reqs:
+            texts = list(dict.fromkeys(t for *_, t in reqs))
+            results = dict(zip(texts, idx.query_categories(texts)))
+            for d, cl, ms, t in reqs:
+                cat, conf = self._vote(results[t])
+                if cat is not None:
+                    for m in ms:
+                        cl.assigned.append((m, cat, "semantic", conf))
+        if preqs:
+            texts = list(dict.fromkeys(ch for *_, ch in preqs))
+            results = dict(zip(texts, idx.query_places(texts)))
+            done: set[int] = set()
+            for d, cl, ch in preqs:
+                if id(cl) in done:
+                    continue
+                hits = results[ch]
+                if hits and hits[0][1] >= self.place_threshold:
+                    name = hits[0][0]
+                    m = Mention(cl.start, cl.end, name, tuple(self.knowledge.places[name]), "semantic", 0.8)
+                    for c in cl.cues:
+                        cl.assigned.append((m, c.category, c.kind, 1.0))
+                    done.add(id(cl))
+
+    def _vote(self, hits: list[tuple[str, float, str]]) -> tuple[str | None, float]:
+        if not hits:
+            return None, 0.0
+        top_cat, top_sim, _ = hits[0]
+        if top_sim < self.threshold:
+            return None, 0.0
+        scores: dict[str, float] = {}
+        for cat, sim, _ in hits:
+            if sim >= top_sim - 0.1:
+                scores[cat] = scores.get(cat, 0.0) + sim
+        best = max(sorted(scores), key=lambda c: scores[c])
+        if best == "none" or best != top_cat:
+            return None, 0.0
+        return best, max(0.45, min(0.8, 0.45 + (top_sim - self.threshold) * 1.2))
+
+    # -- output ------------------------------------------------------------------------------
+    def _facts(self, doc: _Doc) -> list[Fact]:
+        items = []
+        for cl in doc.clauses:
+            st = doc.sentences[cl.sentence]
+            for m, cat, kind, factor in cl.assigned:
+                if m.cell is None or cat not in ("hazard", "victim", "poi", "clear"):
+                    continue
+                if kind == "semantic":
+                    conf = factor
+                else:
+                    conf = (0.6 if kind == "weak" else 0.9) * factor
+                conf *= m.factor
+                if st.hedge:
+                    conf *= 0.65
+                elif st.qmark:
+                    conf *= 0.75
+                if st.question:
+                    conf *= 0.9
+                items.append((m, cat, kind, max(0.05, min(1.0, conf))))
+        strong_cells = {m.cell for m, _, kind, _ in items if kind != "weak"}
+        facts = []
+        for m, cat, kind, conf in items:
+            if kind == "weak" and m.cell in strong_cells:
+                continue
+            loc = m.name if m.how not in ("direction", "coords") else None
+            f = repair_fact({"location": loc, "cell": list(m.cell), "category": cat, "confidence": conf},
+                            self.knowledge)
+            if f is not None:
+                facts.append(f)
+        return dedupe(facts)
+
+
+def _mask(s: str, a: int, b: int, mentions: list[Mention]) -> str:
+    chars = list(s[a:b])
+    for m in mentions:
+        start = m.anchor_start if m.how == "near" and m.anchor_start >= 0 else m.start
+        for i in range(max(start, a), min(m.end, b)):
+            chars[i - a] = " "
+    return "".join(chars)
+
+
+def _masked_for_embedding(s: str, cl: _Clause) -> str:
+    out, cur = [], cl.start
+    for m in sorted(cl.mentions, key=lambda m: m.start):
+        out.append(s[cur:m.start])
+        out.append(" the place ")
+        cur = m.end
+    out.append(s[cur:cl.end])
+    text = " ".join("".join(out).split())
+    return re.sub(r"\bthe the place\b", "the place", text)
+
+
+def _dist(m: Mention, c: _Cue) -> int:
+    if c.end <= m.start:
+        return m.start - c.end
+    if m.end <= c.start:
+        return c.start - m.end
+    return 0
+
+
+_CHUNK = re.compile(r"(?<![a-z0-9])(?:at|in|near|from|to|on|inside|by|behind|into|of)\s+(?:the\s+)?([a-z]+(?:\s+[a-z]+){0,2})")
+
+
+def _chunks(masked: str) -> list[str]:
+    out = []
+    for m in _CHUNK.finditer(masked):
+        words = m.group(1).split()
+        while words and words[-1] in ("is", "are", "was", "were", "has", "and", "but", "there", "it", "now"):
+            words.pop()
+        if words and len(" ".join(words)) >= 4:
+            out.append(" ".join(words))
+    return out[:3]

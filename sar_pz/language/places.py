@@ -1,0 +1,315 @@
+"""Finding the knowledge base's places in normalised text: names, aliases, generated variants,
+typos, coordinates and directions from a landmark.
+
+Precedence (longest match first at each position): a name or alias exactly; a generated variant
+(without "the", "st"/"saint"/"street", possessives, plurals, hyphens and compact spellings); "the
+<head>" for a generic head noun that only one place has ("the church" for "St. Mary's church"),
+or the distinctive part of a name ("Montana" for "Hotel Montana"); then fuzzy matching of typos
+(rapidfuzz, only for words of 5+ letters that are not common words or cue words, same first
+letter, similarity >= 85). Explicit coordinates ("(2, 3)", "row 1, column 4", "cell 2 3") are
+(row, col), 0-based. "<k> cells/blocks <direction> of X" shifts X's cell (``north`` is row - 1);
+"near / next to / close to / beside / by X" is X's cell with lower confidence. Cells off the grid
+give a mention with ``cell=None`` (no fact).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+from sar_pz.language.knowledge import KnowledgeBase
+from sar_pz.language.text import normalize
+
+try:  # optional at import time; required by the embedded backend
+    from rapidfuzz import fuzz, process
+except Exception:  # pragma: no cover
+    fuzz = process = None
+
+
+@dataclass
+class Mention:
+    start: int
+    end: int
+    name: str | None          # canonical place name (None for bare coordinates)
+    cell: tuple[int, int] | None  # None: off the map (no fact)
+    how: str                  # name | variant | partial | fuzzy | coords | direction | near | semantic
+    factor: float = 1.0       # confidence multiplier
+    anchor_start: int = -1    # start of the landmark itself inside a direction/near phrase
+
+
+GENERIC_HEADS = {
+    "station", "school", "church", "chapel", "cathedral", "library", "mill", "clinic", "hospital", "bridge", "tower",
+    "square", "market", "hotel", "airport", "port", "harbour", "harbor", "stadium", "park", "university", "college",
+    "prison", "jail", "palace", "museum", "temple", "mosque", "hall", "office", "depot", "factory", "warehouse",
+    "plant", "farm", "barn", "mall", "bank", "bakery", "shop", "store", "restaurant", "cafe", "pharmacy", "garage",
+    "centre", "center", "building", "house", "street", "road", "avenue", "camp", "shelter", "dam", "lake", "river",
+    "beach", "pier", "dock", "terminal", "theatre", "theater", "cinema", "gym", "pool", "court", "courthouse",
+    "cemetery", "lighthouse", "monastery", "convent", "seminary", "academy", "embassy", "barracks", "base",
+}
+COMMON = set("""
+the a an and or but of at in on to from by for with near next into onto over under this that these those there here
+it its is are was were be been being has have had do does did not no yes all any some many much more most very just
+one two three four five six seven eight nine ten first second third new old big small little great grand upper lower
+north south east west northern southern eastern western central main general national public city town village
+saint st street road avenue side place area spot zone part block cell row column left right top bottom front back
+people person someone somebody man woman child children family house home water fire safe help need please police
+market square hall office station school church bridge tower park camp center centre building hotel hospital clinic
+high ground route access shelter heat smoke rescue victim victims trapped injured dead missing food medicine
+around about after before again also always because every everyone everything everywhere few good here how if
+inside outside like long make may might must now only other our out own same should since so still such than then
+they them their we us you your he she his her him i me my mine what when where which while who why will would can
+could get got go going went come came see saw seen said say tell told know known think thought look looked
+""".split())
+_DETERMINERS = set("""the a an this that these those my our your his her their its at in to from near by of and or
+on into inside outside behind beside around old new main big small local nearby central same whole entire""".split())
+_COMPOUND = set("""police fire bus train railway rail gas petrol fuel filling service radio tv power pumping subway
+metro tube space weather polling coast guard ambulance lifeboat high primary secondary elementary middle boarding
+sunday nursing blood food sperm piggy river sand data seed memory snow grammar art dance driving flight""".split())
+_SMALL_STOP = set("""the a an and or of at in on to from by for with near into this that there here it is are was
+were be s""".split())
+_NUM = {"one": 1, "a": 1, "an": 1, "single": 1, "two": 2, "three": 3, "four": 4, "five": 5, "six": 6, "seven": 7,
+        "eight": 8, "nine": 9, "ten": 10, "couple of": 2, "a couple of": 2, "few": 2, "a few": 2}
+_DIRS = {"north": (-1, 0), "south": (1, 0), "east": (0, 1), "west": (0, -1), "northeast": (-1, 1),
+         "northwest": (-1, -1), "southeast": (1, 1), "southwest": (1, -1), "north east": (-1, 1),
+         "north west": (-1, -1), "south east": (1, 1), "south west": (1, -1), "above": (-1, 0),
+         "below": (1, 0), "left": (0, -1), "right": (0, 1), "up": (-1, 0), "down": (1, 0)}
+_DIR_RE = re.compile(
+    r"(?:(?P<n>\d{1,3}|one|two|three|four|five|six|seven|eight|nine|ten|a|an|single|a couple of|couple of|a few|few)\s+"
+    r"(?:cells?|squares?|blocks?|steps?|spaces?|tiles?|units?|streets?|moves?)\s+)?"
+    r"(?P<adv>just|directly|right|immediately|due|straight|exactly)?\s*"
+    r"(?:to the\s+|on the\s+)?(?P<d>north ?east|north ?west|south ?east|south ?west|north|south|east|west|above|below|"
+    r"left|right)(?:ern)?\s+(?:side\s+)?(?:of|from)\s+(?:the\s+)?$")
+_NEAR_RE = re.compile(
+    r"(?P<w>right next to|next to|close to|near to|nearby|near|beside|besides|by|adjacent to|opposite|across from|"
+    r"across the street from|behind|around|outside|just outside|in front of|close by|not far from|alongside)\s+(?:the\s+)?$")
+_NEAR_FACTOR = {"around": 0.9, "outside": 0.9, "just outside": 0.9, "in front of": 0.9}
+
+_COORD_PATTERNS = [
+    (re.compile(r"[\(\[\{<]\s*(\d{1,6})\s*[,;/ ]\s*(\d{1,6})\s*[\)\]\}>]"), False),
+    (re.compile(r"(?<![a-z0-9])row\s*(?:number\s*|no\s*|#\s*)?(\d{1,6})\s*(?:,|and|/)?\s*(?:col|column|c|colum|collumn)\.?"
+                r"\s*(?:number\s*|no\s*|#\s*)?(\d{1,6})(?![0-9])"), False),
+    (re.compile(r"(?<![a-z0-9])(?:col|column)\.?\s*(\d{1,6})\s*(?:,|and|/)?\s*row\s*(\d{1,6})(?![0-9])"), True),
+    (re.compile(r"(?<![a-z0-9])r\s?(\d{1,6})\s?c\s?(\d{1,6})(?![a-z0-9])"), False),
+    (re.compile(r"(?<![a-z0-9])(?:cell|square|tile|position|coordinates?|coords?|grid|location|point)\s*(?:at\s*|of\s*|is\s*)?"
+                r"(\d{1,6})\s*[, x/]\s*(\d{1,6})(?![0-9])"), False),
+    (re.compile(r"(?<![a-z0-9])(?:at|to|on|in|near)\s+(\d{1,6})\s*,\s*(\d{1,6})(?![0-9]|\.\d)"), False),
+]
+
+
+def _variants(name: str) -> set[str]:
+    """Generated spellings of one normalised name."""
+    base = normalize(name)
+    base = re.sub(r"[^\w\s]", " ", base)
+    base = " ".join(base.split())
+    out = {base}
+    if base.startswith("the "):
+        out.add(base[4:])
+    for v in list(out):
+        toks = v.split()
+        for i, t in enumerate(toks):
+            for a, bs in (("st", ("saint", "street")), ("saint", ("st",)), ("street", ("st",)), ("ste", ("sainte",)),
+                          ("sainte", ("ste", "st")), ("ave", ("avenue",)), ("avenue", ("ave",)), ("rd", ("road",)),
+                          ("road", ("rd",)), ("mt", ("mount",)), ("mount", ("mt",)), ("and", ("&",)),
+                          ("centre", ("center",)), ("center", ("centre",)), ("theatre", ("theater",)),
+                          ("harbour", ("harbor",)), ("hopital", ("hospital",))):
+                if t == a:
+                    for b in bs:
+                        out.add(" ".join(toks[:i] + [b] + toks[i + 1:]))
+    for v in list(out):
+        toks = v.split()
+        # possessives: "st marys church" -> "st mary church"
+        for i, t in enumerate(toks):
+            if len(t) > 3 and t.endswith("s") and i < len(toks) - 1:
+                out.add(" ".join(toks[:i] + [t[:-1]] + toks[i + 1:]))
+        last = toks[-1]
+        if len(last) >= 3 and not last.endswith("s"):
+            out.add(" ".join(toks[:-1] + [last + "s"]))
+        if len(toks) > 1:
+            compact = "".join(toks)
+            if len(compact) >= 6:
+                out.add(compact)
+    return {v for v in out if v}
+
+
+class PlaceMatcher:
+    """Every way a knowledge base's places can be named, compiled into one regex, plus fuzzy
+    matching and coordinates."""
+
+    def __init__(self, kb: KnowledgeBase, stop_words: set[str] = frozenset()) -> None:
+        self.kb = kb
+        self.stop = set(COMMON) | set(stop_words)
+        self.table: dict[str, tuple[str, int]] = {}  # variant -> (name, quality)
+        entries = [(n, n) for n in kb.places] + [(a, n) for a, n in kb.aliases.items()]
+        for label, name in entries:  # exact names and aliases first
+            v = " ".join(re.sub(r"[^\w\s]", " ", normalize(label)).split())
+            if v:
+                self.table.setdefault(v, (name, 0))
+        for label, name in entries:
+            for v in _variants(label):
+                self.table.setdefault(v, (name, 1))
+        self._partials(entries)
+        self.regex = self._compile([v for v, (_, q) in self.table.items() if q <= 1])
+        self.regex_partial = self._compile([v for v, (_, q) in self.table.items() if q == 2])
+        self._fuzzy_keys = [v for v in self.table if len(v.replace(" ", "")) >= 5
+                            and (self.table[v][1] <= 1 or v.startswith("the "))]
+
+    @staticmethod
+    def _compile(variants: list[str]) -> "re.Pattern[str] | None":
+        if not variants:
+            return None
+        alts = sorted(variants, key=lambda v: (-len(v), v))
+        return re.compile(r"(?<![^\W_])(?:" + "|".join(r"\.?\s+".join(map(re.escape, v.split())) for v in alts)
+                          + r")(?![^\W_])")
+
+    def _partials(self, entries: list[tuple[str, str]]) -> None:
+        heads: dict[str, set[str]] = {}
+        mods: dict[str, set[str]] = {}
+        for label, name in entries:
+            toks = re.sub(r"[^\w\s]", " ", normalize(label)).split()
+            if toks and toks[0] == "the":
+                toks = toks[1:]
+            if len(toks) < 2:
+                continue
+            if toks[-1] in GENERIC_HEADS:
+                heads.setdefault(toks[-1], set()).add(name)
+                rest = toks[:-1]
+            elif toks[0] in GENERIC_HEADS:
+                heads.setdefault(toks[0], set()).add(name)
+                rest = toks[1:]
+            else:
+                continue
+            key = " ".join(rest)
+            if rest and len(key) >= 5 and not all(t in self.stop or t in GENERIC_HEADS for t in rest):
+                mods.setdefault(key, set()).add(name)
+                if rest[-1].endswith("s") and len(rest[-1]) > 3:  # "st marys" -> "st mary"
+                    mods.setdefault(" ".join(rest[:-1] + [rest[-1][:-1]]), set()).add(name)
+        for head, names in heads.items():
+            if len(names) == 1 and head not in self.table:
+                for art in ("the", "that", "this"):
+                    self.table.setdefault(f"{art} {head}", (next(iter(names)), 2))
+        for key, names in mods.items():
+            if len(names) == 1:
+                self.table.setdefault(key, (next(iter(names)), 2))
+
+    # -- finding ---------------------------------------------------------------------------
+    def find(self, s: str) -> list[Mention]:
+        """Every place and coordinate mention in normalised text `s`, sorted, non-overlapping."""
+        out: list[Mention] = []
+        for m in self._coords(s):
+            out.append(m)
+        taken = [(m.start, m.end) for m in out]
+        self._scan(s, self.regex, out, taken)
+        for m in self._fuzzy(s, taken):
+            out.append(m)
+            taken.append((m.start, m.end))
+        self._scan(s, self.regex_partial, out, taken)
+        out.sort(key=lambda m: m.start)
+        out = [self._directed(s, m) for m in out]
+        # "the hospital in Canape Vert": a bare head noun that locates itself in another place is not a place
+        keep = []
+        for i, m in enumerate(out):
+            nxt = out[i + 1] if i + 1 < len(out) else None
+            if m.how == "partial" and nxt is not None and re.fullmatch(r"\s*(?:in|at|of|on|near|inside)\s+(?:the\s+)?",
+                                                                       s[m.end:nxt.start]):
+                continue
+            keep.append(m)
+        return keep
+
+    def _scan(self, s: str, rx: "re.Pattern[str] | None", out: list[Mention], taken: list[tuple[int, int]]) -> None:
+        if rx is None:
+            return
+        for m in rx.finditer(s):
+            a, b = m.start(), m.end()
+            if _overlaps(a, b, taken):
+                continue
+            key = " ".join(m.group().replace(".", " ").split())
+            if key not in self.table:
+                continue
+            name, quality = self.table[key]
+            toks = key.split()
+            if len(toks) == 1 and toks[0] in GENERIC_HEADS:  # "police station" is not "the station"
+                prev = re.search(r"([^\W_]+)\W*$", s[max(0, a - 40):a])
+                if prev and prev.group(1) in _COMPOUND:
+                    continue
+            how = ("name", "variant", "partial")[quality]
+            out.append(Mention(a, b, name, tuple(self.kb.places[name]), how, (1.0, 1.0, 0.95)[quality]))
+            taken.append((a, b))
+
+    def _coords(self, s: str) -> list[Mention]:
+        out: list[Mention] = []
+        for rx, swapped in _COORD_PATTERNS:
+            for m in rx.finditer(s):
+                if _overlaps(m.start(), m.end(), [(o.start, o.end) for o in out]):
+                    continue
+                a, b = int(m.group(1)), int(m.group(2))
+                r, c = (b, a) if swapped else (a, b)
+                cell = (r, c) if 0 <= r < self.kb.rows and 0 <= c < self.kb.cols else None
+                out.append(Mention(m.start(), m.end(), self.kb.place_at((r, c)) if cell else None, cell, "coords"))
+        return out
+
+    def _fuzzy(self, s: str, taken: list[tuple[int, int]]) -> list[Mention]:
+        if process is None or not self._fuzzy_keys:
+            return []
+        toks = [(m.start(), m.end(), m.group()) for m in re.finditer(r"[^\W_]+", s)]
+        out: list[Mention] = []
+        used: list[tuple[int, int]] = list(taken)
+        max_n = max(len(k.split()) for k in self._fuzzy_keys)
+        for n in range(min(max_n, 4), 0, -1):
+            for i in range(len(toks) - n + 1):
+                a, b = toks[i][0], toks[i + n - 1][1]
+                if _overlaps(a, b, used):
+                    continue
+                grams = [t[2] for t in toks[i:i + n]]
+                if (grams[0] in _SMALL_STOP and not (grams[0] == "the" and n > 1)) or grams[-1] in _SMALL_STOP:
+                    continue
+                if n == 1 and (len(grams[0]) < 5 or grams[0] in self.stop or grams[0].isdigit()):
+                    continue
+                if any(g.isdigit() for g in grams):
+                    continue
+                text = " ".join(grams)
+                if len(text.replace(" ", "")) < 5:
+                    continue
+                if grams[0] == "the":  # "the chruch" only against "the <head>" forms, by the head
+                    if len(grams[1]) < 5:
+                        continue
+                    cands = [k for k in self._fuzzy_keys if k.startswith("the ") and len(k.split()) == n
+                             and k.split()[1][0] == grams[1][0] and abs(len(k) - len(text)) <= 2]
+                else:
+                    cands = [k for k in self._fuzzy_keys if k[0] == text[0] and abs(len(k) - len(text)) <= 2
+                             and abs(len(k.split()) - n) <= 1 and not k.startswith("the ")]
+                if not cands:
+                    continue
+                hit = process.extractOne(text, cands, scorer=fuzz.ratio, score_cutoff=85 if len(text) <= 8 else 82)
+                if hit is None or hit[0] == text:
+                    continue
+                # a real word that merely resembles a name (e.g. "baker") must share most letters
+                name = self.table[hit[0]][0]
+                out.append(Mention(a, b, name, tuple(self.kb.places[name]), "fuzzy", 0.9 * hit[1] / 100.0))
+                used.append((a, b))
+        return out
+
+    def _directed(self, s: str, m: Mention) -> Mention:
+        if m.how == "coords":
+            return m
+        before = s[max(0, m.start - 60):m.start]
+        d = _DIR_RE.search(before)
+        if d:
+            k = d.group("n")
+            k = int(k) if k and k.isdigit() else _NUM.get(k or "one", 1)
+            dr, dc = _DIRS[" ".join(d.group("d").split()) if " " in d.group("d") else d.group("d")]
+            r, c = m.cell[0] + k * dr, m.cell[1] + k * dc
+            cell = (r, c) if 0 <= r < self.kb.rows and 0 <= c < self.kb.cols else None
+            start = m.start - (len(before) - d.start())
+            return Mention(start, m.end, self.kb.place_at(cell) if cell else None, cell, "direction",
+                           0.9 * m.factor, anchor_start=m.start)
+        n = _NEAR_RE.search(before)
+        if n:
+            start = m.start - (len(before) - n.start())
+            w = " ".join(n.group("w").split())
+            return Mention(start, m.end, m.name, m.cell, "near", _NEAR_FACTOR.get(w, 0.8) * m.factor,
+                           anchor_start=m.start)
+        return m
+
+
+def _overlaps(a: int, b: int, spans: list[tuple[int, int]]) -> bool:
+    return any(a < y and x < b for x, y in spans)
