@@ -7,12 +7,16 @@ greedily. Standard input that is not a terminal is read the same way, so a sessi
 scripted (``printf 'fire at the bank\\n\\n' | sar-pz play``).
 
 The robot is loaded from ``--checkpoint`` or, without one, trained on the spot (HRL with
-attention, a few seconds) with the other seats speaking as the scenario says.
+attention, about a second) with the other seats speaking as the scenario says. When the person
+tells it something new, it shapes its Q-table at once and re-plans: it learns again in
+simulation, hearing those facts from the person's seat (the way it learnt from the scenario's
+informants), then carries on from where it stands.
 """
 
 from __future__ import annotations
 
 import sys
+import time
 from dataclasses import dataclass, field
 from typing import Any, TextIO
 
@@ -38,9 +42,12 @@ class PlayReport:
     quit: bool = False
 
 
-def robot_for(sc: scenarios.Scenario, seat: int, checkpoint: str | None, episodes: int = 1500, seed: int = 0):
-    """A trained learner (from a checkpoint, or trained now without the person's seat)."""
-    if checkpoint:
+def robot_for(sc: scenarios.Scenario, seat: int, checkpoint: str | None, episodes: int = 1500, seed: int = 0,
+              seat_facts: list[dict] | None = None):
+    """A trained learner: from a checkpoint, or trained now (HRL with attention) with the other
+    seats speaking as the scenario says and the person's seat saying `seat_facts` (nothing
+    known in advance). Returns (learner, reward mode)."""
+    if checkpoint and seat_facts is None:
         from sar_pz.robot.checkpoint import load
 
         learner, meta = load(checkpoint, sc)
@@ -49,7 +56,7 @@ def robot_for(sc: scenarios.Scenario, seat: int, checkpoint: str | None, episode
     from sar_pz.robot.learner import Hyperparameters
 
     facts = heard_facts(sc)
-    facts[seat] = []  # the person's words are not known in advance
+    facts[seat] = list(seat_facts or [])
     res = train_batched(sc, [RunSpec("hrl-att", "dense")], Hyperparameters(episodes=episodes), seed=seed, facts=facts)
     return res.learner, "dense"
 
@@ -98,7 +105,8 @@ def play(scenario: scenarios.ScenarioLike = "paper", seat: int | None = None, ch
             report.quit = True
             return ""
         text = line.rstrip("\r\n")
-        report.said.append(text)
+        if text.strip():
+            report.said.append(text)
         return text
 
     env = sar_v0.scripted_env(scenario=sc, reward=reward, informants={seat: informants.create("human", callback=person, when="always")})
@@ -118,6 +126,13 @@ def play(scenario: scenarios.ScenarioLike = "paper", seat: int | None = None, ch
             env.unwrapped.record_facts(speaker, facts)
             if context.update(facts, source=f"informant_{speaker}"):
                 attention.apply(learner.q, attention.entries(world, context))
+                if speaker == seat:  # re-plan: learn again in simulation with what the person said
+                    t0 = time.perf_counter()
+                    told = [{"cell": list(h.cell), "category": h.category, "confidence": h.confidence}
+                            for h in context.entries.values() if h.source == agent_name]
+                    learner, reward = robot_for(sc, seat, None, episodes, seat_facts=told)
+                    attention.apply(learner.q, attention.entries(world, context))
+                    say(f"robot re-planned with what you said ({time.perf_counter() - t0:.1f} s)")
         if terminated or truncated or report.quit:
             if terminated:
                 report.success = bool(obs["victims_saved"].all())
