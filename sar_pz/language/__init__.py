@@ -13,6 +13,7 @@ Heavy libraries are imported only when a backend is built.
 
 from __future__ import annotations
 
+import abc
 import os
 from typing import Any, Iterable
 
@@ -25,7 +26,7 @@ __all__ = ["BACKENDS", "CATEGORIES", "Extractor", "Fact", "KnowledgeBase", "Know
            "load_knowledge", "make_extractor", "make_fact", "oracle_facts", "repair_fact"]
 
 
-class Extractor:
+class Extractor(abc.ABC):
     """Base class of the backends: `extract` one utterance, `extract_many` a batch.
 
     Never raises on any text: bad input gives ``[]``. Every returned fact is on the grid and in
@@ -37,8 +38,9 @@ class Extractor:
     def __init__(self, knowledge: KnowledgeBase) -> None:
         self.knowledge = knowledge
 
+    @abc.abstractmethod
     def extract(self, text: str) -> list[Fact]:
-        raise NotImplementedError
+        """The facts `text` states about places of the knowledge base."""
 
     def extract_many(self, texts: Iterable[str]) -> list[list[Fact]]:
         return [self.extract(t) for t in texts]
