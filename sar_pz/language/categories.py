@@ -90,7 +90,8 @@ CUES: list[tuple[str, str, str]] = [
     (r"(?:everyone|everybody|all|all the people|all of them|they|everyone inside|the people|the victims?|survivors) "
      r"(?:is |are |was |were |has been |have been |got |have |has |been |were all |are all )?"
      r"(?:out|rescued|evacuated|saved|safe|pulled out|taken out|gotten out|accounted for|moved|left)", "clear", "strong"),
-    (r"(?:got|get|pulled|took|brought) (?:everyone|everybody|all of them|them all|the people|all the people|the survivors) out", "clear", "strong"),
+    (r"(?:got|get|pulled|took|brought) (?:everyone|everybody|all of them|them all|them|the people|all the people|the survivors) out", "clear", "strong"),
+    (r"no (?:more|longer any|one else|other) (?:people|persons?|one|victims?|survivors?|casualties|injured|wounded)(?: (?:left|trapped|stuck|inside|there|missing))?", "clear", "strong"),
     (r"(?:was|were|been|got|have been|has been) (?:rescued|evacuated|saved|pulled out|freed)|rescued|freed", "clear", "strong"),
     (r"theres nothing (?:there|here|left)|nothing (?:there|to worry)|no (?:more )?danger", "clear", "strong"),
     (r"(?:can|could) (?:go|pass|get) through(?: [a-z ]{0,40})? again|go through(?: [a-z ]{0,40})? again", "clear", "strong"),
@@ -156,7 +157,7 @@ CUES: list[tuple[str, str, str]] = [
     (r"(?:food|water|aid|supplies|medicine|relief|rations?) (?:distribution|distributions|point|centre|center|station|depot|bank)|"
      r"distribution (?:point|centre|center|site|station)|distribut(?:ing|es|ed|ion)|handing out|giving out|hands out|gives out|"
      r"free (?:food|water|meals|medicine|treatment|care)", "poi", "strong"),
-    (r"(?:is|are) (?:open|working|operational|functioning|functional|running|accepting|receiving|treating)|"
+    (r"(?:is|are) (?:open|working|operational|functioning|functional|accepting|receiving|treating)|"
      r"still (?:open|working|standing|operating)|open (?:for|to) (?:everyone|people|patients|the public)|"
      r"(?:accepting|receiving|treating|caring for|looking after|helping) (?:the )?(?:patients|people|injured|wounded|victims|sick|survivors)", "poi", "strong"),
     (r"(?:has|have|got|offers?|offering|provides?|providing) (?:food|water|medicine|beds|doctors|supplies|electricity|power|"
