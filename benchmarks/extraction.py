@@ -6,7 +6,9 @@ or ``from benchmarks.extraction import run; run(quick=True)`` (returns a dict).
 
 Quality, on ``tests/data/extraction_dev.jsonl`` (the development set: maps ``paper`` and
 ``town``) and separately on ``tests/data/extraction_ood.jsonl`` (out of domain: disaster-style
-messages on ``tests/data/haiti_knowledge.json``, real Haitian place names): precision, recall and
+messages on ``tests/data/haiti_knowledge.json``, real Haitian place names) and
+``tests/data/extraction_heldout.jsonl`` (held out: 30 utterances on ``town`` and ``paper`` written
+after the extractor was finished, scored once and never used to change it): precision, recall and
 F1 over (cell, category) pairs, micro-averaged (summed over utterances), overall, per map and
 per phenomenon, plus the share of utterances whose facts are exactly right (``exact``; the only
 meaningful number for phenomena whose gold is mostly "no fact", e.g. ``injection``). A
@@ -43,6 +45,7 @@ ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "tests" / "data"
 DEV = DATA / "extraction_dev.jsonl"
 OOD = DATA / "extraction_ood.jsonl"
+HELDOUT = DATA / "extraction_heldout.jsonl"  # written after the extractor, scored once, never tuned on
 MAPS = {"paper": "paper", "town": str(DATA / "town.json"), "haiti": str(DATA / "haiti_knowledge.json")}
 PAPER_HAZARDS = {(5, 6), (6, 5), (3, 6), (2, 5)}
 PAPER_POIS = {(0, 3), (4, 1), (3, 0), (2, 0), (1, 2)}
@@ -189,17 +192,19 @@ def run(quick: bool = False, backend: str = "embedded") -> dict[str, Any]:
     t = time.perf_counter()
     exs = extractors(backend)
     build_s = time.perf_counter() - t
-    dev, ood = load_set(DEV), load_set(OOD)
+    dev, ood, heldout = load_set(DEV), load_set(OOD), load_set(HELDOUT)
     dev_scores, dev_preds = evaluate(exs, dev)
     ood_scores, ood_preds = evaluate(exs, ood)
+    heldout_scores, heldout_preds = evaluate(exs, heldout)
     result: dict[str, Any] = {
         "backend": backend,
-        "dev": dev_scores, "ood": ood_scores,
+        "dev": dev_scores, "ood": ood_scores, "heldout": heldout_scores,
         "paper_exact": paper_exact(exs["paper"]),
         "latency": latency(exs, dev[:60] if quick else dev, repeats=1 if quick else 3),
         "throughput": throughput(exs, dev),
         "build_s_three_maps_in_process": round(build_s, 3),
-        "errors": {"dev": errors(dev, dev_preds), "ood": errors(ood, ood_preds)},
+        "errors": {"dev": errors(dev, dev_preds), "ood": errors(ood, ood_preds),
+                   "heldout": errors(heldout, heldout_preds)},
     }
     if not quick:
         result["cold_start"] = cold_start(backend)
@@ -209,7 +214,7 @@ def run(quick: bool = False, backend: str = "embedded") -> dict[str, Any]:
 
 def _table(res: dict[str, Any]) -> str:
     lines = [f"{'set / group':28s} {'n':>4s} {'P':>6s} {'R':>6s} {'F1':>6s} {'exact':>6s}"]
-    for set_name in ("dev", "ood"):
+    for set_name in ("dev", "ood", "heldout"):
         for name, s in sorted(res[set_name].items(), key=lambda kv: (kv[0] != "overall", not kv[0].startswith("map:"), kv[0])):
             lines.append(f"{set_name + ' ' + name:28s} {s['n']:4d} {s['precision']:6.3f} {s['recall']:6.3f} "
                          f"{s['f1']:6.3f} {s['exact']:6.3f}")
