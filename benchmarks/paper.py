@@ -1,14 +1,22 @@
 """The paper benchmark: Table I and the learning curves of Fig. 2, reproduced.
 
-    sar-pz bench paper [--arms flat,flat-att,hrl,hrl-att] [--reward dense|sparse|both] [--runs 50]
-                       [--episodes 1500] [--scenario paper] [--json FILE] [--out DIR]
+    sar-pz bench paper [--arms flat,flat-att,hrl,hrl-att,ppo,a2c,dqn,maskable-ppo] [--reward dense|sparse|both]
+                       [--runs 50] [--episodes 1500] [--scenario paper] [--json FILE] [--out DIR]
                        [--workers N] [--seed S] [--language oracle|embedded|none] [--quick]
+                       [--sb3-steps N] [--sb3-runs N] [--backend local|ray] [--address ADDR]
 
 (also ``python -m benchmarks.paper ...``). Every (arm, reward) pair is trained for ``--runs``
 independent runs of ``--episodes`` episodes with the batched trainer (`sar_pz.robot.batched`),
 then each run's greedy policy plays one episode. Runs are split into a fixed number of shards
 (``--shards``, default 2), each with its own seed, so the results depend on the seed and the
-shards, never on how many workers run them.
+shards, never on how many workers run them nor on the backend (``--backend ray``: every shard is
+a Ray task; ``--address`` joins a cluster, else a local Ray is started).
+
+The SB3 arms (``ppo``, ``a2c``, ``dqn``, ``maskable-ppo``; `baselines`) are arms of the same
+command: each run trains for the environment steps the tabular ``flat`` arm took over the same
+number of episodes (``--sb3-steps`` overrides), logs its episode returns as the learning curve
+(the first ``--episodes`` of them), and plays one greedy episode; every run is one unit (a
+process or a Ray task) with its own seed. They land in the same rows, table and plots.
 
 Output: JSON ``{"wall_s", "rows": [{"arm", "reward", "runs", "episodes", "success_rate",
 "greedy_steps", "collisions", "curve_mean", "curve_ci95", "last100_mean", ...}], ...}``; a
@@ -50,46 +58,48 @@ def mean_ci95(values: np.ndarray) -> tuple[float, float]:
     return float(v.mean()), float(half)
 
 
-def _train_shard(args: tuple) -> dict:
-    """Worker: train one shard; returns plain arrays (picklable)."""
-    from sar_pz.robot.batched import RunSpec, train_batched
+def _train_shard(job: tuple, report: Callable[[int], None] | None = None) -> dict:
+    """One shard of tabular runs (a unit of `benchmarks.backend.map_jobs`); plain arrays back.
+
+    Besides the curves and the greedy metrics it returns ``env_steps``: the environment steps
+    each run took over its training episodes (the budget the SB3 arms get)."""
+    from sar_pz.robot import batched
     from sar_pz.robot.learner import Hyperparameters
 
-    scenario, specs, hp_dict, seed, facts, queue = args
-    report = _Throttled(queue.put) if queue is not None else None
-    res = train_batched(scenario, [RunSpec(*s) for s in specs], Hyperparameters(**hp_dict), seed=seed,
-                        facts=facts, progress=report)
-    if report is not None:
-        report.flush()
+    scenario, specs, hp_dict, seed, facts = job
+    original = batched.TabularLearner
+
+    class _Counting(original):  # counts each run's training steps; learns exactly as the original
+        def __init__(self, *args: Any, **kwargs: Any) -> None:
+            super().__init__(*args, **kwargs)
+            self.env_steps = np.zeros(self.runs, np.int64)
+
+        def learn(self, x, a, r, x2, terminated, active, options) -> None:
+            self.env_steps += active
+            super().learn(x, a, r, x2, terminated, active, options)
+
+    batched.TabularLearner = _Counting
+    try:
+        res = batched.train_batched(scenario, [batched.RunSpec(*s) for s in specs], Hyperparameters(**hp_dict),
+                                    seed=seed, facts=facts, progress=report)
+    finally:
+        batched.TabularLearner = original
+    steps = getattr(res, "env_steps", None)
+    if steps is None:
+        steps = getattr(res.learner, "env_steps", np.full(len(specs), -1, np.int64))
     return {"curves": res.curves, "steps": res.greedy_steps, "collisions": res.greedy_collisions,
-            "success": res.greedy_success, "greedy_return": res.greedy_return}
-
-
-class _Throttled:
-    """Progress reports batched to a few per second (each one crosses processes)."""
-
-    def __init__(self, send: Callable[[int], None], every: float = 0.25) -> None:
-        self.send, self.every, self.pending, self.last = send, every, 0, time.perf_counter()
-
-    def __call__(self, n: int) -> None:
-        self.pending += n
-        now = time.perf_counter()
-        if now - self.last >= self.every:
-            self.flush()
-            self.last = now
-
-    def flush(self) -> None:
-        if self.pending:
-            self.send(self.pending)
-            self.pending = 0
+            "success": res.greedy_success, "greedy_return": res.greedy_return, "env_steps": np.asarray(steps)}
 
 
 def run_tabular(scenario: Any, arms: Sequence[str], rewards: Sequence[str], runs: int, episodes: int, seed: int = 0,
                 workers: int = 2, shards: int = 2, facts: list | None = None, progress: bool = True,
-                hp_overrides: dict | None = None) -> dict[tuple[str, str], dict]:
-    """Train and evaluate the tabular arms; returns per (arm, reward) the runs' arrays."""
-    import multiprocessing as mp
+                hp_overrides: dict | None = None, backend: str = "local",
+                address: str | None = None) -> dict[tuple[str, str], dict]:
+    """Train and evaluate the tabular arms; returns per (arm, reward) the runs' arrays.
 
+    The shards (and so the results) depend on `runs`, `shards` and `seed` only: not on
+    `workers` nor on `backend` (``local`` processes or ``ray`` tasks, see `benchmarks.backend`)."""
+    from benchmarks.backend import map_jobs
     from sar_pz.robot.learner import Hyperparameters
 
     hp = Hyperparameters(episodes=episodes, **(hp_overrides or {}))
@@ -103,53 +113,21 @@ def run_tabular(scenario: Any, arms: Sequence[str], rewards: Sequence[str], runs
             owner[g].append((k, len(shard_specs[k])))
             shard_specs[k].append(g)
     total = runs * len(groups) * episodes
-    bar = _progress_bar(total, "training") if progress else None
-    jobs = [(scenario, shard_specs[k], hp.as_dict(), seed * 1009 + k, facts) for k in range(shards) if shard_specs[k]]
-    if workers <= 1 or len(jobs) == 1:
-        results = []
-        for job in jobs:
-            results.append(_run_inline(job, bar))
-    else:
-        ctx = mp.get_context("fork") if sys.platform.startswith("linux") else mp.get_context()
-        with ctx.Manager() as manager:
-            queue = manager.Queue()
-            with ctx.Pool(min(workers, len(jobs))) as pool:
-                pending = pool.map_async(_train_shard, [job + (queue,) for job in jobs])
-                while not pending.ready():
-                    _drain(queue, bar, timeout=0.1)
-                _drain(queue, bar, timeout=0)
-                results = pending.get()
-    if bar is not None:
-        bar.close()
+    bar = _progress_bar(total, "tabular") if progress else None
+    ks = [k for k in range(shards) if shard_specs[k]]
+    jobs = [(scenario, shard_specs[k], hp.as_dict(), seed * 1009 + k, facts) for k in ks]
+    try:
+        done = map_jobs(_train_shard, jobs, backend=backend, workers=workers, address=address, bar=bar,
+                        sizes=[len(shard_specs[k]) * episodes for k in ks])
+    finally:
+        if bar is not None:
+            bar.close()
+    results = dict(zip(ks, done))
     out = {}
     for g in groups:
         pick = owner[g]
-        out[g] = {key: np.stack([results[k][key][j] for k, j in pick]) for key in results[0]}
+        out[g] = {key: np.stack([results[k][key][j] for k, j in pick]) for key in done[0]}
     return out
-
-
-def _run_inline(job: tuple, bar: Any) -> dict:
-    from sar_pz.robot.batched import RunSpec, train_batched
-    from sar_pz.robot.learner import Hyperparameters
-
-    scenario, specs, hp_dict, seed, facts = job
-    res = train_batched(scenario, [RunSpec(*s) for s in specs], Hyperparameters(**hp_dict), seed=seed, facts=facts,
-                        progress=(lambda n: bar.update(n)) if bar is not None else None)
-    return {"curves": res.curves, "steps": res.greedy_steps, "collisions": res.greedy_collisions,
-            "success": res.greedy_success, "greedy_return": res.greedy_return}
-
-
-def _drain(queue: Any, bar: Any, timeout: float) -> None:
-    import queue as queue_mod
-
-    try:
-        n = queue.get(timeout=timeout) if timeout else queue.get_nowait()
-        while True:
-            if bar is not None:
-                bar.update(n)
-            n = queue.get_nowait()
-    except queue_mod.Empty:
-        return
 
 
 def _progress_bar(total: int, desc: str) -> Any:
@@ -160,16 +138,25 @@ def _progress_bar(total: int, desc: str) -> Any:
 
 
 def summarize(arm: str, reward: str, data: dict, episodes: int) -> dict:
-    """One JSON row from the runs' arrays."""
+    """One JSON row from the runs' arrays. Curves may hold NaN past the episodes a run completed
+    (the SB3 arms train for a budget of steps, not episodes): the means then skip them, and
+    "last 100" is each run's last 100 completed episodes within the curve."""
     curves = data["curves"]
-    per_run_mean = curves.mean(axis=1)
-    curve_mean, curve_ci = mean_ci95(per_run_mean)
-    last = curves[:, -min(100, episodes):].mean(axis=1)
-    last_mean, last_ci = mean_ci95(last)
+    if np.isnan(curves).any():
+        per_run_mean = np.array([np.nanmean(c) if np.isfinite(c).any() else math.nan for c in curves])
+        last = np.array([c[np.isfinite(c)][-min(100, episodes):].mean() if np.isfinite(c).any() else math.nan
+                         for c in curves])
+        curve_mean, curve_ci = mean_ci95(per_run_mean[np.isfinite(per_run_mean)])
+        last_mean, last_ci = mean_ci95(last[np.isfinite(last)])
+    else:
+        per_run_mean = curves.mean(axis=1)
+        curve_mean, curve_ci = mean_ci95(per_run_mean)
+        last = curves[:, -min(100, episodes):].mean(axis=1)
+        last_mean, last_ci = mean_ci95(last)
     success = data["success"].astype(float)
     succ_mean, succ_ci = mean_ci95(success)
     ok = data["success"]
-    return {
+    row = {
         "arm": arm, "reward": reward, "runs": int(curves.shape[0]), "episodes": int(episodes),
         "success_rate": float(success.mean()), "success_ci95": succ_ci,
         "greedy_steps": float(data["steps"].mean()), "collisions": float(data["collisions"].mean()),
@@ -180,25 +167,41 @@ def summarize(arm: str, reward: str, data: dict, episodes: int) -> dict:
         "last100_mean": last_mean, "last100_ci95": last_ci,
         "reproduction_curve_mean": REPRODUCTION.get((arm, reward)),
     }
+    if "env_steps" in data and np.all(np.asarray(data["env_steps"]) >= 0):
+        row["env_steps"] = float(np.mean(data["env_steps"]))  # training steps per run
+    if "episodes_done" in data:  # a budget of steps: how many episodes each run completed
+        row["budget_steps"] = int(data["budget"])
+        row["episodes_done"] = [int(n) for n in data["episodes_done"]]
+        row["train_s"] = float(np.mean(data["train_s"]))
+    return row
 
 
-def markdown_table(rows: list[dict]) -> str:
+def markdown_table(rows: list[dict], reference: bool = True) -> str:
     """The paper's Table I (collisions, steps, average reward over the learning curve), with
     success and 95% confidence intervals, next to the paper's and the authors' rerun numbers."""
     lines = [
-        "| model | reward | collisions | steps | avg. reward (95% CI) | last 100 | success | paper (coll/steps/avg) | authors' rerun avg |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| model | reward | collisions | steps | avg. reward (95% CI) | last 100 | success | runs | train steps/run | paper (coll/steps/avg) | authors' rerun avg |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        paper = PAPER_TABLE.get((r["arm"], r["reward"]))
+        paper = PAPER_TABLE.get((r["arm"], r["reward"])) if reference else None
         paper_s = f"{paper[0]} / {paper[1]} / {paper[2]}" if paper else "-"
         repro = r.get("reproduction_curve_mean")
         lines.append(
             f"| {r['arm']} | {r['reward']} | {r['collisions']:.2f} | {r['greedy_steps']:.1f} | "
             f"{r['curve_mean']:.2f} ± {r['curve_ci95']:.2f} | {r['last100_mean']:.1f} | "
-            f"{100 * r['success_rate']:.0f}% ± {100 * r['success_ci95']:.0f} | {paper_s} | "
+            f"{100 * r['success_rate']:.0f}% ± {100 * r['success_ci95']:.0f} | {r['runs']} | {_steps_cell(r)} | {paper_s} | "
             f"{repro if repro is not None else '-'} |")
     return "\n".join(lines) + "\n"
+
+
+def _steps_cell(r: dict) -> str:
+    if "env_steps" not in r:
+        return "-"
+    if "episodes_done" in r:
+        done = r["episodes_done"]
+        return f"{r['env_steps']:.0f} ({min(done)}-{max(done)} ep)" if len(done) > 1 else f"{r['env_steps']:.0f} ({done[0]} ep)"
+    return f"{r['env_steps']:.0f}"
 
 
 def plot_curves(curves: dict[tuple[str, str], np.ndarray], out: Path, window: int = 10) -> list[Path]:
@@ -209,7 +212,9 @@ def plot_curves(curves: dict[tuple[str, str], np.ndarray], out: Path, window: in
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    colors = {"flat": "tab:blue", "flat-att": "tab:orange", "hrl": "tab:green", "hrl-att": "tab:red"}
+    colors = {"flat": "tab:blue", "flat-att": "tab:orange", "hrl": "tab:green", "hrl-att": "tab:red",
+              "hrl-smdp": "tab:olive", "hrl-smdp-att": "tab:cyan", "ppo": "tab:purple", "a2c": "tab:brown",
+              "dqn": "tab:pink", "maskable-ppo": "tab:gray"}
     figures = {
         "fig2_dense_flat.png": ("Flat agents, dense reward", [(a, "dense") for a in ("flat", "flat-att")]),
         "fig2_sparse.png": ("Sparse reward: hierarchical vs flat", [(a, "sparse") for a in ("hrl", "hrl-att", "flat", "flat-att")]),
@@ -224,14 +229,25 @@ def plot_curves(curves: dict[tuple[str, str], np.ndarray], out: Path, window: in
         fig, ax = plt.subplots(figsize=(7, 4.2), dpi=110)
         for arm, reward in groups:
             c = curves[(arm, reward)]
-            mean = _smooth(c.mean(axis=0), window)
-            if c.shape[0] > 1:
-                half = 1.96 * c.std(axis=0, ddof=1) / math.sqrt(c.shape[0])
+            if np.isnan(c).any():  # runs that completed fewer episodes than the curve is long
+                n = np.isfinite(c).sum(axis=0)
+                c = c[:, n > 0]
+                n = n[n > 0]
+                if c.size == 0:
+                    continue
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    mean = _smooth(np.nanmean(c, axis=0), window)
+                    sd = np.nan_to_num(np.nanstd(c, axis=0, ddof=1)) if c.shape[0] > 1 else np.zeros(c.shape[1])
+                    half = np.where(n > 1, 1.96 * sd / np.sqrt(np.maximum(n, 1)), 0.0)
             else:
-                half = np.zeros(c.shape[1])
+                mean = _smooth(c.mean(axis=0), window)
+                if c.shape[0] > 1:
+                    half = 1.96 * c.std(axis=0, ddof=1) / math.sqrt(c.shape[0])
+                else:
+                    half = np.zeros(c.shape[1])
             half = _smooth(half, window)
             x = np.arange(1, mean.size + 1)
-            color = colors.get(arm)
+            color = colors.get(arm.partition(":")[0])
             ax.plot(x, mean, label=f"{arm} ({reward})", color=color, lw=1.4)
             ax.fill_between(x, mean - half, mean + half, color=color, alpha=0.2, lw=0)
         ax.set_xlabel("episode")
@@ -265,11 +281,24 @@ def save_map(scenario: Any, out: Path) -> Path:
     return path
 
 
+QUICK_RUNS, QUICK_EPISODES = 10, 300  # --quick: tabular arms
+QUICK_SB3_RUNS, QUICK_SB3_STEPS = 1, 3000  # --quick: SB3 arms (runs, at most this many steps per run)
+
+
 def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50, episodes: int = 1500,
         scenario: Any = "paper", json_path: str | None = None, out: str | None = None, workers: int = 2,
         shards: int = 2, seed: int = 0, language: str = "oracle", progress: bool = True,
-        log: Callable[[str], None] = print) -> dict:
-    """Run the benchmark and write its outputs; returns the JSON document."""
+        log: Callable[[str], None] = print, backend: str = "local", address: str | None = None,
+        sb3_steps: int | None = None, sb3_runs: int | None = None, sb3_max_steps: int | None = None) -> dict:
+    """Run the benchmark and write its outputs; returns the JSON document.
+
+    SB3 arms (`baselines.SB3_ARMS`, optionally ``arm:none`` / ``arm:oracle`` for the observation
+    mode; bare arms take `language`) train `sb3_runs` runs (default `runs`) of `sb3_steps`
+    environment steps each; by default the mean steps the tabular ``flat`` arm took over
+    `episodes` episodes under the same reward (taken from this benchmark's own ``flat`` runs
+    when it has them, else measured with a short batched training), capped at `sb3_max_steps`.
+    `backend`: ``local`` processes or ``ray`` tasks (`benchmarks.backend`); the same seeds give
+    the same rows on both."""
     from sar_pz import scenarios
     from sar_pz.robot.batched import heard_facts
     from sar_pz.robot.learner import ARMS
@@ -280,34 +309,67 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
     for r in rewards:
         if r not in sc.rewards:
             raise ValueError(f"--reward {r}: scenario {sc.name!r} has reward tables {sorted(sc.rewards)}")
+    if backend not in ("local", "ray"):
+        raise ValueError(f"--backend must be local or ray, got {backend!r}")
     tabular = [a for a in arms if a in ARMS]
     others = [a for a in arms if a not in ARMS]
-    known = list(ARMS) + _sb3_arm_names()
-    unknown = [a for a in others if a not in known]
+    unknown = [a for a in others if not _is_sb3_arm(a)]
     if unknown:
-        raise ValueError(f"unknown arm(s) {', '.join(unknown)}; known: {', '.join(known)}")
+        known = list(ARMS) + _sb3_arm_names()
+        raise ValueError(f"unknown arm(s) {', '.join(unknown)}; known: {', '.join(known)} "
+                         "(an SB3 arm may end in :none or :oracle, its observation mode)")
+    if backend == "ray":
+        from benchmarks.backend import init_ray
+
+        init_ray(workers, address)
     extractor = None
     if language not in ("oracle", "none"):
         from sar_pz.language import make_extractor
 
         extractor = make_extractor(language, knowledge=sc)
     facts = heard_facts(sc, language=language, extractor=extractor, seed=seed)
-    log(f"scenario {sc.name}: arms {', '.join(arms)}; rewards {', '.join(rewards)}; {runs} runs x {episodes} episodes; "
-        f"language {language}: {sum(len(f) for f in facts)} facts heard")
+    n_sb3 = (sb3_runs or runs) if others else 0
+    log(f"scenario {sc.name}: arms {', '.join(arms)}; rewards {', '.join(rewards)}; {runs} runs x {episodes} episodes"
+        + (f" ({n_sb3} run{'s' * (n_sb3 != 1)} of each SB3 arm)" if others else "")
+        + f"; language {language}: {sum(len(f) for f in facts)} facts heard; backend {backend}")
     t_train = time.perf_counter()
     data = run_tabular(sc, tabular, rewards, runs, episodes, seed=seed, workers=workers, shards=shards,
-                       facts=facts, progress=progress) if tabular else {}
+                       facts=facts, progress=progress, backend=backend, address=address) if tabular else {}
     train_s = time.perf_counter() - t_train
+    sb3_s, budget, budget_source = 0.0, None, None
     if others:
-        data.update(_run_sb3(sc, others, rewards, runs, episodes, seed, language, progress))
+        if sb3_steps:
+            budget, budget_source = {r: int(sb3_steps) for r in rewards}, "--sb3-steps"
+        elif all(("flat", r) in data for r in rewards):
+            budget = {r: int(round(float(data[("flat", r)]["env_steps"].mean()))) for r in rewards}
+            budget_source = f"mean training steps of this benchmark's flat runs ({episodes} episodes)"
+        else:
+            from baselines import measure_budget
+
+            budget = measure_budget(sc, rewards, episodes, seed=seed)
+            budget_source = f"mean training steps of 4 flat runs of {episodes} episodes (measured)"
+        if sb3_max_steps:
+            budget = {r: min(b, int(sb3_max_steps)) for r, b in budget.items()}
+            budget_source += f", capped at {sb3_max_steps}"
+        log(f"SB3 budget (environment steps per run): {budget} ({budget_source})")
+        t_sb3 = time.perf_counter()
+        data.update(_run_sb3(sc, others, rewards, n_sb3, episodes, seed, language, progress, budget=budget,
+                             workers=workers, backend=backend, address=address))
+        sb3_s = time.perf_counter() - t_sb3
     rows = [summarize(a, r, data[(a, r)], episodes) for a in arms for r in rewards if (a, r) in data]
+    reference = sc.name == "paper"  # the paper's and the authors' numbers are of the paper scenario only
+    if not reference:
+        for row in rows:
+            row["reproduction_curve_mean"] = None
     doc = {
-        "wall_s": 0.0, "train_s": train_s, "rows": rows,
+        "wall_s": 0.0, "train_s": train_s, "sb3_s": sb3_s, "rows": rows,
         "config": {"arms": list(arms), "rewards": list(rewards), "runs": runs, "episodes": episodes,
                    "scenario": sc.name, "scenario_fingerprint": sc.fingerprint(), "seed": seed, "shards": shards,
-                   "workers": workers, "language": language},
+                   "workers": workers, "language": language, "backend": backend,
+                   "sb3_runs": n_sb3, "sb3_budget": budget, "sb3_budget_source": budget_source},
     }
-    table = markdown_table(rows)
+    table = markdown_table(rows, reference=reference)
+    doc["table"] = table
     if out:
         out_dir = Path(out)
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -320,7 +382,7 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
         Path(json_path).parent.mkdir(parents=True, exist_ok=True)
         Path(json_path).write_text(json.dumps(doc, indent=2))
     log("\n" + table)
-    log(f"training {train_s:.2f} s; total {doc['wall_s']:.2f} s" + (f"; outputs in {out}" if out else ""))
+    log(f"tabular {train_s:.2f} s; SB3 {sb3_s:.2f} s; total {doc['wall_s']:.2f} s" + (f"; outputs in {out}" if out else ""))
     return doc
 
 
@@ -332,10 +394,19 @@ def _sb3_arm_names() -> list[str]:
     return list(SB3_ARMS)
 
 
-def _run_sb3(scenario, arms, rewards, runs, episodes, seed, language, progress):
+def _is_sb3_arm(name: str) -> bool:
+    try:
+        from baselines import is_sb3_arm
+    except ImportError:
+        return False
+    return is_sb3_arm(name)
+
+
+def _run_sb3(scenario, arms, rewards, runs, episodes, seed, language, progress, **kwargs):
     from baselines import run_sb3_arms
 
-    return run_sb3_arms(scenario, arms, rewards, runs, episodes, seed=seed, language=language, progress=progress)
+    return run_sb3_arms(scenario, arms, rewards, runs, episodes, seed=seed, language=language, progress=progress,
+                        **kwargs)
 
 
 def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
@@ -352,20 +423,46 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--language", choices=("oracle", "embedded", "ollama", "none"), default="oracle",
                    help="how the robot grounds what it hears (default: oracle, the informant's own facts)")
-    p.add_argument("--quick", action="store_true", help="a reduced budget: 10 runs x 300 episodes")
+    p.add_argument("--quick", action="store_true",
+                   help=f"a reduced budget: {QUICK_RUNS} runs x {QUICK_EPISODES} episodes; SB3 arms "
+                        f"{QUICK_SB3_RUNS} runs of at most {QUICK_SB3_STEPS} steps")
+    add_sb3_options(p)
+    add_backend_options(p)
     p.add_argument("--no-progress", action="store_true")
     return p
 
 
+def add_sb3_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--sb3-steps", type=int, metavar="N",
+                   help="environment steps per SB3 run (default: the mean steps of the flat arm's runs)")
+    p.add_argument("--sb3-runs", type=int, metavar="N", help="runs of each SB3 arm (default: --runs)")
+
+
+def add_backend_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="run the independent runs as local processes or as Ray tasks (default: local)")
+    p.add_argument("--address", help="with --backend ray: the Ray cluster to join (default: start a local Ray)")
+
+
 def main_args(args: argparse.Namespace) -> dict:
-    runs, episodes = (min(args.runs, 10), min(args.episodes, 300)) if args.quick else (args.runs, args.episodes)
-    if runs < 1 or episodes < 1 or args.workers < 1 or args.shards < 1:
-        raise ValueError("--runs, --episodes, --workers and --shards must be at least 1")
+    quick = args.quick
+    runs, episodes = (min(args.runs, QUICK_RUNS), min(args.episodes, QUICK_EPISODES)) if quick else (args.runs, args.episodes)
+    sb3_runs = args.sb3_runs or runs
+    if quick:
+        sb3_runs = min(sb3_runs, QUICK_SB3_RUNS)
+    if runs < 1 or episodes < 1 or args.workers < 1 or args.shards < 1 or sb3_runs < 1:
+        raise ValueError("--runs, --episodes, --workers, --shards and --sb3-runs must be at least 1")
+    if args.sb3_steps is not None and args.sb3_steps < 1:
+        raise ValueError("--sb3-steps must be at least 1")
+    if args.address and args.backend != "ray":
+        raise ValueError("--address needs --backend ray")
     arms = [a.strip() for a in args.arms.split(",") if a.strip()]
     if not arms:
         raise ValueError("--arms needs at least one arm")
     return run(arms, args.reward, runs, episodes, args.scenario, args.json_path, args.out, args.workers,
-               args.shards, args.seed, args.language, progress=not args.no_progress)
+               args.shards, args.seed, args.language, progress=not args.no_progress, backend=args.backend,
+               address=args.address, sb3_steps=args.sb3_steps, sb3_runs=sb3_runs,
+               sb3_max_steps=QUICK_SB3_STEPS if quick else None)
 
 
 if __name__ == "__main__":

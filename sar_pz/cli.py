@@ -4,6 +4,7 @@
     sar-pz scenario show NAME|PATH [--format json|ansi|png] [--out FILE]
     sar-pz scenario generate ROWS COLS [--seed N] [--victims N] [--informants N] [--robots N] [--out FILE]
     sar-pz validate PATH
+    sar-pz bench paper [...] | bench scale [...] | bench all --out DIR [--quick] [--backend local|ray]
     sar-pz extract [--scenario NAME|PATH | --knowledge FILE.json [--grid ROWS COLS]] [--backend embedded|ollama]
                    [--json] [TEXT]
 
@@ -64,14 +65,19 @@ def cmd_play(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_bench_paper(args: argparse.Namespace) -> int:
-    from benchmarks.paper import main_args
+def cmd_bench(args: argparse.Namespace) -> int:
+    """``sar-pz bench paper | scale | all``: the module's `main_args`; bad input exits 2."""
+    import importlib
 
+    main_args = importlib.import_module(f"benchmarks.{args.bench}").main_args
     try:
         main_args(args)
-    except (ValueError, scenarios.ScenarioError) as err:
-        raise UsageError(str(err)) from None
+    except (ValueError, ImportError, scenarios.ScenarioError) as err:
+        raise UsageError(" ".join(str(err).split())) from None
     return 0
+
+
+cmd_bench_paper = cmd_bench  # the name earlier versions wired
 
 
 # -- sar-pz scenario ... ---------------------------------------------------------------------
@@ -234,12 +240,22 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--out", help="write to this file instead of standard output")
     gen.set_defaults(func=cmd_generate)
 
-    b = sub.add_parser("bench", help="benchmarks: the paper's experiment")
+    b = sub.add_parser("bench", help="benchmarks: the paper's experiment, a larger world, the full report")
     bsub = b.add_subparsers(dest="bench", required=True, parser_class=_Parser)
+    from benchmarks.all import build_parser as all_parser
     from benchmarks.paper import build_parser as paper_parser
+    from benchmarks.scale import build_parser as scale_parser
 
-    bp = paper_parser(bsub.add_parser("paper", help="reproduce the paper's Table I and Fig. 2"))
-    bp.set_defaults(func=cmd_bench_paper)
+    bp = paper_parser(bsub.add_parser("paper", help="reproduce the paper's Table I and Fig. 2 (tabular and SB3 arms)"))
+    bp.set_defaults(func=cmd_bench)
+    from benchmarks.trust import build_parser as trust_parser
+
+    bt = trust_parser(bsub.add_parser("trust", help="attention arms against truthful, unreliable and lying informants"))
+    bt.set_defaults(func=cmd_bench)
+    bs = scale_parser(bsub.add_parser("scale", help="every arm on a generated 24 x 24 world"))
+    bs.set_defaults(func=cmd_bench)
+    ba = all_parser(bsub.add_parser("all", help="every benchmark in one report (markdown, PNGs, JSON)"))
+    ba.set_defaults(func=cmd_bench)
 
     v = sub.add_parser("validate", help="check a scenario file (exit 0 valid, 2 not)")
     v.add_argument("path")

@@ -14,7 +14,10 @@ Robot spaces
     ``action_mask`` (int8, 14), ``utterance`` (``Text``: what an informant said last cycle,
     ``""`` when nobody spoke) and ``speaker`` (``Discrete(m + 1)``: 0 nobody, ``j + 1`` for
     ``informant_j``). Utterances are broadcast to every robot; when several informants speak in
-    one cycle, a robot hears them one per cycle, in order.
+    one cycle, a robot hears them one per cycle, in order. Only when the scenario has sensing
+    (``sensing_radius``, see `sar_pz.world`): ``sensed`` (``Box(-1, 3, (rows, cols), int8)``),
+    the ground truth of the cells the robot senses from its current cell: -1 not sensed this
+    step, 0 nothing, 1 hazard, 2 victim, 3 safe place.
 
 Informant spaces
     Action ``Text(0..2048 printable characters)``; ``""`` is silence. Observation ``Dict`` of
@@ -40,7 +43,7 @@ from pettingzoo import AECEnv
 
 from informants.base import MAX_UTTERANCE
 from sar_pz import scenarios
-from sar_pz.world import EV_DITCH, EVENTS, N_ACTIONS, World, episode_end, transition
+from sar_pz.world import EV_DITCH, EVENTS, N_ACTIONS, SENSE_SAFE, SENSE_UNSEEN, World, episode_end, transition
 
 CHARSET = string.printable
 _CHARSET_SET = frozenset(CHARSET)
@@ -104,7 +107,10 @@ class raw_env(AECEnv):
             "action_mask": spaces.Box(0, 1, (N_ACTIONS,), np.int8),
             "utterance": text_space(),
             "speaker": spaces.Discrete(self.n_informants + 1),
+            **({"sensed": spaces.Box(SENSE_UNSEEN, SENSE_SAFE, (sc.rows, sc.cols), np.int8)}
+               if sc.sensing_radius is not None else {}),
         })
+        self._sensed_cache: dict[int, np.ndarray] = {}
         informant_obs = spaces.Dict({
             "hazards": spaces.MultiBinary(grid),
             "victims": spaces.MultiBinary(grid),
@@ -187,7 +193,7 @@ class raw_env(AECEnv):
         info[:held] = 1
         saved = np.array([(self.saved >> v) & 1 for v in range(w.n_victims)], np.int8)
         text, speaker = self.heard[i]
-        return {
+        obs = {
             "position": np.array(divmod(cell, w.cols), np.int64),
             "information": info,
             "victims_saved": saved,
@@ -195,6 +201,22 @@ class raw_env(AECEnv):
             "utterance": text,
             "speaker": speaker,
         }
+        if w.sensing_radius is not None:
+            obs["sensed"] = self.sensed_grid(cell).copy()
+        return obs
+
+    def sensed_grid(self, cell: int) -> np.ndarray:
+        """The ``sensed`` grid of a robot on flat cell `cell` (shared, read-only: copy to change)."""
+        grid = self._sensed_cache.get(cell)
+        if grid is None:
+            w = self.world
+            idx, codes = w.sensed(cell)
+            grid = np.full(w.n_cells, SENSE_UNSEEN, np.int8)
+            grid[idx] = codes
+            grid = grid.reshape(w.rows, w.cols)
+            grid.flags.writeable = False
+            self._sensed_cache[cell] = grid
+        return grid
 
     def _observe_informant(self, j: int) -> dict[str, Any]:
         return {key: self.informant_obs_item(j, key) for key in INFORMANT_OBS_KEYS}
@@ -223,6 +245,9 @@ class raw_env(AECEnv):
         }
 
     def step(self, action: Any) -> None:
+        if not self.agents:  # never reset, or every agent done (the order-enforcing wrapper warns)
+            raise RuntimeError("step() called with no agents left: the episode is over (or reset() was never "
+                               "called); call reset() first")
         agent = self.agent_selection
         if self.terminations[agent] or self.truncations[agent]:
             self._was_dead_step(action)

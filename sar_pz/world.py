@@ -45,13 +45,23 @@ Collisions
     that hazard: the robot had been told, as in the paper, where fires only count after Z's
     verbal input.
 
+Sensing (optional: the scenario's ``sensing_radius`` r; absent or null means no sensing)
+    A robot senses the ground truth of every cell within Chebyshev distance r of its current
+    cell (r = 1: its own cell and the eight around it), after every move and at the start of an
+    episode: hazard, victim or safe place (a cell with several shows the first of hazard,
+    victim, safe place), or nothing. Sensing is an observation only: it never changes rewards,
+    dynamics or episode end. `World.sensed(cell)` is the compiled view (cell indices and codes
+    ``SENSE_NOTHING 0, SENSE_HAZARD 1, SENSE_VICTIM 2, SENSE_SAFE 3``; ``SENSE_UNSEEN -1`` marks
+    cells not sensed in the env's ``sensed`` grid). Ditches show as nothing (they are on the map).
+
 Episode end
     All victims saved: every agent *terminated* (success). A robot entering a ditch: that robot
     *terminated* (failure); when no robot is left, everyone is. The step limit (``max_cycles``,
     50 in the paper scenario): everyone still running is *truncated*.
 
 Version history
-    v0: initial release (the paper's world, several robots and informants).
+    v0: initial release (the paper's world, several robots and informants). Still v0 with
+    optional sensing (``sensing_radius``): a scenario without it behaves exactly as before.
 """
 
 from __future__ import annotations
@@ -78,6 +88,9 @@ MOVE_DELTAS = ((-1, 0), (1, 0), (0, -1), (0, 1))
 # Events of a step; `transition` returns one of these codes.
 EV_MOVE, EV_COLLECT, EV_WRONG, EV_DITCH, EV_SAVE = 0, 1, 2, 3, 4
 EVENTS: tuple[str, ...] = ("move", "collect", "wrong", "ditch", "save")
+
+# What sensing shows of a cell (the robot observation's ``sensed`` grid).
+SENSE_UNSEEN, SENSE_NOTHING, SENSE_HAZARD, SENSE_VICTIM, SENSE_SAFE = -1, 0, 1, 2, 3
 
 
 def action_index(name: str) -> int:
@@ -117,6 +130,8 @@ class World:
         self.all_saved = (1 << self.n_victims) - 1
         self.tables = self._compile(scenario, scenario.rewards[reward])
         self._masks: dict = {}
+        self.sensing_radius = scenario.sensing_radius
+        self._sense = self._compile_sensing(scenario) if self.sensing_radius is not None else None
         self.lists = SimpleNamespace(**{k: (v.tolist() if isinstance(v, np.ndarray) else v)
                                         for k, v in vars(self.tables).items()})
 
@@ -146,6 +161,32 @@ class World:
             mask.flags.writeable = False
             self._masks[key] = mask
         return mask
+
+    def sensed(self, cell: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(cells, codes)``: the flat indices of the cells a robot on flat cell `cell` senses and
+        their ground truth (``SENSE_*`` codes); read-only arrays. Raises without sensing."""
+        if self._sense is None:
+            raise ValueError(f"scenario {self.scenario.name!r} has no sensing (sensing_radius is not set)")
+        return self._sense[cell]
+
+    def _compile_sensing(self, sc: Scenario) -> list[tuple[np.ndarray, np.ndarray]]:
+        R, C, rad = self.rows, self.cols, int(sc.sensing_radius)
+        truth = np.full(self.n_cells, SENSE_NOTHING, np.int8)
+        for code, cells in ((SENSE_SAFE, sc.safe_cells), (SENSE_VICTIM, sc.victims), (SENSE_HAZARD, sc.hazard_cells)):
+            for r, c in cells:  # later codes win: hazard over victim over safe place
+                truth[r * C + c] = code
+        out = []
+        for i in range(self.n_cells):
+            r, c = divmod(i, C)
+            rr = np.arange(max(0, r - rad), min(R, r + rad + 1))
+            cc = np.arange(max(0, c - rad), min(C, c + rad + 1))
+            idx = (rr[:, None] * C + cc[None, :]).reshape(-1)
+            codes = truth[idx]
+            idx.flags.writeable = False
+            codes.flags.writeable = False
+            out.append((idx, codes))
+        self.truth_codes = truth
+        return out
 
     # -- compilation ----------------------------------------------------------------------
     def _compile(self, sc: Scenario, rt: Any) -> SimpleNamespace:

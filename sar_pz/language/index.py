@@ -135,6 +135,7 @@ class Index:
         global BUILDS
         fp = kb.fingerprint()
         self.fingerprint = fp
+        self._kb = kb
         ef = _embedding_function()
         c = client()
         self.cues = c.get_or_create_collection(f"sarpz-cues-{fp}", embedding_function=ef,
@@ -159,13 +160,23 @@ class Index:
                                metadatas=[{"name": n} for _, n in labels])
         BUILDS += 1
 
+    def _query(self, which: str, **kw: Any) -> Any:
+        """Query a collection; when it is gone (the shared Chroma system was reset, e.g. by
+        another library in the process) rebuild both collections once and query again."""
+        try:
+            return getattr(self, which).query(**kw)
+        except Exception:  # noqa: BLE001 - chromadb's NotFoundError and kin
+            with _LOCK:
+                self.__init__(self._kb)  # upserts: idempotent
+            return getattr(self, which).query(**kw)
+
     def query_categories(self, texts: Sequence[str], k: int = 8) -> list[list[tuple[str, float, str]]]:
         """For each text, its `k` nearest exemplars as (category, cosine similarity, document)."""
         if not texts:
             return []
         embs = ENCODER.encode(list(texts))
-        res = self.cues.query(query_embeddings=embs, n_results=min(k, self.n_cues),
-                              include=["metadatas", "distances", "documents"])
+        res = self._query("cues", query_embeddings=embs, n_results=min(k, self.n_cues),
+                          include=["metadatas", "distances", "documents"])
         out = []
         for metas, dists, docs in zip(res["metadatas"], res["distances"], res["documents"]):
             out.append([(m["category"], round(1.0 - float(d), 4), doc) for m, d, doc in zip(metas, dists, docs)])
@@ -176,8 +187,8 @@ class Index:
         if not texts or not self.n_places:
             return [[] for _ in texts]
         embs = ENCODER.encode(list(texts))
-        res = self.places.query(query_embeddings=embs, n_results=min(k, self.n_places),
-                                include=["metadatas", "distances"])
+        res = self._query("places", query_embeddings=embs, n_results=min(k, self.n_places),
+                          include=["metadatas", "distances"])
         return [[(m["name"], round(1.0 - float(d), 4)) for m, d in zip(metas, dists)]
                 for metas, dists in zip(res["metadatas"], res["distances"])]
 

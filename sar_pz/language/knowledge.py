@@ -98,6 +98,16 @@ class KnowledgeBase:
         either, the grid is the bounding box of the locations."""
         if not isinstance(data, dict):
             raise KnowledgeError("knowledge must be a JSON object")
+        for key, value in data.items():  # a lone surrogate ("\\ud800") is not text: no index can hold it
+            try:
+                json.dumps([key, value], ensure_ascii=False).encode("utf-8")
+            except UnicodeEncodeError:
+                raise KnowledgeError(f"{str(key).encode('utf-8', 'backslashreplace').decode()[:60]}: contains a lone "
+                                     f"surrogate (\\ud800-\\udfff), which is not valid Unicode text") from None
+            except RecursionError:
+                raise KnowledgeError(f"{str(key).encode('utf-8', 'backslashreplace').decode()[:60]}: nested too deeply") from None
+            except (TypeError, ValueError):  # the checks below name these
+                pass
         locs = data.get(LOCATIONS_KEY)
         if not isinstance(locs, dict) or not locs:
             raise KnowledgeError(f"{LOCATIONS_KEY}: must be a non-empty object of name: [row, col]")

@@ -5,12 +5,25 @@ hazard cell each move into it from a neighbouring cell gets Q = -100, for every 
 Q = +2, and ``save`` at a victim's cell Q = +100, in the states where every information type is
 held (the paper's (row, col, X, Y, Z)). The values, the combination (set or add), the states
 shaped and confidence weighting are parameters.
+
+Trust (see `sar_pz.robot.trust`): the context may be a `TrustModel`, whose trusted view (refuted
+facts dropped, contradictions resolved) is shaped instead; with ``use_reliability`` every value
+is scaled by the fact's weight there (1 verified, else the source's reliability). Re-applying as
+the view changes is `sar_pz.robot.trust.Shaper`'s job.
+
+Modes: ``mode="q"`` (the default, the paper): the values are written into Q (`entries`,
+`apply`). ``mode="potential"``: potential-based reward shaping (Ng, Harada and Russell 1999)
+instead: `potential` gives Phi over learner states (``hazard_move * w`` on a cell reported as a
+hazard, ``poi_move * w`` on a point of interest or victim, in the states of `held`, 0 elsewhere)
+and the learner adds ``F = gamma * Phi(s') - Phi(s)`` (``Phi(s') = 0`` when s' is terminal) to its
+learning reward, never to the reported return. F telescopes along any trajectory, so it cannot
+change which policy is optimal: a wrong fact can only slow learning down, not mislead it for good.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Iterable
+from typing import Any, Iterable
 
 import numpy as np
 
@@ -34,8 +47,12 @@ class AttentionSpace:
     use_confidence: bool = False
     min_confidence: float = 0.0
     victim_is_poi: bool = True
+    mode: str = "q"
+    use_reliability: bool = False
 
     def __post_init__(self) -> None:
+        if self.mode not in ("q", "potential"):
+            raise ValueError("mode must be 'q' or 'potential'")
         if self.combine not in ("set", "add"):
             raise ValueError("combine must be 'set' or 'add'")
         if self.held not in ("all", "any"):
@@ -59,10 +76,12 @@ class AttentionSpace:
         masks = range(1 << world.n_victims)
         victims = {tuple(v): i for i, v in enumerate(sc.victims)}
         out: dict[tuple[int, int], float] = {}
-        for cell, category, confidence in facts:
+        for cell, category, confidence, trust in facts:
             if confidence < self.min_confidence:
                 continue
             weight = confidence if self.use_confidence else 1.0
+            if self.use_reliability:
+                weight *= trust
             if category == "victim" and self.victim_is_poi:
                 category_moves = "poi"
             else:
@@ -86,6 +105,27 @@ class AttentionSpace:
         keys = np.array(list(out.keys()), np.int64)
         return keys[:, 0], keys[:, 1], np.array(list(out.values()), np.float64)
 
+    def potential(self, world: World, context: Any, n_states: int | None = None) -> np.ndarray:
+        """Phi over learner states (``saved_mask * world.n_states + world state``; `n_states`
+        pads to a learner's state count) for ``mode="potential"``."""
+        masks = 1 << world.n_victims
+        phi = np.zeros(n_states if n_states is not None else masks * world.n_states)
+        K = world.n_held - 1
+        helds = [K] if self.held == "all" else list(range(world.n_held))
+        for cell, category, confidence, trust in _facts(context):
+            if confidence < self.min_confidence:
+                continue
+            if category == "victim" and self.victim_is_poi:
+                category = "poi"
+            if category not in ("hazard", "poi"):
+                continue
+            weight = (confidence if self.use_confidence else 1.0) * (trust if self.use_reliability else 1.0)
+            value = (self.hazard_move if category == "hazard" else self.poi_move) * weight
+            for k in helds:
+                for m in range(masks):
+                    phi[m * world.n_states + world.encode(cell[0], cell[1], k)] = value
+        return phi
+
     def apply(self, q: np.ndarray, entries: tuple[np.ndarray, np.ndarray, np.ndarray], runs: np.ndarray | None = None) -> None:
         """Shape Q-tables `q` (runs, states, actions) in place, for the runs selected by `runs`."""
         xs, acts, values = entries
@@ -100,7 +140,17 @@ class AttentionSpace:
             q[idx[:, None], xs[None, :], acts[None, :]] += values[None, :]
 
 
-def _facts(context: Context | Iterable[dict]) -> list[tuple[tuple[int, int], str, float]]:
+def potential_shaping(phi: np.ndarray, x: Any, x2: Any, terminated: Any, gamma: float) -> Any:
+    """The shaping term ``F = gamma * Phi(x2) - Phi(x)``, with ``Phi = 0`` at a terminal x2."""
+    return gamma * np.where(terminated, 0.0, phi[x2]) - phi[x]
+
+
+def _facts(context: Any) -> list[tuple[tuple[int, int], str, float, float]]:
+    """(cell, category, confidence, trust weight) of every fact of a `Context`, a
+    `TrustModel` (its trusted view) or a list of fact dicts (``weight`` defaults to 1)."""
     if isinstance(context, Context):
-        return [(h.cell, h.category, h.confidence) for h in context.entries.values()]
-    return [((int(f["cell"][0]), int(f["cell"][1])), f["category"], float(f.get("confidence", 1.0))) for f in context]
+        return [(h.cell, h.category, h.confidence, 1.0) for h in context.entries.values()]
+    if hasattr(context, "view") and hasattr(context, "reliability"):  # a TrustModel
+        return [(cell, cat, 1.0, w) for cell, (cat, w, _src) in context.view().items()]
+    return [((int(f["cell"][0]), int(f["cell"][1])), f["category"], float(f.get("confidence", 1.0)),
+             float(f.get("weight", 1.0))) for f in context]

@@ -89,6 +89,9 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
     runs = len(specs)
     learner = TabularLearner(worlds[0], [ARMS[s.arm] for s in specs], runs, hp, rng, copies=len(modes))
     attention = attention or AttentionSpace.preset("paper")
+    if attention.mode != "q" or attention.use_reliability:
+        raise ValueError("the batched trainer shapes Q with the paper's attention only; potential-based or "
+                         "reliability-weighted attention (trust) needs the env trainer (sar_pz.robot.env_trainer)")
     facts = facts if facts is not None else heard_facts(scenario)
     # Attention entries per (informant, reward copy), in learner-state coordinates.
     shaping = {}

@@ -56,18 +56,27 @@ def load(path: str | os.PathLike, scenario: Scenario) -> tuple[TabularLearner, d
         raise CheckpointError(f"{path}: trained on scenario {meta.get('scenario')!r} "
                               f"({meta.get('scenario_fingerprint')}), not on {scenario.name!r} "
                               f"({scenario.fingerprint()})")
-    unknown = [a for a in meta.get("arms", []) if a not in ARMS]
-    if unknown or not meta.get("arms"):
+    arms = meta.get("arms")
+    if not isinstance(arms, list) or not arms or not all(isinstance(a, str) for a in arms):
+        raise CheckpointError(f"{path}: corrupt metadata (arms: {str(arms)[:80]})")
+    unknown = [a for a in arms if a not in ARMS]
+    if unknown:
         raise CheckpointError(f"{path}: unknown arms {unknown}")
-    world = World(scenario, meta["reward"])
-    hp = Hyperparameters(**meta["hyperparameters"])
-    learner = TabularLearner(world, meta["arms"], len(meta["arms"]), hp, copies=int(meta.get("copies", 1)))
-    if arrays["q"].shape != learner.q.shape:
-        raise CheckpointError(f"{path}: Q-table of shape {arrays['q'].shape}, expected {learner.q.shape}")
-    learner.q[:] = arrays["q"]
-    learner.epsilon[:] = arrays["epsilon"]
-    if "q_manager" in arrays and learner._any_smdp:
-        learner.q_manager[:] = arrays["q_manager"]
+    try:  # the rest of the metadata and the arrays: any inconsistency is a corrupt checkpoint
+        world = World(scenario, meta["reward"])
+        hp = Hyperparameters(**meta["hyperparameters"])
+        learner = TabularLearner(world, arms, len(arms), hp, copies=int(meta.get("copies", 1)))
+        if arrays["q"].shape != learner.q.shape:
+            raise CheckpointError(f"{path}: Q-table of shape {arrays['q'].shape}, expected {learner.q.shape}")
+        learner.q[:] = arrays["q"]
+        learner.epsilon[:] = arrays["epsilon"]
+        if "q_manager" in arrays and learner._any_smdp:
+            learner.q_manager[:] = arrays["q_manager"]
+    except CheckpointError:
+        raise
+    except (KeyError, TypeError, ValueError) as err:
+        detail = f"missing {err}" if isinstance(err, KeyError) else " ".join(str(err).split())[:200]
+        raise CheckpointError(f"{path}: corrupt checkpoint ({detail})") from None
     return learner, meta
 
 
@@ -83,6 +92,6 @@ def _open(path: str | os.PathLike) -> tuple[dict, dict[str, Any]]:
         meta = json.loads(str(arrays.pop("meta")))
     except (KeyError, ValueError):
         raise CheckpointError(f"{path}: not a sar-pz checkpoint (no metadata)") from None
-    if meta.get("format") != FORMAT or "q" not in arrays or "epsilon" not in arrays:
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT or "q" not in arrays or "epsilon" not in arrays:
         raise CheckpointError(f"{path}: not a {FORMAT} checkpoint")
     return meta, arrays

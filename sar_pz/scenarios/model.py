@@ -6,12 +6,16 @@ seats (where they stand, what they know, which script speaks for them), the rewa
 step limit. `Scenario.from_dict` checks every field and raises `ScenarioError` naming the field,
 so a malformed file gets a one-line message instead of a traceback.
 
+``sensing_radius`` (optional, an integer >= 0; absent or null: no sensing) lets the robot sense
+the ground truth of every cell within that Chebyshev distance of its own (see `sar_pz.world`).
+
 Cells are `[row, col]` with row 0 at the north; wherever a cell is expected a landmark name may
 stand instead (``"cell": "bank"``).
 """
 
 from __future__ import annotations
 
+import json
 import math
 from collections import deque
 from dataclasses import dataclass, field
@@ -127,6 +131,7 @@ class Scenario:
     description: str = ""
     info_meaning: Mapping[str, str] = field(default_factory=dict)
     knowledge: Mapping[str, Any] = field(default_factory=dict)
+    sensing_radius: int | None = None
 
     # -- derived views -------------------------------------------------------------------
     @property
@@ -200,6 +205,8 @@ class Scenario:
             "hazard_penalty": self.hazard_penalty,
             "action_mask": self.action_mask,
             "knowledge": dict(self.knowledge),
+            # Only when set, so a scenario without sensing keeps its JSON and fingerprint.
+            **({"sensing_radius": self.sensing_radius} if self.sensing_radius is not None else {}),
         }
 
     @classmethod
@@ -221,6 +228,22 @@ def _is_num(x: Any) -> bool:
         return False
 
 
+def _check_unicode(key: Any, value: Any) -> None:
+    """Each field must be JSON data that can be written back: a lone surrogate (JSON
+    ``"\\ud800"``) is not text (it cannot be printed, written as UTF-8 or sent to a model), and
+    a value nested too deeply, circular or not JSON at all (from a Python dict) could not be
+    saved or fingerprinted."""
+    where = str(key).encode("utf-8", "backslashreplace").decode()[:40]
+    try:
+        json.dumps([key, value], ensure_ascii=False).encode("utf-8")
+    except UnicodeEncodeError:
+        raise ScenarioError(where, "contains a lone surrogate (\\ud800-\\udfff), which is not valid Unicode text") from None
+    except RecursionError:
+        raise ScenarioError(where, "nested too deeply") from None
+    except (TypeError, ValueError) as err:
+        raise ScenarioError(where, f"is not JSON data ({' '.join(str(err).split())[:80]})") from None
+
+
 class _Reader:
     """Reads one scenario dict field by field; every failure names its field."""
 
@@ -235,10 +258,11 @@ class _Reader:
         d = self.d
         known = {"format", "name", "description", "grid", "max_cycles", "robots", "ditches", "landmarks",
                  "victims", "hazards", "safe_places", "information", "informants", "rewards",
-                 "hazard_penalty", "action_mask", "knowledge"}
+                 "hazard_penalty", "action_mask", "knowledge", "sensing_radius"}
         for key in d:
             if key not in known:
                 raise ScenarioError(str(key)[:40], "unknown field")
+            _check_unicode(key, d[key])
         fmt = d.get("format", FORMAT)
         if fmt != FORMAT:
             raise ScenarioError("format", f"expected {FORMAT!r}, got {str(fmt)[:40]!r}")
@@ -266,6 +290,9 @@ class _Reader:
         mask = d.get("action_mask", "all")
         if mask not in ("all", "useful"):
             raise ScenarioError("action_mask", "must be 'all' or 'useful'")
+        sensing_radius = d.get("sensing_radius")
+        if sensing_radius is not None and (not _is_int(sensing_radius) or not 0 <= sensing_radius <= MAX_SIDE):
+            raise ScenarioError("sensing_radius", f"must be an integer in 0..{MAX_SIDE} or null (no sensing)")
         knowledge = d.get("knowledge", {})
         if not isinstance(knowledge, dict):
             raise ScenarioError("knowledge", "must be an object")
@@ -280,6 +307,7 @@ class _Reader:
             info_order=order, info_points=points, informants=seats, rewards=rewards,
             max_cycles=max_cycles, hazard_penalty=float(hazard_penalty), action_mask=mask,
             description=description, info_meaning=meaning, knowledge=knowledge,
+            sensing_radius=sensing_radius,
         )
         problem = unreachable(scenario)
         if problem:

@@ -1,0 +1,224 @@
+"""Every benchmark, in one report.
+
+    sar-pz bench all --out DIR [--quick] [--sections paper,scale,throughput,extraction,trust]
+                     [--runs N] [--episodes N] [--sb3-runs N] [--sb3-steps N] [--workers N]
+                     [--seed S] [--backend local|ray] [--address ADDR]
+
+(also ``python -m benchmarks.all ...``). Writes ``DIR/report.md`` (markdown), ``DIR/report.json``
+(every section's JSON document) and the PNGs (``DIR/paper/``, ``DIR/scale/``):
+
+* ``paper``: Table I and the Fig. 2 curves of `benchmarks.paper`, the four tabular arms and the
+  four SB3 arms (`baselines`), both reward modes;
+* ``scale``: the same arms on a generated 24 x 24 world with 3 victims and 4 informants
+  (`benchmarks.scale`), dense reward;
+* ``throughput``: env steps per second (`benchmarks.throughput`);
+* ``extraction``: extraction accuracy and latency (`benchmarks.extraction`, when present);
+* ``trust``: the trust experiment (`benchmarks.trust`, when present).
+
+``--quick`` runs a reduced budget (under two minutes on two cores; CI runs it): the tabular
+arms 10 runs x 300 episodes (paper) and 4 x 300 (scale), the SB3 arms 1 run of at most 3000
+(paper) / 2000 (scale) steps, and the quick throughput, extraction and trust runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import json
+import math
+import sys
+import time
+import traceback
+from pathlib import Path
+from typing import Any, Callable
+
+SECTIONS = ("paper", "scale", "throughput", "extraction", "trust")
+SB3 = ("ppo", "a2c", "dqn", "maskable-ppo")
+PAPER_ARMS = ("flat", "flat-att", "hrl", "hrl-att") + SB3
+
+
+def _json_safe(x: Any) -> Any:
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {str(k): _json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json_safe(v) for v in x]
+    if hasattr(x, "item") and callable(x.item):  # numpy scalars
+        return _json_safe(x.item())
+    return x
+
+
+def run(out: str, quick: bool = False, sections=SECTIONS, runs: int | None = None, episodes: int | None = None,
+        sb3_runs: int | None = None, sb3_steps: int | None = None, workers: int = 2, seed: int = 0,
+        backend: str = "local", address: str | None = None, progress: bool = True,
+        log: Callable[[str], None] = print) -> dict:
+    """Run the chosen sections and write ``report.md`` / ``report.json`` under `out`."""
+    from benchmarks import paper, scale
+
+    unknown = [s for s in sections if s not in SECTIONS]
+    if unknown:
+        raise ValueError(f"unknown section(s) {', '.join(unknown)}; known: {', '.join(SECTIONS)}")
+    out_dir = Path(out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    doc: dict[str, Any] = {"quick": quick, "sections": {}, "timings_s": {}}
+    md = [f"# sar-pz benchmark report{' (quick budget)' if quick else ''}", ""]
+
+    def timed(name: str, fn: Callable[[], Any]) -> Any:
+        t = time.perf_counter()
+        log(f"== {name}")
+        try:
+            return fn()
+        finally:
+            doc["timings_s"][name] = round(time.perf_counter() - t, 2)
+
+    if "paper" in sections:
+        r = runs or (paper.QUICK_RUNS if quick else 50)
+        e = episodes or (paper.QUICK_EPISODES if quick else 1500)
+        s3 = sb3_runs or (paper.QUICK_SB3_RUNS if quick else r)
+        res = timed("paper", lambda: paper.run(list(PAPER_ARMS), "both", r, e, "paper", None, str(out_dir / "paper"),
+                                               workers, 2, seed, "oracle", progress=progress, log=log,
+                                               backend=backend, address=address, sb3_steps=sb3_steps, sb3_runs=s3,
+                                               sb3_max_steps=paper.QUICK_SB3_STEPS if quick else None))
+        doc["sections"]["paper"] = res
+        md += ["## The paper benchmark (Table I, Fig. 2), with the SB3 arms", "",
+               f"Paper scenario, both reward modes; tabular arms {r} runs x {e} episodes; SB3 arms {s3} runs of "
+               f"{res['config']['sb3_budget']} environment steps ({res['config']['sb3_budget_source']}). "
+               "Steps and collisions are those of each run's greedy episode; avg. reward is the mean return over "
+               "the learning curve (for the SB3 arms: over the episodes they completed, at most "
+               f"{e}).", "", res["table"]]
+        md += _images(out_dir, res, "paper")
+    if "scale" in sections:
+        kw = dict(scale.QUICK) if quick else {"runs": 10, "episodes": 1500, "sb3_runs": 3, "sb3_max_steps": None}
+        if runs:
+            kw["runs"] = runs
+        if episodes:
+            kw["episodes"] = episodes
+        if sb3_runs:
+            kw["sb3_runs"] = sb3_runs
+        res = timed("scale", lambda: scale.run(arms=scale.DEFAULT_ARMS, reward="dense", out=str(out_dir / "scale"),
+                                               workers=workers, seed=seed, backend=backend, address=address,
+                                               sb3_steps=sb3_steps, progress=progress, log=log, **kw))
+        doc["sections"]["scale"] = res
+        w = res["world"]
+        md += ["## A larger world: generated 24 x 24, 3 victims, 4 informants", "",
+               f"`{res['config']['scenario']}`: {w['tabular_states']} tabular states x 14 actions; the networks see "
+               f"{w['obs_language']} floats (cell one-hot, held types, saved victims, 3 fact channels per cell); "
+               f"episodes end after {w['max_cycles']} steps. Dense reward; tabular arms {kw['runs']} runs x "
+               f"{kw['episodes']} episodes ({res['train_s']:.1f} s for all of them); SB3 arms "
+               f"{res['config']['sb3_runs']} runs of {res['config']['sb3_budget']} steps ({res['sb3_s']:.1f} s).",
+               "", res["table"]]
+        md += _images(out_dir, res, "scale")
+    if "throughput" in sections:
+        from benchmarks import throughput
+
+        res = timed("throughput", lambda: throughput.run(quick=quick))
+        doc["sections"]["throughput"] = res
+        md += ["## Environment throughput", "", "```", throughput.format_table(res), "```", ""]
+    if "extraction" in sections:
+        res = timed("extraction", lambda: _optional("benchmarks.extraction", quick))
+        doc["sections"]["extraction"] = res
+        md += ["## Extraction accuracy and latency", ""]
+        if res.get("available") is False:
+            md += [f"Not available: {res['reason']}", ""]
+        else:
+            md += ["```", _extraction_table(res), "```", ""]
+    if "trust" in sections:
+        argv = (["--quick"] if quick else []) + ["--workers", str(workers), "--seed", str(seed),
+                                                 "--out", str(out_dir / "trust")] + ([] if progress else ["--no-progress"])
+        res = timed("trust", lambda: _optional("benchmarks.trust", quick, argv))
+        doc["sections"]["trust"] = res
+        md += ["## The trust experiment", ""]
+        if res.get("available") is False:
+            md += ["Not yet implemented." if res.get("missing") else f"Not available: {res['reason']}", ""]
+        else:
+            md += [_trust_markdown(res), ""]
+            md += [f"![{p.stem}](trust/{p.name})\n" for p in sorted((out_dir / "trust").glob("*.png"))]
+    doc["wall_s"] = round(time.perf_counter() - t0, 2)
+    md += ["## Timings", "", "| section | wall s |", "|---|---|"]
+    md += [f"| {k} | {v:.1f} |" for k, v in doc["timings_s"].items()] + [f"| total | {doc['wall_s']:.1f} |", ""]
+    (out_dir / "report.md").write_text("\n".join(md))
+    (out_dir / "report.json").write_text(json.dumps(_json_safe(doc), indent=2))
+    log(f"report: {out_dir / 'report.md'} ({doc['wall_s']:.1f} s)")
+    return doc
+
+
+def _images(out_dir: Path, res: dict, sub: str) -> list[str]:
+    lines = []
+    for f in res.get("files", []):
+        p = Path(f)
+        if p.suffix == ".png":
+            lines += [f"![{p.stem}]({sub}/{p.name})", ""]
+    return lines
+
+
+def _optional(module: str, quick: bool, argv: list[str] | None = None) -> dict:
+    """The section of an optional module, if it exists (else why not): its command line
+    (``main_args(build_parser().parse_args(argv))``) when given `argv` and it has one, else
+    ``run(quick=...)``."""
+    if importlib.util.find_spec(module) is None:
+        return {"available": False, "missing": True, "reason": f"{module} does not exist yet"}
+    try:
+        mod = importlib.import_module(module)
+        if argv is not None and hasattr(mod, "main_args") and hasattr(mod, "build_parser"):
+            return mod.main_args(mod.build_parser().parse_args(argv))
+        return mod.run(quick=quick)
+    except Exception as err:  # a broken optional section must not sink the report
+        return {"available": False, "missing": False, "reason": f"{type(err).__name__}: {err}",
+                "traceback": traceback.format_exc(limit=5)}
+
+
+def _trust_markdown(res: dict) -> str:
+    try:
+        from benchmarks.trust import markdown
+
+        return markdown(res)
+    except Exception:
+        return "```\n" + json.dumps(_json_safe(res), indent=2)[:4000] + "\n```"
+
+
+def _extraction_table(res: dict) -> str:
+    try:
+        from benchmarks.extraction import _table
+
+        return _table(res)
+    except Exception:
+        keep = {k: v for k, v in res.items() if k != "errors"}
+        return json.dumps(_json_safe(keep), indent=2)[:4000]
+
+
+def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
+    from benchmarks.paper import add_backend_options, add_sb3_options
+
+    p = parser or argparse.ArgumentParser(prog="sar-pz bench all", description=__doc__.split("\n\n")[0])
+    p.add_argument("--out", required=True, help="directory of report.md, report.json and the PNGs")
+    p.add_argument("--quick", action="store_true", help="a reduced budget (under 2 minutes on 2 cores)")
+    p.add_argument("--sections", default=",".join(SECTIONS), help="comma-separated (default: %(default)s)")
+    p.add_argument("--runs", type=int, help="tabular runs per arm (default: 50 paper / 10 scale; quick 10 / 4)")
+    p.add_argument("--episodes", type=int, help="episodes per tabular run (default 1500; quick 300)")
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--seed", type=int, default=0)
+    add_sb3_options(p)
+    add_backend_options(p)
+    p.add_argument("--no-progress", action="store_true")
+    return p
+
+
+def main_args(args: argparse.Namespace) -> dict:
+    for name in ("runs", "episodes", "sb3_runs", "sb3_steps"):
+        v = getattr(args, name)
+        if v is not None and v < 1:
+            raise ValueError(f"--{name.replace('_', '-')} must be at least 1")
+    if args.workers < 1:
+        raise ValueError("--workers must be at least 1")
+    if args.address and args.backend != "ray":
+        raise ValueError("--address needs --backend ray")
+    sections = [s.strip() for s in args.sections.split(",") if s.strip()]
+    return run(args.out, args.quick, sections, args.runs, args.episodes, args.sb3_runs, args.sb3_steps, args.workers,
+               args.seed, args.backend, args.address, progress=not args.no_progress)
+
+
+if __name__ == "__main__":
+    main_args(build_parser().parse_args(sys.argv[1:]))

@@ -1,0 +1,112 @@
+"""Every arm on a larger generated world, where tabular learners strain.
+
+    sar-pz bench scale [--rows 24] [--cols 24] [--victims 3] [--informants 4] [--map-seed 0]
+                       [--arms flat,hrl,hrl-att,ppo,a2c,dqn,maskable-ppo] [--reward dense|sparse|both]
+                       [--runs 10] [--episodes 1500] [--sb3-runs 3] [--sb3-steps N]
+                       [--out DIR] [--json FILE] [--workers N] [--backend local|ray] [--quick]
+
+(also ``python -m benchmarks.scale ...``). The world is ``scenarios.generate(rows, cols,
+seed=map_seed, n_victims=victims, n_informants=informants)``; the benchmark is
+`benchmarks.paper.run` on it (same rows, table and plots), plus the size of the tabular state
+space and the observation size the networks see.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any, Callable
+
+DEFAULT_ARMS = ("flat", "hrl", "hrl-att", "ppo", "a2c", "dqn", "maskable-ppo")
+QUICK = {"runs": 4, "episodes": 300, "sb3_runs": 1, "sb3_max_steps": 2000}
+
+
+def world(rows: int = 24, cols: int = 24, seed: int = 0, victims: int = 3, informants: int = 4) -> Any:
+    from sar_pz import scenarios
+
+    return scenarios.generate(rows, cols, seed=seed, n_victims=victims, n_informants=informants)
+
+
+def sizes(sc: Any) -> dict:
+    """The tabular learner's states and the networks' observation size on `sc`."""
+    from sar_pz.single_agent import CHANNELS
+    from sar_pz.world import World
+
+    w = World(sc, next(iter(sc.rewards)))
+    cells = sc.rows * sc.cols
+    return {"cells": cells, "victims": len(sc.victims), "informants": sc.n_informants,
+            "world_states": int(w.n_states), "tabular_states": int((1 << w.n_victims) * w.n_states),
+            "obs_none": int(cells + (w.n_held - 1) + w.n_victims),
+            "obs_language": int(cells + (w.n_held - 1) + w.n_victims + len(CHANNELS) * cells),
+            "max_cycles": int(sc.max_cycles)}
+
+
+def run(rows: int = 24, cols: int = 24, victims: int = 3, informants: int = 4, map_seed: int = 0,
+        arms=DEFAULT_ARMS, reward: str = "dense", runs: int = 10, episodes: int = 1500, sb3_runs: int | None = 3,
+        sb3_steps: int | None = None, sb3_max_steps: int | None = None, out: str | None = None,
+        json_path: str | None = None, workers: int = 2, seed: int = 0, language: str = "oracle",
+        backend: str = "local", address: str | None = None, progress: bool = True,
+        log: Callable[[str], None] = print) -> dict:
+    from benchmarks import paper
+
+    sc = world(rows, cols, map_seed, victims, informants)
+    info = sizes(sc)
+    log(f"{sc.name}: {info['tabular_states']} tabular states x 14 actions; observation {info['obs_language']} "
+        f"floats with facts ({info['obs_none']} without); episodes end after {info['max_cycles']} steps")
+    doc = paper.run(list(arms), reward, runs, episodes, sc, None, out, workers, 2, seed, language, progress=progress,
+                    log=log, backend=backend, address=address, sb3_steps=sb3_steps, sb3_runs=sb3_runs,
+                    sb3_max_steps=sb3_max_steps)
+    doc["world"] = info
+    if json_path:
+        import json
+        from pathlib import Path
+
+        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
+        Path(json_path).write_text(json.dumps(doc, indent=2))
+    return doc
+
+
+def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
+    from benchmarks.paper import add_backend_options, add_sb3_options
+
+    p = parser or argparse.ArgumentParser(prog="sar-pz bench scale", description=__doc__.split("\n\n")[0])
+    p.add_argument("--rows", type=int, default=24)
+    p.add_argument("--cols", type=int, default=24)
+    p.add_argument("--victims", type=int, default=3)
+    p.add_argument("--informants", type=int, default=4)
+    p.add_argument("--map-seed", type=int, default=0)
+    p.add_argument("--arms", default=",".join(DEFAULT_ARMS))
+    p.add_argument("--reward", choices=("dense", "sparse", "both"), default="dense")
+    p.add_argument("--runs", type=int, default=10)
+    p.add_argument("--episodes", type=int, default=1500)
+    p.add_argument("--out")
+    p.add_argument("--json", dest="json_path")
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--language", choices=("oracle", "embedded", "ollama", "none"), default="oracle")
+    p.add_argument("--quick", action="store_true", help="4 runs x 300 episodes; SB3: 1 run of at most 2000 steps")
+    add_sb3_options(p)
+    add_backend_options(p)
+    p.add_argument("--no-progress", action="store_true")
+    return p
+
+
+def main_args(args: argparse.Namespace) -> dict:
+    arms = [a.strip() for a in args.arms.split(",") if a.strip()]
+    if not arms:
+        raise ValueError("--arms needs at least one arm")
+    runs, episodes, sb3_runs, cap = args.runs, args.episodes, args.sb3_runs or 3, None
+    if args.quick:
+        runs, episodes = min(runs, QUICK["runs"]), min(episodes, QUICK["episodes"])
+        sb3_runs, cap = min(sb3_runs, QUICK["sb3_runs"]), QUICK["sb3_max_steps"]
+    if min(runs, episodes, sb3_runs, args.workers) < 1:
+        raise ValueError("--runs, --episodes, --sb3-runs and --workers must be at least 1")
+    if args.address and args.backend != "ray":
+        raise ValueError("--address needs --backend ray")
+    return run(args.rows, args.cols, args.victims, args.informants, args.map_seed, arms, args.reward, runs, episodes,
+               sb3_runs, args.sb3_steps, cap, args.out, args.json_path, args.workers, args.seed, args.language,
+               args.backend, args.address, progress=not args.no_progress)
+
+
+if __name__ == "__main__":
+    main_args(build_parser().parse_args(sys.argv[1:]))

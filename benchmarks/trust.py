@@ -1,0 +1,380 @@
+"""The trust benchmark: attention arms against truthful, unreliable and lying informants.
+
+    sar-pz bench trust [--runs 10] [--episodes 600] [--arms ...] [--conditions ...] [--maps paper,generated]
+                       [--json FILE] [--out DIR] [--workers 2] [--seed S] [--quick]
+                       [--language oracle|embedded]
+
+(also ``python -m benchmarks.trust ...``). Every run trains one learner through the env trainer
+(`sar_pz.robot.env_trainer.train_in_env`, the canonical path: the informants speak through the
+env, sensing comes from the env observation, the oracle or the embedded extractor grounds what is
+heard), dense rewards, then plays its greedy policy once. Independent runs go to ``--workers``
+processes (`benchmarks.backend`); each run has its own seed, so results do not depend on the
+number of workers.
+
+Maps (both with ``sensing_radius`` 1: the robot senses its cell and the eight around it)
+    ``paper``: the paper's world; ``generated``: ``scenarios.generate(7, 7, seed=1,
+    n_informants=3, hazard_density=0.12)`` (six hazards; X knows the victim, Y the safe places,
+    Z the hazards; chosen because plain HRL still collides there after 600 episodes, while a
+    10 x 10 world is not learned at all in that budget).
+
+Conditions (the informant seats of the map, rewritten)
+    ``none``: every seat silent. ``truthful``: every seat that knows something is a witness (the
+    paper's Z says the paper's text). ``unreliable``: those seats are `unreliable` with
+    ``p_wrong`` 0.3. ``liar``: the seat(s) that know hazards lie (`liar`), the others are
+    witnesses. ``mix``: the first seat (X) becomes a liar that also knows everything the hazard
+    seat knows, and the hazard seat stays a truthful witness: two contradicting reports of the
+    same cells, the lie told first. (Collisions count once the robot holds the type of an
+    informant who knows the hazard, so in ``mix`` they count from X on.)
+
+Arms
+    ``flat-att``, ``hrl-att``: the paper's attention arms (no trust, Q shaped on hearing).
+    ``hrl-att-trust``: the trust model (`sar_pz.robot.trust`): claims verified or refuted by
+    sensing, Beta reliability per informant, shaping scaled by reliability and re-applied as it
+    changes, refuted or distrusted facts removed. ``hrl-att-pbrs``: potential-based shaping
+    (``AttentionSpace(mode="potential")``) from the plain context, no trust: a wrong fact cannot
+    change the optimal policy. ``hrl-att-pbrs-trust``: both (optional).
+
+Output: JSON ``{"wall_s", "rows": [{"arm", "condition", "runs", "success_rate", "collisions",
+"greedy_steps", "curve_mean", "map", "hazard_entries", "episodes", ...}], "trust": [...]}`` where
+``collisions``, ``greedy_steps`` and ``hazard_entries`` are means over runs of the greedy episode
+and ``curve_mean`` the mean return over all training episodes; for the trust arm under a liar the
+row also has ``trust_in_liar`` (mean over runs of the liars' reliability at the end of every
+``curve_stride``-th episode; 0.5, the prior, before the liar first spoke), ``liar_reliability_final``,
+``episodes_to_distrust`` (mean first episode, 0-based, at whose end the liar's reliability is
+below 0.5; ``distrusted_runs`` how many runs got there), ``first_heard_liar`` (mean episode the
+liar was first heard: the robot must reach its point first) and ``episodes_heard_to_distrust``
+(mean episodes from first hearing the liar to distrusting it). ``goals`` checks, per map and arm: liar (and mix) collisions and success no
+worse than ``none``; truthful strictly fewer collisions than ``none``. ``--out`` gets
+``trust.md`` (the tables) and ``trust_curve.png`` (trust in the liar vs episode).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+ARMS = ("flat-att", "hrl-att", "hrl-att-trust", "hrl-att-pbrs")
+OPTIONAL_ARMS = ("hrl-att-pbrs-trust", "flat-att-trust")
+CONDITIONS = ("none", "truthful", "unreliable", "liar", "mix")
+LIAR_CONDITIONS = ("liar", "mix")
+MAPS = ("paper", "generated")
+GENERATED = dict(rows=7, cols=7, seed=1, n_informants=3, hazard_density=0.12)
+SENSING_RADIUS = 1
+P_WRONG = 0.3
+DEFAULT_RUNS, DEFAULT_EPISODES = 10, 600
+QUICK_RUNS, QUICK_EPISODES = 2, 300
+QUICK_ARMS = ("hrl-att", "hrl-att-trust")
+QUICK_CONDITIONS = ("none", "truthful", "liar")
+CURVE_STRIDE = 10
+
+
+# -- arms and conditions -----------------------------------------------------------------------
+
+def arm_setup(name: str) -> tuple[str, Any, bool]:
+    """(learner arm, attention space, uses trust) of a trust-bench arm."""
+    from sar_pz.robot.attention import AttentionSpace
+
+    table = {
+        "flat-att": ("flat-att", AttentionSpace(), False),
+        "hrl-att": ("hrl-att", AttentionSpace(), False),
+        "flat-att-trust": ("flat-att", AttentionSpace(use_reliability=True), True),
+        "hrl-att-trust": ("hrl-att", AttentionSpace(use_reliability=True), True),
+        "hrl-att-pbrs": ("hrl-att", AttentionSpace(mode="potential"), False),
+        "hrl-att-pbrs-trust": ("hrl-att", AttentionSpace(mode="potential", use_reliability=True), True),
+    }
+    if name not in table:
+        raise ValueError(f"unknown trust-bench arm {name!r}; arms are {', '.join(ARMS + OPTIONAL_ARMS)}")
+    return table[name]
+
+
+def base_map(name: str) -> dict:
+    """The map's scenario as a dict, with sensing."""
+    from sar_pz import scenarios
+
+    if name == "paper":
+        d = scenarios.load("paper").to_dict()
+        d["name"] = "paper-sensing"
+    elif name == "generated":
+        d = scenarios.generate(**GENERATED).to_dict()
+        d["name"] += "-sensing"
+    else:
+        raise ValueError(f"unknown map {name!r}; maps are {', '.join(MAPS)}")
+    d["sensing_radius"] = SENSING_RADIUS
+    return d
+
+
+def condition_scenario(base: dict, condition: str) -> tuple[dict, list[str]]:
+    """The scenario dict of `condition` and the agent names of its lying seats."""
+    import copy
+
+    d = copy.deepcopy(base)
+    seats = d["informants"]
+    knowing = [j for j, s in enumerate(seats) if s.get("knows")]
+    hazard_seats = [j for j, s in enumerate(seats) if any(k["category"] == "hazard" for k in s.get("knows", []))]
+    liars: list[int] = []
+
+    def be(j: int, kind: str, **params: Any) -> None:
+        seats[j]["kind"], seats[j]["params"] = kind, params
+
+    if condition == "none":
+        for j in range(len(seats)):
+            be(j, "silent")
+    elif condition == "truthful":
+        for j in knowing:
+            be(j, "witness")
+    elif condition == "unreliable":
+        for j in knowing:
+            be(j, "unreliable", p_wrong=P_WRONG)
+    elif condition == "liar":
+        for j in knowing:
+            be(j, "witness")
+        for j in hazard_seats:
+            be(j, "liar")
+        liars = list(hazard_seats)
+    elif condition == "mix":
+        if not hazard_seats:
+            raise ValueError("mix needs a seat that knows hazards")
+        truthful = hazard_seats[-1]
+        liar = 0 if truthful != 0 else 1
+        for j in knowing:
+            be(j, "witness")
+        known = {(k["category"], tuple(k["cell"])) for k in seats[liar].get("knows", [])}
+        extra = [dict(k) for k in seats[truthful]["knows"] if (k["category"], tuple(k["cell"])) not in known]
+        for k in extra:
+            k.pop("report", None)  # the liar words its lies itself
+        seats[liar]["knows"] = list(seats[liar].get("knows", [])) + extra
+        be(liar, "liar")
+        liars = [liar]
+    else:
+        raise ValueError(f"unknown condition {condition!r}; conditions are {', '.join(CONDITIONS)}")
+    d["name"] = f"{d['name']}-{condition}"
+    return d, [f"informant_{j}" for j in liars]
+
+
+# -- one run -----------------------------------------------------------------------------------
+
+def _one_run(job: tuple, report: Any = None) -> dict:
+    """Train one arm once through the env (a unit of `benchmarks.backend.map_jobs`)."""
+    from sar_pz import scenarios
+    from sar_pz.robot.env_trainer import train_in_env
+    from sar_pz.robot.learner import Hyperparameters
+    from sar_pz.robot.trust import TrustModel
+
+    scenario_dict, liars, arm_name, seed, episodes, language = job
+    sc = scenarios.Scenario.from_dict(scenario_dict)
+    arm, attention, uses_trust = arm_setup(arm_name)
+    res = train_in_env(sc, arm, "dense", hp=Hyperparameters(episodes=episodes), seed=seed, language=language,
+                       attention=attention, trust=TrustModel() if uses_trust else None,
+                       on_episode=(lambda e, r: report(1)) if report is not None else None)
+    g = res.greedy
+    liar_curve, first_heard = None, None
+    if uses_trust and liars:
+        curves = [res.reliability.get(src, np.full(episodes, np.nan)) for src in liars]
+        heard = [int(np.argmax(~np.isnan(c))) for c in curves if (~np.isnan(c)).any()]
+        first_heard = min(heard) if heard else None
+        liar_curve = np.vstack([np.where(np.isnan(c), 0.5, c) for c in curves]).mean(axis=0)
+    return {"success": bool(g.success), "collisions": int(g.collisions), "steps": int(g.steps),
+            "hazard_entries": int(g.hazard_entries), "curve": res.curve, "liar_curve": liar_curve,
+            "first_heard": first_heard}
+
+
+# -- the benchmark -------------------------------------------------------------------------------
+
+def run(arms: Sequence[str] = ARMS, conditions: Sequence[str] = CONDITIONS, maps: Sequence[str] = MAPS,
+        runs: int = DEFAULT_RUNS, episodes: int = DEFAULT_EPISODES, json_path: str | None = None,
+        out: str | None = None, workers: int = 2, seed: int = 0, language: str = "oracle",
+        progress: bool = True) -> dict:
+    """Train every (map, condition, arm) `runs` times; returns the JSON document."""
+    from benchmarks.backend import map_jobs, progress_bar
+
+    for a in arms:
+        arm_setup(a)
+    t0 = time.perf_counter()
+    groups, jobs = [], []
+    for m in maps:
+        base = base_map(m)
+        for ci, cond in enumerate(conditions):
+            scen, liars = condition_scenario(base, cond)
+            for a in arms:
+                groups.append((m, cond, a, liars))
+                for i in range(runs):
+                    jobs.append((scen, liars, a, seed * 100_003 + i * 7_919 + 17, episodes, language))
+    bar = progress_bar(len(jobs) * episodes, "trust") if progress else None
+    try:
+        results = map_jobs(_one_run, jobs, workers=workers, bar=bar)
+    finally:
+        if bar is not None:
+            bar.close()
+    rows, trust_rows = [], []
+    for g, (m, cond, a, liars) in enumerate(groups):
+        res = results[g * runs:(g + 1) * runs]
+        curves = np.vstack([r["curve"] for r in res])
+        row = {
+            "arm": a, "condition": cond, "runs": runs,
+            "success_rate": float(np.mean([r["success"] for r in res])),
+            "collisions": float(np.mean([r["collisions"] for r in res])),
+            "greedy_steps": float(np.mean([r["steps"] for r in res])),
+            "curve_mean": float(curves.mean()),
+            "map": m, "episodes": episodes,
+            "hazard_entries": float(np.mean([r["hazard_entries"] for r in res])),
+            "last100_mean": float(curves[:, -min(100, episodes):].mean()),
+        }
+        lc = [r["liar_curve"] for r in res if r["liar_curve"] is not None]
+        if lc:
+            mean_curve = np.vstack(lc).mean(axis=0)
+            firsts = [int(np.argmax(c < 0.5)) for c in lc if (c < 0.5).any()]
+            delays = [int(np.argmax(r["liar_curve"] < 0.5)) - r["first_heard"] for r in res
+                      if r["liar_curve"] is not None and r["first_heard"] is not None and (r["liar_curve"] < 0.5).any()]
+            row["first_heard_liar"] = float(np.mean([r["first_heard"] for r in res if r.get("first_heard") is not None] or [math.nan]))
+            row["episodes_heard_to_distrust"] = float(np.mean(delays)) if delays else None
+            row["trust_in_liar"] = [round(float(v), 4) for v in mean_curve[::CURVE_STRIDE]]
+            row["curve_stride"] = CURVE_STRIDE
+            row["liar_reliability_final"] = float(mean_curve[-1])
+            row["episodes_to_distrust"] = float(np.mean(firsts)) if firsts else None
+            row["distrusted_runs"] = len(firsts)
+            trust_rows.append({"map": m, "condition": cond, "arm": a, "liars": liars,
+                               "curve": [float(v) for v in mean_curve]})
+        rows.append(row)
+    doc = {"wall_s": round(time.perf_counter() - t0, 2), "runs": runs, "episodes": episodes, "language": language,
+           "workers": workers, "seed": seed, "maps": list(maps), "rows": rows,
+           "trust": [{k: v for k, v in t.items() if k != "curve"} for t in trust_rows],
+           "goals": check_goals(rows)}
+    table = markdown(doc)
+    if json_path:
+        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
+        Path(json_path).write_text(json.dumps(doc, indent=2))
+    if out:
+        d = Path(out)
+        d.mkdir(parents=True, exist_ok=True)
+        (d / "trust.md").write_text(table + "\n")
+        if trust_rows:
+            plot_trust(trust_rows, d / "trust_curve.png")
+    if progress:
+        print(table, file=sys.stderr)
+        print(f"trust bench: {len(jobs)} runs in {doc['wall_s']:.1f} s", file=sys.stderr)
+    return doc
+
+
+def check_goals(rows: list[dict]) -> list[dict]:
+    """Per (map, arm): liar and mix no worse than none (collisions, success); truthful strictly
+    fewer collisions than none."""
+    by = {(r["map"], r["arm"], r["condition"]): r for r in rows}
+    out = []
+    for (m, a, c), r in by.items():
+        none = by.get((m, a, "none"))
+        if none is None or c == "none":
+            continue
+        if c in LIAR_CONDITIONS:
+            ok = r["collisions"] <= none["collisions"] + 1e-9 and r["success_rate"] >= none["success_rate"] - 1e-9
+            goal = "collisions and success no worse than none"
+        elif c == "truthful":
+            ok = r["collisions"] < none["collisions"]
+            goal = "strictly fewer collisions than none"
+        else:
+            continue
+        out.append({"map": m, "arm": a, "condition": c, "goal": goal, "met": bool(ok)})
+    return out
+
+
+def markdown(doc: dict) -> str:
+    lines = [f"Trust benchmark: {doc['runs']} runs x {doc['episodes']} episodes per cell, dense rewards, "
+             f"language {doc['language']}, sensing radius {SENSING_RADIUS}; greedy episode after training "
+             f"(collisions, hazard entries and steps are means over runs; curve = mean training return).", ""]
+    for m in doc["maps"]:
+        lines += [f"### map: {m}", "",
+                  "| arm | condition | success | collisions | hazard entries | steps | curve mean | liar trust (final) | episodes to distrust | after first hearing |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
+        for r in doc["rows"]:
+            if r["map"] != m:
+                continue
+            lt = f"{r['liar_reliability_final']:.2f}" if "liar_reliability_final" in r else ""
+            ed = r.get("episodes_to_distrust")
+            ed = "" if "distrusted_runs" not in r else (f"{ed:.1f} ({r['distrusted_runs']}/{r['runs']})" if ed is not None else "never")
+            dh = r.get("episodes_heard_to_distrust")
+            dh = "" if "distrusted_runs" not in r else (f"{dh:.1f}" if dh is not None else "never")
+            lines.append(f"| {r['arm']} | {r['condition']} | {r['success_rate']:.0%} | {r['collisions']:.2f} | "
+                         f"{r['hazard_entries']:.2f} | {r['greedy_steps']:.1f} | {r['curve_mean']:.1f} | {lt} | {ed} | {dh} |")
+        lines.append("")
+    goals = doc.get("goals", [])
+    if goals:
+        lines += ["### goals", "", "| map | arm | condition | goal | met |", "|---|---|---|---|---|"]
+        for g in goals:
+            lines.append(f"| {g['map']} | {g['arm']} | {g['condition']} | {g['goal']} | {'yes' if g['met'] else 'NO'} |")
+    return "\n".join(lines)
+
+
+def plot_trust(trust_rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for t in trust_rows:
+        ax.plot(np.arange(len(t["curve"])), t["curve"], label=f"{t['map']} / {t['condition']} / {t['arm']}")
+    ax.axhline(0.5, color="grey", lw=0.8, ls="--")
+    ax.set_xlabel("episode")
+    ax.set_ylabel("reliability of the liar (posterior mean)")
+    ax.set_ylim(0, 1)
+    ax.set_xscale("symlog", linthresh=10)
+    ax.legend(fontsize=8)
+    ax.set_title("How fast trust in a liar collapses")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
+    p = parser or argparse.ArgumentParser(prog="sar-pz bench trust", description=__doc__.split("\n\n")[0])
+    p.add_argument("--runs", type=int, default=DEFAULT_RUNS)
+    p.add_argument("--episodes", type=int, default=DEFAULT_EPISODES)
+    p.add_argument("--arms", default=",".join(ARMS), help="comma-separated arms (default: %(default)s)")
+    p.add_argument("--conditions", default=",".join(CONDITIONS), help="comma-separated (default: %(default)s)")
+    p.add_argument("--maps", default=",".join(MAPS), help="comma-separated (default: %(default)s)")
+    p.add_argument("--json", dest="json_path", help="write the results as JSON here")
+    p.add_argument("--out", help="directory for trust.md and trust_curve.png")
+    p.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--language", choices=("oracle", "embedded"), default="oracle",
+                   help="how the robot grounds what it hears (default: oracle)")
+    p.add_argument("--quick", action="store_true",
+                   help=f"{QUICK_RUNS} runs x {QUICK_EPISODES} episodes, the paper map, arms {','.join(QUICK_ARMS)}, "
+                        f"conditions {','.join(QUICK_CONDITIONS)}")
+    p.add_argument("--no-progress", action="store_true")
+    return p
+
+
+def main_args(args: argparse.Namespace) -> dict:
+    split = lambda s: [x.strip() for x in s.split(",") if x.strip()]  # noqa: E731
+    arms, conditions, maps = split(args.arms), split(args.conditions), split(args.maps)
+    runs, episodes = args.runs, args.episodes
+    if args.quick:
+        runs, episodes = min(runs, QUICK_RUNS), min(episodes, QUICK_EPISODES)
+        maps = ["paper"]
+        if args.arms == ",".join(ARMS):
+            arms = list(QUICK_ARMS)
+        if args.conditions == ",".join(CONDITIONS):
+            conditions = list(QUICK_CONDITIONS)
+    if runs < 1 or episodes < 1 or args.workers < 1:
+        raise ValueError("--runs, --episodes and --workers must be at least 1")
+    if not arms or not conditions or not maps:
+        raise ValueError("--arms, --conditions and --maps need at least one entry each")
+    for c in conditions:
+        if c not in CONDITIONS:
+            raise ValueError(f"unknown condition {c!r}; conditions are {', '.join(CONDITIONS)}")
+    for m in maps:
+        if m not in MAPS:
+            raise ValueError(f"unknown map {m!r}; maps are {', '.join(MAPS)}")
+    return run(arms, conditions, maps, runs, episodes, args.json_path, args.out, args.workers, args.seed,
+               args.language, progress=not args.no_progress)
+
+
+if __name__ == "__main__":
+    main_args(build_parser().parse_args())
