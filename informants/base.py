@@ -35,6 +35,11 @@ class Informant:
     script the gazetteer (`scenario.landmarks`) and its seat (`seat`, including `seat.knows`).
     """
 
+    speaks_only_when_asked: bool = False
+    """True when `act` is silent (and says nothing) in every cycle in which no robot asked: the
+    scripted-informant wrapper then skips the call (a pure speed-up; the result is the same).
+    Subclasses that can only answer questions set it."""
+
     def __init__(self) -> None:
         """Subclasses that take parameters declare them in their own `__init__` (so that an
         unknown parameter is an error) and call ``super().__init__()``."""
@@ -115,7 +120,10 @@ def check_number(name: str, value: Any, low: float = 0.0, strict: bool = True) -
 
 def asked_robots(observation: Mapping[str, Any]) -> list[int]:
     """Indices of the robots that asked this cycle."""
-    return [int(i) for i in np.flatnonzero(np.asarray(observation["asked"]))]
+    asked = np.asarray(observation["asked"])
+    if not asked.any():  # the common case, kept cheap: this runs for every informant every cycle
+        return []
+    return [int(i) for i in np.flatnonzero(asked)]
 
 
 def now(observation: Mapping[str, Any]) -> int:

@@ -43,6 +43,10 @@ class Human(Informant):
         self.when = check_choice("when", when, ("asked", "always"))
         self.quit = False
 
+    @property
+    def speaks_only_when_asked(self) -> bool:
+        return self.when == "asked"
+
     def act(self, observation: Mapping[str, Any]) -> str:
         self.said = []
         if self.quit:

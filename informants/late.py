@@ -39,6 +39,8 @@ class Late(Witness):
         self.questions = 0
         self._pending = set()
 
+    speaks_only_when_asked = False  # an early question is answered later, unasked
+
     def ready(self, observation: Mapping[str, Any]) -> bool:
         return self.questions >= self.k and (self.t == 0 or now(observation) >= self.t)
 

@@ -101,6 +101,10 @@ class LLM(Informant):
                     "The robot asks: what do you know? What do you say to it?")
         return [{"role": "system", "content": self.system}, {"role": "user", "content": user}]
 
+    @property
+    def speaks_only_when_asked(self) -> bool:
+        return self.when == "asked"
+
     def act(self, observation: Mapping[str, Any]) -> str:
         self.said = []
         if self.when == "asked" and not asked_robots(observation):

@@ -7,3 +7,5 @@ from informants.registry import register
 @register("silent")
 class Silent(Informant):
     """Never says anything; `said` stays empty."""
+
+    speaks_only_when_asked = True

@@ -91,6 +91,10 @@ class Witness(Informant):
         self._told = set()
 
     # -- when to speak --------------------------------------------------------------------
+    @property
+    def speaks_only_when_asked(self) -> bool:  # a witness without a proactive radius only answers
+        return self.proactive_radius is None
+
     def act(self, observation: Mapping[str, Any]) -> str:
         self.said, self.sentences = [], []
         reason = self.reason_to_speak(observation)

@@ -173,7 +173,11 @@ class ScriptedInformants(AECEnv):
         env = self.env
         agent = env.informant_agents[j]
         script = self.scripts[j]
-        text = clean_utterance(script.act(InformantView(env, j)))
+        if script.speaks_only_when_asked and 1 not in env._asked[j]:
+            script.said = []
+            text = ""
+        else:
+            text = clean_utterance(script.act(InformantView(env, j)))
         if not text:
             env.step(text) if env.agent_selection == agent else env._informant_step(j, text)
             return
