@@ -50,12 +50,5 @@ class Late(Witness):
         self._pending.update(asked)
         if not self.ready(observation):
             return None
-        if self._pending:
-            self._told.update(self._pending)
-            self._pending = set()
-            return "asked"
-        near = self.robots_near(observation)
-        if near:
-            self._told.update(near)
-            return "proactive"
-        return None
+        pending, self._pending = self._pending, set()
+        return self._answer(pending, observation)

@@ -104,7 +104,10 @@ class Witness(Informant):
 
     def reason_to_speak(self, observation: Mapping[str, Any]) -> str | None:
         """``"asked"``, ``"proactive"`` or None (stay silent). Marks the robots told."""
-        asked = asked_robots(observation)
+        return self._answer(asked_robots(observation), observation)
+
+    def _answer(self, asked: list[int] | set[int], observation: Mapping[str, Any]) -> str | None:
+        """Answer the robots in `asked`, else call out to robots near; marks them told."""
         if asked:
             self._told.update(asked)
             return "asked"

@@ -405,22 +405,15 @@ class EmbeddedExtractor(Extractor):
     @staticmethod
     def _neighbour(clauses: list[_Clause], k: int) -> _Clause | None:
         sent = clauses[k].sentence
-        for j in range(k - 1, -1, -1):
-            c = clauses[j]
-            if c.sentence != sent:
-                break
-            if c.assigned:
-                return c
-            if not c.bare:
-                break
-        for j in range(k + 1, len(clauses)):
-            c = clauses[j]
-            if c.sentence != sent:
-                break
-            if c.assigned:
-                return c
-            if not c.bare:
-                break
+        for side in (range(k - 1, -1, -1), range(k + 1, len(clauses))):  # before it, then after it
+            for j in side:
+                c = clauses[j]
+                if c.sentence != sent:
+                    break
+                if c.assigned:
+                    return c
+                if not c.bare:
+                    break
         return None
 
     # -- retrieval ---------------------------------------------------------------------------
