@@ -67,26 +67,9 @@ def _train_shard(job: tuple, report: Callable[[int], None] | None = None) -> dic
     from sar_pz.robot.learner import Hyperparameters
 
     scenario, specs, hp_dict, seed, facts = job
-    original = batched.TabularLearner
-
-    class _Counting(original):  # counts each run's training steps; learns exactly as the original
-        def __init__(self, *args: Any, **kwargs: Any) -> None:
-            super().__init__(*args, **kwargs)
-            self.env_steps = np.zeros(self.runs, np.int64)
-
-        def learn(self, x, a, r, x2, terminated, active, options) -> None:
-            self.env_steps += active
-            super().learn(x, a, r, x2, terminated, active, options)
-
-    batched.TabularLearner = _Counting
-    try:
-        res = batched.train_batched(scenario, [batched.RunSpec(*s) for s in specs], Hyperparameters(**hp_dict),
-                                    seed=seed, facts=facts, progress=report)
-    finally:
-        batched.TabularLearner = original
-    steps = getattr(res, "env_steps", None)
-    if steps is None:
-        steps = getattr(res.learner, "env_steps", np.full(len(specs), -1, np.int64))
+    res = batched.train_batched(scenario, [batched.RunSpec(*s) for s in specs], Hyperparameters(**hp_dict),
+                                seed=seed, facts=facts, progress=report)
+    steps = res.env_steps
     return {"curves": res.curves, "steps": res.greedy_steps, "collisions": res.greedy_collisions,
             "success": res.greedy_success, "greedy_return": res.greedy_return, "env_steps": np.asarray(steps)}
 

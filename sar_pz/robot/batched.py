@@ -42,6 +42,7 @@ class BatchResult:
     greedy_success: np.ndarray
     greedy_return: np.ndarray
     learner: TabularLearner = field(repr=False)
+    env_steps: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     copies: dict[str, int] = field(default_factory=dict)
 
 
@@ -113,6 +114,7 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
     heard = np.zeros(runs, bool)
     shaped = np.zeros((runs, len(facts)), bool)
     curves = np.zeros((runs, hp.episodes))
+    env_steps = np.zeros(runs, np.int64)  # training steps per run (e.g. the SB3 arms' budget)
     done_episodes = 0
     active = np.ones(runs, bool)
     while True:
@@ -123,6 +125,7 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
         terminated, truncated = episode_end(tables, ev, m2, t)
         r = r + truncated * timeout
         learner.learn(x, a, r, m2 * block + s2, terminated, active, opts)
+        env_steps += active
         ret += r
         if speaking and asked.any():
             for j in speaking:
@@ -159,7 +162,7 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
     steps, collisions, success, greedy_ret = _evaluate(learner, tables, start, timeout, shaping, speaking,
                                                         shaped, copy_of, len(modes), attention)
     return BatchResult(list(specs), curves, steps, collisions, success, greedy_ret, learner,
-                       {mode: i for i, mode in enumerate(modes)})
+                       copies={mode: i for i, mode in enumerate(modes)}, env_steps=env_steps)
 
 
 def _evaluate(learner, tables, start, timeout, shaping, speaking, shaped, copy_of, n_copies, attention):
