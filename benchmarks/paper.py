@@ -209,7 +209,7 @@ def plot_curves(curves: dict[tuple[str, str], np.ndarray], out: Path, window: in
         groups = [g for g in groups if g in curves]
         if not groups:
             continue
-        fig, ax = plt.subplots(figsize=(7, 4.2), dpi=110)
+        fig, ax = plt.subplots(figsize=(8.4, 4.2), dpi=110)
         for arm, reward in groups:
             c = curves[(arm, reward)]
             if np.isnan(c).any():  # runs that completed fewer episodes than the curve is long
@@ -237,7 +237,7 @@ def plot_curves(curves: dict[tuple[str, str], np.ndarray], out: Path, window: in
         ax.set_ylabel(f"return (moving average of {window})")
         ax.set_title(title)
         ax.grid(alpha=0.3)
-        ax.legend(loc="lower right", fontsize=8)
+        ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)  # outside: never over a curve
         fig.tight_layout()
         path = out / name
         fig.savefig(path)
