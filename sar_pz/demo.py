@@ -1,7 +1,7 @@
 """The main job of ``make demo``: HRL with attention trained on the paper scenario through the
 PettingZoo env, the scripted informants speaking and the offline extractor grounding what the
-robot hears, next to HRL without attention; a results table, a learning-curve PNG and a GIF of
-each greedy episode."""
+robot hears, next to HRL without attention; a results table, a learning-curve PNG, a GIF of
+each greedy episode and a checkpoint of each trained robot (for ``sar-pz play --checkpoint``)."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sar_pz.robot import checkpoint
 from sar_pz.robot.env_trainer import EnvTrainingResult, train_in_env
 from sar_pz.robot.learner import Hyperparameters
 from sar_pz.scenarios import Scenario
@@ -47,6 +48,8 @@ def run_demo(scenario: Scenario, reward: str = "dense", out: Path = Path("out/de
         g = res.greedy
         gif = out / f"greedy_{arm}.gif"
         save_gif(g.frames, gif)
+        ckpt = checkpoint.save(out / arm, res.learner, reward, extra={"language": language, "trained_by": "sar-pz demo"})
+        print(f"  saved the trained robot: {ckpt} (try: sar-pz play --checkpoint {ckpt})")
         print(f"  greedy route ({g.steps} steps): " + " ".join(f"{r},{c}" for r, c in g.route))
         print(f"  return {g.reward:+.0f}, collisions {g.collisions}, {'victims saved' if g.success else 'FAILED'}; GIF: {gif}")
     curve_png = out / "curves.png"

@@ -80,14 +80,14 @@ def play(scenario: scenarios.ScenarioLike = "paper", seat: int | None = None, ch
     stdout = stdout or sys.stdout
     color = stdout.isatty() if hasattr(stdout, "isatty") else False
     say = lambda text="": print(text, file=stdout, flush=True)  # noqa: E731
+    if checkpoint is None:
+        say("training the robot (HRL with attention) ...")
+    learner, reward = robot_for(sc, seat, checkpoint, episodes)  # a bad checkpoint fails before the slow part
     if extractor is None:
         from sar_pz.language import make_extractor
 
         say(f"loading the {language} extractor ...")
         extractor = make_extractor(language, knowledge=sc)
-    if checkpoint is None:
-        say("training the robot (HRL with attention) ...")
-    learner, reward = robot_for(sc, seat, checkpoint, episodes)
     world = World(sc, reward)
     attention = AttentionSpace.preset("paper", held="any")  # adapt at once, whatever it holds
     context = Context()

@@ -103,6 +103,10 @@ def test_demo_trains_through_the_env_and_reports(capsys, tmp_path):
     assert "hrl-att" in table and "hrl " in table
     assert (tmp_path / "curves.png").stat().st_size > 1000
     assert Image.open(tmp_path / "greedy_hrl-att.gif").n_frames >= 2
+    from sar_pz.robot import checkpoint
+
+    learner, meta = checkpoint.load(tmp_path / "hrl-att.npz", scenarios.load("paper"))
+    assert meta["arms"] == ["hrl-att"] and meta["trained_by"] == "sar-pz demo"
 
 
 def test_demo_rejects_bad_options(capsys):
