@@ -386,3 +386,16 @@ def test_action_masks():
     for a in [R, R, R]:
         env.step(a)
     assert list(np.flatnonzero(env.action_masks())) == [0, 1, 2, 3, CX]
+
+
+def test_embedded_language_puts_the_extracted_facts_into_the_channels():
+    """SAR-v0 with the real offline extractor: after collect Z the channels hold the paper's
+    grounding (4 hazards, 4 points of interest, the victim), weighted by confidence."""
+    env = SAREnv(scenario="paper", language="embedded")
+    obs, _ = env.reset(seed=0)
+    for a in TO_Z:
+        obs, r, term, trunc, info = env.step(a)
+    assert info["speaker"] == 3 and {tuple(f["cell"]) for f in info["facts"]} == HAZARDS | POIS | {HOSPITAL}
+    _, _, _, channels = layout(env, obs)
+    assert cells_of(channels[0]) == HAZARDS and cells_of(channels[1]) == POIS and cells_of(channels[2]) == {HOSPITAL}
+    assert 0.5 < channels.max() <= 1.0 and env.observation_space.contains(obs)
