@@ -62,6 +62,8 @@ in the order their places are named, one per (cell, category).
 
 from __future__ import annotations
 
+import warnings
+
 import re
 from dataclasses import dataclass, field
 from typing import Any, Iterable
@@ -194,8 +196,11 @@ class EmbeddedExtractor(Extractor):
                 docs.append(None)
         try:
             self._semantic([d for d in docs if d is not None])
-        except Exception:
-            pass
+        except Exception as err:  # retrieval is a back-off: keep the lexical facts, say so once
+            if not getattr(self, "_warned_semantic", False):
+                self._warned_semantic = True
+                warnings.warn(f"embedded extractor: semantic retrieval failed ({type(err).__name__}: {err}); "
+                              f"returning the lexical facts only", RuntimeWarning, stacklevel=2)
         out = []
         for d in docs:
             try:
