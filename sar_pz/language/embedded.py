@@ -62,9 +62,8 @@ in the order their places are named, one per (cell, category).
 
 from __future__ import annotations
 
-import warnings
-
 import re
+import warnings
 from dataclasses import dataclass, field
 from typing import Any, Iterable
 
