@@ -414,16 +414,24 @@ def run(n: int = 10_000, seed: int = 0, batch: int = 32, extractors: dict[str, A
             "seed": seed, "maps": maps, "by_family": fam, "examples": examples}
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
+    ap = parser or argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--n", type=int, default=10_000, help="cases (split between the maps; default 10000)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--batch", type=int, default=32)
     ap.add_argument("--json", help="write the result here")
     ap.add_argument("--no-internal", action="store_true", help="skip replaying the internal stages")
-    args = ap.parse_args(argv)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    return main_args(build_parser().parse_args(argv))
+
+
+def main_args(args: argparse.Namespace) -> int:
+    """Run the fuzz and print it; 1 when any case failed (`sar-pz bench fuzz` exits with it)."""
     if args.n < 1 or args.batch < 1:
-        ap.error("--n and --batch must be positive")
+        raise ValueError("--n and --batch must be positive")
     t = time.perf_counter()
     exs = make_extractors()
     build = time.perf_counter() - t

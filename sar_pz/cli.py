@@ -1,10 +1,12 @@
 """The ``sar-pz`` command line.
 
-    sar-pz demo [--scenario NAME|PATH] [--reward dense|sparse] [--out DIR]
+    sar-pz demo [--scenario NAME|PATH] [--reward dense|sparse] [--episodes N] [--language ...] [--out DIR]
+    sar-pz play [--scenario NAME|PATH] [--seat J] [--checkpoint FILE.npz] [--language embedded|ollama]
     sar-pz scenario show NAME|PATH [--format json|ansi|png] [--out FILE]
     sar-pz scenario generate ROWS COLS [--seed N] [--victims N] [--informants N] [--robots N] [--out FILE]
     sar-pz validate PATH
-    sar-pz bench paper [...] | bench scale [...] | bench all --out DIR [--quick] [--backend local|ray]
+    sar-pz bench paper [...] | bench scale [...] | bench trust [...] | bench fuzz [--n N]
+    sar-pz bench all --out DIR [--quick] [--backend local|ray]
     sar-pz extract [--scenario NAME|PATH | --knowledge FILE.json [--grid ROWS COLS]] [--backend embedded|ollama]
                    [--json] [TEXT]
 
@@ -66,18 +68,15 @@ def cmd_play(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    """``sar-pz bench paper | scale | all``: the module's `main_args`; bad input exits 2."""
+    """``sar-pz bench paper | scale | trust | fuzz | all``: the module's `main_args`; bad input exits 2."""
     import importlib
 
     main_args = importlib.import_module(f"benchmarks.{args.bench}").main_args
     try:
-        main_args(args)
+        result = main_args(args)
     except (ValueError, ImportError, scenarios.ScenarioError) as err:
         raise UsageError(" ".join(str(err).split())) from None
-    return 0
-
-
-cmd_bench_paper = cmd_bench  # the name earlier versions wired
+    return result if isinstance(result, int) else 0  # the fuzz returns 1 when a case failed
 
 
 # -- sar-pz scenario ... ---------------------------------------------------------------------
@@ -256,6 +255,10 @@ def build_parser() -> argparse.ArgumentParser:
     bs.set_defaults(func=cmd_bench)
     ba = all_parser(bsub.add_parser("all", help="every benchmark in one report (markdown, PNGs, JSON)"))
     ba.set_defaults(func=cmd_bench)
+    from benchmarks.fuzz import build_parser as fuzz_parser
+
+    bf = fuzz_parser(bsub.add_parser("fuzz", help="random and hostile utterances through the extractor"))
+    bf.set_defaults(func=cmd_bench)
 
     v = sub.add_parser("validate", help="check a scenario file (exit 0 valid, 2 not)")
     v.add_argument("path")

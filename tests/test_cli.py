@@ -120,3 +120,10 @@ def test_console_script_is_installed():
     res = subprocess.run([sys.executable, "-m", "sar_pz.cli", "validate", "/nonexistent.json"],
                          capture_output=True, text=True)
     assert res.returncode == 2 and res.stderr.startswith("sar-pz: error:")
+
+
+def test_bench_fuzz_runs_from_the_cli(capsys):
+    code, out, _ = run(capsys, "bench", "fuzz", "--n", "60", "--no-internal")
+    assert code == 0 and "exceptions 0, invalid facts 0" in out
+    code, _, err = run(capsys, "bench", "fuzz", "--n", "0")
+    assert code == 2 and err.count("\n") == 1
