@@ -53,7 +53,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 import time
 from pathlib import Path
 from typing import Any, Sequence
@@ -256,9 +255,8 @@ def run(arms: Sequence[str] = ARMS, conditions: Sequence[str] = CONDITIONS, maps
         (d / "trust.md").write_text(table + "\n")
         if trust_rows:
             plot_trust(trust_rows, d / "trust_curve.png")
-    if progress:
-        print(table, file=sys.stderr)
-        print(f"trust bench: {len(jobs)} runs in {doc['wall_s']:.1f} s", file=sys.stderr)
+    print(table)
+    print(f"trust bench: {len(jobs)} runs in {doc['wall_s']:.1f} s" + (f"; outputs in {out}" if out else ""))
     return doc
 
 
