@@ -72,6 +72,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     import importlib
 
     main_args = importlib.import_module(f"benchmarks.{args.bench}").main_args
+    _check_outputs(getattr(args, "out", None), getattr(args, "json_path", None) or getattr(args, "json", None))
     try:
         result = main_args(args)
     except (ValueError, ImportError, scenarios.ScenarioError) as err:
@@ -191,6 +192,14 @@ def cmd_extract(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_outputs(out_dir: str | None, out_file: str | None) -> None:
+    """Fail at once (exit 2) on output paths a long run could not write at its end."""
+    if out_dir and Path(out_dir).exists() and not Path(out_dir).is_dir():
+        raise UsageError(f"--out {out_dir}: exists and is not a directory")
+    if out_file and Path(out_file).is_dir():
+        raise UsageError(f"--json {out_file}: is a directory")
+
+
 def _emit(text: str, out: str | None) -> None:
     if out:
         Path(out).write_text(text + ("" if text.endswith("\n") else "\n"))
@@ -289,6 +298,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
+    except OSError as err:  # an output path that cannot be written: bad input
+        print(f"sar-pz: error: {err.filename or ''}: {err.strerror or err}".replace(": :", ":"), file=sys.stderr)
+        return 2
     except Exception as err:  # never a traceback
         print(f"sar-pz: error: {' '.join(str(err).split())[:300] or type(err).__name__}", file=sys.stderr)
         return 1

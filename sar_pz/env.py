@@ -166,6 +166,7 @@ class raw_env(AECEnv):
         self.cycle = 0
         self.alive = [True] * self.n_robots
         self._ending: set[str] = set()
+        self._saved_before = 0
         self.collisions = [0] * self.n_robots
         self.hazard_entries = [0] * self.n_robots
         self.events = ["move"] * self.n_robots
@@ -321,6 +322,12 @@ class raw_env(AECEnv):
         for i, queue in enumerate(self._queues):
             self.heard[i] = queue.popleft() if queue else _SILENCE
         t = self.world.lists
+        if t.mask_saved_victims and self.n_robots > 1 and self.saved != self._saved_before:
+            # a save later in the cycle changes the "useful" masks of robots that acted before it
+            for i, robot in enumerate(self.robots):
+                if robot in self.infos and self.infos[robot]:
+                    self.infos[robot]["action_mask"] = self.world.action_mask(self.states[i], self.saved).copy()
+        self._saved_before = self.saved
         everyone = self.saved == t.all_saved or not any(self.alive)
         _, truncated = episode_end(t, 0, self.saved, self.cycle)
         if not (everyone or truncated or self._ending):

@@ -127,3 +127,17 @@ def test_bench_fuzz_runs_from_the_cli(capsys):
     assert code == 0 and "exceptions 0, invalid facts 0" in out
     code, _, err = run(capsys, "bench", "fuzz", "--n", "0")
     assert code == 2 and err.count("\n") == 1
+
+
+def test_unwritable_output_paths_exit_2_before_any_work(capsys, tmp_path):
+    a_dir, a_file = tmp_path / "d", tmp_path / "f.txt"
+    a_dir.mkdir()
+    a_file.write_text("x")
+    for argv in (["scenario", "show", "paper", "--out", str(a_dir)],
+                 ["scenario", "show", "paper", "--format", "png", "--out", str(tmp_path / "no" / "x.png")],
+                 ["scenario", "generate", "5", "5", "--out", str(a_dir)],
+                 ["bench", "paper", "--quick", "--out", str(a_file)],
+                 ["bench", "paper", "--quick", "--json", str(a_dir)],
+                 ["bench", "trust", "--quick", "--json", str(a_dir)]):
+        code, _, err = run(capsys, *argv)
+        assert code == 2 and err.count("\n") == 1 and "Traceback" not in err, argv

@@ -499,3 +499,22 @@ def test_two_robots_saving_every_victim_terminates_everyone():
     assert len(cycles) == 1 and cycles.pop() < sc.max_cycles
     assert set(ended_at) == set(env.possible_agents)
     assert all(term and not trunc for _, term, trunc in ended_at.values())
+
+
+def test_useful_masks_in_infos_follow_a_save_later_in_the_cycle():
+    """Regression: robot_0 reaches a victim holding every type, then robot_1 saves that victim
+    later in the same cycle; robot_0's infos mask must no longer offer `save`."""
+    from sar_pz import scenarios as sc_mod
+
+    data = {"grid": [1, 4], "robots": [[0, 1], [0, 0]], "victims": [[0, 1], [0, 3]],
+            "information": {"order": ["X"], "points": {"X": [0, 0]}},
+            "rewards": {"dense": {"step": -1, "collect": 10, "wrong": -5, "ditch": -30, "save": 100, "timeout": -5}},
+            "action_mask": "useful"}
+    env = sar_v0.raw_env(scenario=sc_mod.Scenario.from_dict(data))
+    env.reset(seed=0)
+    for robot_0, robot_1 in ((2, 4), (4, 3), (3, 10)):  # left / collect X; collect X / right; right / save
+        env.step(robot_0)
+        env.step(robot_1)
+    assert env.saved == 1 and env.robot_position(0) == (0, 1)
+    assert env.observe("robot_0")["action_mask"][10] == 0
+    assert env.infos["robot_0"]["action_mask"][10] == 0

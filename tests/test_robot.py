@@ -167,3 +167,11 @@ def test_generated_scenario_with_two_victims_trains():
     res = train_batched(sc, [RunSpec("hrl-att", "dense")] * 4, hp=Hyperparameters(episodes=600), seed=0)
     assert res.curves.shape == (4, 600)
     assert np.isfinite(res.curves).all() and res.curves[:, -50:].mean() > res.curves[:, :50].mean()
+
+
+def test_learned_manager_arms_play_their_greedy_policy():
+    # Regression: in greedy play the learned manager's options must end (as in training).
+    res = train_batched(PAPER, [RunSpec("hrl-smdp", "dense")] * 3 + [RunSpec("hrl-smdp-att", "dense")] * 3, seed=0)
+    assert res.greedy_success.all()
+    assert (res.greedy_steps[:3] == 24).all() and (res.greedy_steps[3:] == 26).all()
+    assert (res.greedy_collisions[3:] == 0).all()

@@ -139,14 +139,16 @@ class TabularLearner:
         return mask * self.block + copy * self.world.n_states + s
 
     # -- acting --------------------------------------------------------------------------
-    def current_options(self, x: np.ndarray) -> np.ndarray:
-        """The option each run is in (-1 for flat runs)."""
+    def current_options(self, x: np.ndarray, greedy_only: np.ndarray | None = None) -> np.ndarray:
+        """The option each run is in (-1 for flat runs); a learned manager picks a new one where
+        the last has ended, greedily for the runs in `greedy_only`."""
         options = np.where(self.hier, self.options[x], -1) if self._any_hier else np.full(self.runs, -1)
         if self._any_smdp:
             need = self.smdp & (self.option < 0)
             if need.any():
                 greedy = self.q_manager[self._rows, x].argmax(axis=1)
-                explore = self.rng.random(self.runs) < self.epsilon
+                eps = self.epsilon if greedy_only is None else np.where(greedy_only, 0.0, self.epsilon)
+                explore = self.rng.random(self.runs) < eps
                 chosen = np.where(explore, self.rng.integers(0, 3, self.runs), greedy)
                 self.option = np.where(need, chosen, self.option)
                 self._opt_start = np.where(need, x, self._opt_start)
@@ -162,7 +164,7 @@ class TabularLearner:
     def choose(self, x: np.ndarray, greedy_only: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Epsilon-greedy actions for learner states `x`; runs in `greedy_only` act greedily.
         Returns (actions, options)."""
-        options = self.current_options(x)
+        options = self.current_options(x, greedy_only)
         q_rows = self.q.reshape(-1, N_ACTIONS)[self._flat_index + x]
         greedy = (q_rows + _PENALTY[options + 1]).argmax(axis=1) if self._any_hier else q_rows.argmax(axis=1)
         eps = self.epsilon if greedy_only is None else np.where(greedy_only, 0.0, self.epsilon)
@@ -174,9 +176,17 @@ class TabularLearner:
         random_a = lo + (u * width).astype(np.int64)
         return np.where(explore, random_a, greedy), options
 
-    def greedy(self, x: np.ndarray, heard: np.ndarray | None = None) -> np.ndarray:
-        """Greedy actions (no exploration), for evaluation."""
+    def greedy(self, x: np.ndarray) -> np.ndarray:
+        """Greedy actions (no exploration), for evaluation and play. A learned manager's option
+        ends here where the robot has arrived (during training `learn` does that)."""
+        self.end_options(x)
         return self.choose(x, greedy_only=np.ones(self.runs, bool))[0]
+
+    def end_options(self, x: np.ndarray) -> None:
+        """Hand control back to the learned manager where the running option ends in `x`."""
+        if self._any_smdp:
+            opt = np.maximum(self.option, 0)
+            self.option = np.where((self.option >= 0) & self._ends[x, opt], -1, self.option)
 
     # -- learning ------------------------------------------------------------------------
     def learn(self, x, a, r, x2, terminated, active, options) -> None:
