@@ -13,8 +13,9 @@ Robot spaces
     types held, in the scenario's order), ``victims_saved`` (``MultiBinary(V)``),
     ``action_mask`` (int8, 14), ``utterance`` (``Text``: what an informant said last cycle,
     ``""`` when nobody spoke) and ``speaker`` (``Discrete(m + 1)``: 0 nobody, ``j + 1`` for
-    ``informant_j``). Utterances are broadcast to every robot still running (one that entered a ditch this cycle hears no more); when several informants speak in
-    one cycle, a robot hears them one per cycle, in order. Only when the scenario has sensing
+    ``informant_j``). Utterances are broadcast to every robot still running (one that entered a
+    ditch this cycle hears no more); when several informants speak in one cycle, a robot hears
+    them one per cycle, in order. Only when the scenario has sensing
     (``sensing_radius``, see `sar_pz.world`): ``sensed`` (``Box(-1, 3, (rows, cols), int8)``),
     the ground truth of the cells the robot senses from its current cell: -1 not sensed this
     step, 0 nothing, 1 hazard, 2 victim, 3 safe place.
