@@ -137,10 +137,7 @@ def play(scenario: scenarios.ScenarioLike = "paper", seat: int | None = None, ch
             if terminated:
                 report.success = bool(obs["victims_saved"].all())
             break
-        r_, c_ = report.route[-1]
-        held = int(obs["information"].sum())
-        saved = int(sum(int(b) << v for v, b in enumerate(obs["victims_saved"])))
-        action = int(learner.greedy(np.array([saved * learner.block + world.encode(r_, c_, held)]))[0])
+        action = int(learner.greedy(np.array([learner.state_of(obs)]))[0])
         report.actions.append(ACTIONS[action])
         say(f"robot: {ACTIONS[action]}")
         env.step(action)

@@ -3,7 +3,7 @@ victims, optionally steering around every hazard it has been told of.
 
 It is not a learner: it shows what the world and its informants offer (the paper's two greedy
 routes come out of it: 24 steps through three fires when it ignores what it hears, 26 steps and
-no collision when it listens), and it is a reference for tests and demos.
+no collision when it listens), and it is a reference for tests.
 """
 
 from __future__ import annotations

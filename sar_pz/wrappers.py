@@ -178,12 +178,14 @@ class ScriptedInformants(AECEnv):
             text = ""
         else:
             text = clean_utterance(script.act(InformantView(env, j)))
+        cycle = env.cycle  # before the step, which may end the cycle
+        if env.agent_selection == agent:
+            env.step(text)
+        else:  # step_cycle's fast path
+            env._informant_step(j, text)
         if not text:
-            env.step(text) if env.agent_selection == agent else env._informant_step(j, text)
             return
         said = [dict(f) for f in (script.said or [])]
-        cycle = env.cycle
-        env.step(text) if env.agent_selection == agent else env._informant_step(j, text)
         env.record_facts(j, said)
         self.facts_by_utterance[(j + 1, text)] = said
         self._log.append({"speaker": agent, "text": text, "facts": said, "cycle": cycle})

@@ -168,12 +168,6 @@ def train_in_env(scenario: scenarios.ScenarioLike = "paper", arm: str = "hrl-att
             shaper.update(learner.q, belief)
         return state["trusted"]
 
-    def learner_state(obs: dict) -> int:
-        r, c = int(obs["position"][0]), int(obs["position"][1])
-        held = int(obs["information"].sum())
-        saved = int(sum(int(b) << v for v, b in enumerate(obs["victims_saved"])))
-        return saved * learner.block + world.encode(r, c, held)
-
     def hear(obs: dict, episode: int) -> bool:
         nonlocal shaped_version
         text = obs["utterance"]
@@ -220,7 +214,7 @@ def train_in_env(scenario: scenarios.ScenarioLike = "paper", arm: str = "hrl-att
             trust.advance(episode)
         for _agent in env.agent_iter():
             obs, r, terminated, truncated, _ = env.last()
-            x2 = learner_state(obs)
+            x2 = learner.state_of(obs)
             if pending is not None:
                 x, a, opts = pending
                 r_learn = float(r)
@@ -249,11 +243,11 @@ def train_in_env(scenario: scenarios.ScenarioLike = "paper", arm: str = "hrl-att
         if on_episode is not None:
             on_episode(episode, total)
 
-    greedy = play_greedy(sc, learner, reward, world, hear, learner_state, record_frames, informants)
+    greedy = play_greedy(sc, learner, reward, hear, record_frames, informants)
     return EnvTrainingResult(arm, reward, curve, learner, context, heard_log, greedy, trust, reliability)
 
 
-def play_greedy(sc, learner, reward, world, hear, learner_state, record_frames, informants=None) -> GreedyEpisode:
+def play_greedy(sc, learner, reward, hear, record_frames, informants=None) -> GreedyEpisode:
     env = sar_v0.scripted_env(scenario=sc, reward=reward, render_mode="rgb_array" if record_frames else None,
                               informants=informants)
     env.reset(seed=0)
@@ -271,7 +265,7 @@ def play_greedy(sc, learner, reward, world, hear, learner_state, record_frames, 
             ep.success = bool(terminated and obs["victims_saved"].all())
             env.step(None)
             continue
-        a = int(learner.greedy(np.array([learner_state(obs)]))[0])
+        a = int(learner.greedy(np.array([learner.state_of(obs)]))[0])
         ep.actions.append(ACTIONS[a])
         env.step(a)
     ep.steps = len(ep.actions)

@@ -128,6 +128,13 @@ class TabularLearner:
             one.q_manager[0] = self.q_manager[run]
         return one
 
+    def state_of(self, observation: dict) -> int:
+        """The learner state of a robot observation of `sar_pz.env` (first stacked copy)."""
+        r, c = int(observation["position"][0]), int(observation["position"][1])
+        held = int(observation["information"].sum())
+        saved = int(sum(int(b) << v for v, b in enumerate(observation["victims_saved"])))
+        return saved * self.block + self.world.encode(r, c, held)
+
     def _tile(self, per_state: np.ndarray) -> np.ndarray:
         """A table over (mask, world state) repeated for the stacked copies."""
         by_mask = per_state.reshape(self.n_masks, self.world.n_states)
