@@ -43,6 +43,8 @@ class Hyperparameters:
     epsilon_floor: float = 0.1
     epsilon_min: float = 0.01
     decay_rate: float = 2.0
+    bootstrap: str = "option"
+    intra_option: bool = False
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -199,14 +201,48 @@ class TabularLearner:
     def learn(self, x, a, r, x2, terminated, active, options) -> None:
         """One Q-learning update per active run; workers bootstrap from their own slice."""
         q_next = self.q.reshape(-1, N_ACTIONS)[self._flat_index + x2]
-        q2 = (q_next + _PENALTY[options + 1]).max(axis=1) if self._any_hier else q_next.max(axis=1)
+        if self._any_hier and self.hp.bootstrap == "next":
+            nxt = np.where(self.hier & ~self.smdp, self.options[x2], -1)
+            q2 = (q_next + _PENALTY[nxt + 1]).max(axis=1)
+        else:
+            q2 = (q_next + _PENALTY[options + 1]).max(axis=1) if self._any_hier else q_next.max(axis=1)
         target = r + self.hp.gamma * np.where(terminated, 0.0, q2)
         flat = self.q.reshape(-1)
         i = (self._flat_index + x) * N_ACTIONS + a
         old = flat[i]
         flat[i] = np.where(active, old + self.hp.alpha * (target - old), old)
+        if self.hp.intra_option and self._any_hier:
+            self._learn_levels(x, a, r, x2, terminated, active)
         if self._any_smdp:
             self._learn_manager(r, x2, terminated, active & self.smdp)
+
+    def _learn_levels(self, x, a, r, x2, terminated, active) -> None:
+        move = active & self.hier & (a < 4)
+        if not move.any():
+            return
+        rows = np.flatnonzero(move)
+        H = self.world.n_held
+        nlev = self.n_masks - 1 if self.n_masks > 1 else 1
+        lev = (np.arange(nlev)[:, None] * self.block + np.arange(H)[None, :]).reshape(-1)
+        xr, x2r = x[rows], x2[rows]
+        strip = lambda v: v - (v // self.block) * self.block - (v % H)  # noqa: E731
+        xs = strip(xr)[:, None] + lev[None, :]
+        xs2 = strip(x2r)[:, None] + lev[None, :]
+        smdp = self.smdp[rows][:, None]
+        ok = (xs != xr[:, None]) & (smdp | (self.options[xs] == EXPLORE))
+        if self.hp.bootstrap == "next":
+            nxt = np.where(smdp, np.where(self._ends[xs2, EXPLORE] if self._any_smdp else False, -1, EXPLORE),
+                           self.options[xs2])
+        else:
+            nxt = np.full(xs.shape, EXPLORE)
+        base = self._flat_index[rows][:, None]
+        qf = self.q.reshape(-1, N_ACTIONS)
+        q2 = (qf[base + xs2] + _PENALTY[nxt + 1]).max(axis=2)
+        target = r[rows][:, None] + self.hp.gamma * np.where(terminated[rows][:, None], 0.0, q2)
+        flat = self.q.reshape(-1)
+        i = (base + xs) * N_ACTIONS + a[rows][:, None]
+        old = flat[i]
+        flat[i] = np.where(ok, old + self.hp.alpha * (target - old), old)
 
     def _learn_manager(self, r, x2, terminated, active) -> None:
         self._opt_return = self._opt_return + self._opt_discount * r
