@@ -5,7 +5,7 @@
     sar-pz scenario show NAME|PATH [--format json|ansi|png] [--out FILE]
     sar-pz scenario generate ROWS COLS [--seed N] [--victims N] [--informants N] [--robots N] [--out FILE]
     sar-pz validate PATH
-    sar-pz bench paper [...] | bench scale [...] | bench trust [...] | bench fuzz [--n N]
+    sar-pz bench paper [...] | bench scale [...] | bench ladder [...] | bench trust [...] | bench fuzz [--n N]
     sar-pz bench all --out DIR [--quick] [--backend local|ray]
     sar-pz extract [--scenario NAME|PATH | --knowledge FILE.json [--grid ROWS COLS]] [--backend embedded|ollama]
                    [--json] [TEXT]
@@ -68,7 +68,7 @@ def cmd_play(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    """``sar-pz bench paper | scale | trust | fuzz | all``: the module's `main_args`; bad input exits 2."""
+    """``sar-pz bench paper | scale | ladder | trust | fuzz | all``: the module's `main_args`; bad input exits 2."""
     import importlib
 
     main_args = importlib.import_module(f"benchmarks.{args.bench}").main_args
@@ -262,6 +262,10 @@ def build_parser() -> argparse.ArgumentParser:
     bt.set_defaults(func=cmd_bench)
     bs = scale_parser(bsub.add_parser("scale", help="every arm on a generated 24 x 24 world"))
     bs.set_defaults(func=cmd_bench)
+    from benchmarks.ladder import build_parser as ladder_parser
+
+    bl = ladder_parser(bsub.add_parser("ladder", help="every tabular arm on generated worlds of growing size"))
+    bl.set_defaults(func=cmd_bench)
     ba = all_parser(bsub.add_parser("all", help="every benchmark in one report (markdown, PNGs, JSON)"))
     ba.set_defaults(func=cmd_bench)
     from benchmarks.fuzz import build_parser as fuzz_parser

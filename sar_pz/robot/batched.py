@@ -44,6 +44,7 @@ class BatchResult:
     learner: TabularLearner = field(repr=False)
     env_steps: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     copies: dict[str, int] = field(default_factory=dict)
+    evaluations: list[dict] = field(default_factory=list)  # greedy checkpoints (see `train_batched`)
 
 
 def heard_facts(scenario: Scenario, language: str = "oracle", extractor: Any = None, seed: int = 0) -> list[list[dict]]:
@@ -77,8 +78,14 @@ def heard_facts(scenario: Scenario, language: str = "oracle", extractor: Any = N
 
 def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparameters | None = None,
                   seed: int = 0, facts: list[list[dict]] | None = None, attention: AttentionSpace | None = None,
-                  progress: Callable[[int], None] | None = None) -> BatchResult:
-    """Train every run of `specs` (one seed stream) and evaluate its greedy policy."""
+                  progress: Callable[[int], None] | None = None, checkpoints: Sequence[int] = ()) -> BatchResult:
+    """Train every run of `specs` (one seed stream) and evaluate its greedy policy.
+
+    `checkpoints`: episode counts at which every run pauses (at an episode boundary, once all
+    runs got there) and plays one greedy episode on a copy of its learner, so training goes on
+    untouched by it; `BatchResult.evaluations` then holds, per checkpoint, ``episode`` and per run
+    ``env_steps``, ``success``, ``steps`` and ``collisions``. Pausing changes the random stream,
+    so a run with checkpoints is not step for step the run without them."""
     hp = hp or Hyperparameters()
     if scenario.n_robots != 1:
         raise ValueError("the batched trainer drives one robot per run")
@@ -117,6 +124,10 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
     env_steps = np.zeros(runs, np.int64)  # training steps per run (e.g. the SB3 arms' budget)
     done_episodes = 0
     active = np.ones(runs, bool)
+    stops = sorted({int(c) for c in checkpoints if 0 < int(c) < hp.episodes}) + [hp.episodes]
+    limit = stops.pop(0)
+    evaluations: list[dict] = []
+    eval_args = lambda: (tables, start, timeout, shaping, speaking, shaped, copy_of, len(modes), attention)  # noqa: E731
     while True:
         x = m * block + s
         a, opts = learner.choose(x, greedy_only=heard & learner.att)
@@ -144,9 +155,15 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
             curves[idx, ep[idx]] = ret[idx]
             learner.end_episodes(done, heard)
             ep += done
-            active = ep < hp.episodes
+            active = ep < limit
             if not active.any():
-                break
+                if limit == hp.episodes:
+                    break
+                evaluations.append(_checkpoint(limit, env_steps, learner, eval_args()))
+                limit = stops.pop(0)
+                active = ep < limit
+                done = np.ones(runs, bool)  # every run resumes with a fresh episode
+                heard[:] = False
             s = np.where(done, start, s2)
             m = np.where(done, 0, m2)
             t = np.where(done, 0, t)
@@ -162,7 +179,21 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
     steps, collisions, success, greedy_ret = _evaluate(learner, tables, start, timeout, shaping, speaking,
                                                         shaped, copy_of, len(modes), attention)
     return BatchResult(list(specs), curves, steps, collisions, success, greedy_ret, learner,
-                       copies={mode: i for i, mode in enumerate(modes)}, env_steps=env_steps)
+                       copies={mode: i for i, mode in enumerate(modes)}, env_steps=env_steps,
+                       evaluations=evaluations)
+
+
+def _checkpoint(episode, env_steps, learner, args) -> dict:
+    """A greedy episode per run on a copy of the learner (Q, random stream, running options)."""
+    q, rng, option = learner.q, learner.rng, learner.option.copy()
+    learner.q, learner.rng = q.copy(), np.random.default_rng(episode)
+    try:
+        steps, collisions, success, _ = _evaluate(learner, *args)
+    finally:
+        learner.q, learner.rng, learner.option = q, rng, option
+    learner.option[:] = -1
+    return {"episode": episode, "env_steps": env_steps.copy(), "success": success, "steps": steps,
+            "collisions": collisions}
 
 
 def _evaluate(learner, tables, start, timeout, shaping, speaking, shaped, copy_of, n_copies, attention):

@@ -49,6 +49,22 @@ class Hyperparameters:
     def as_dict(self) -> dict:
         return asdict(self)
 
+    @classmethod
+    def preset(cls, name: str = "paper", **overrides) -> "Hyperparameters":
+        """A named preset (`PRESETS`: ``paper``, ``scaled``), with optional overrides."""
+        if name not in PRESETS:
+            raise ValueError(f"unknown hyperparameter preset {name!r} (known: {', '.join(PRESETS)})")
+        return cls(**{**PRESETS[name], **overrides})
+
+
+# ``paper``: the paper's code, exactly. ``scaled``: what the hierarchy needs beyond the paper's map
+# (see benchmarks/ladder.py and the README): workers bootstrap across option boundaries, the
+# EXPLORE worker learns every move at every level (intra-option), and a larger step size.
+PRESETS: dict[str, dict] = {
+    "paper": {},
+    "scaled": {"bootstrap": "next", "intra_option": True, "alpha": 0.5},
+}
+
 
 @dataclass(frozen=True)
 class Arm:
@@ -203,6 +219,9 @@ class TabularLearner:
         q_next = self.q.reshape(-1, N_ACTIONS)[self._flat_index + x2]
         if self._any_hier and self.hp.bootstrap == "next":
             nxt = np.where(self.hier & ~self.smdp, self.options[x2], -1)
+            if self._any_smdp:
+                running = np.maximum(self.option, 0)
+                nxt = np.where(self.smdp & ~self._ends[x2, running], self.option, nxt)
             q2 = (q_next + _PENALTY[nxt + 1]).max(axis=1)
         else:
             q2 = (q_next + _PENALTY[options + 1]).max(axis=1) if self._any_hier else q_next.max(axis=1)

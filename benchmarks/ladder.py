@@ -1,0 +1,504 @@
+"""The ladder: generated worlds of growing size, every arm, a budget that grows with the world.
+
+    sar-pz bench ladder [--sizes 7,10,14,20,28] [--maps-per-size 3] [--map-seed 0]
+                        [--arms flat,flat-att,hrl,hrl-att,hrl-smdp,hrl-smdp-att] [--runs 10]
+                        [--reward dense|sparse|both] [--preset scaled|paper] [--json FILE] [--out DIR]
+                        [--quick] [--backend local|ray] [--address ADDR] [--workers N] [--seed S]
+                        [--no-progress]
+
+(also ``python -m benchmarks.ladder ...``). For every size n of ``--sizes`` and every map seed
+``S, S+1, ..., S+M-1`` (``--map-seed S``, ``--maps-per-size M``) the world is
+``scenarios.generate(n, n, seed)`` with the objects growing with the area (`world_rule`):
+
+* victims: one per 400 cells, rounded up (7..20: 1, 28: 2, 40: 4);
+* informants (information types, collected in order): 3, plus one per full 1600 cells (40: 4);
+* the step limit is the generator's: ``max(50, 2 * (shortest tour + collects + saves))``.
+
+The training budget (`budget_rule`) grows with the tabular state space S of the world (cells x
+(types + 1) x 2^victims): ``episodes = 1500 * (S / 392) ** 0.25``, rounded to a multiple of 100;
+392 is the paper map's S (7 x 7 x 4 x 2), so the paper map and every 7 x 7 rung keep the paper's
+1500 episodes. Every arm of a rung gets the same episodes; the environment steps they take
+differ (a learner that fails runs every episode to the step limit).
+
+Each run plays one greedy episode at 20 evenly spaced checkpoints of its budget and at the end
+(on a copy of its learner, so training is untouched). Per arm, size, map and reward mode a row::
+
+    {arm, size, map_seed, reward, runs, success_rate, success_ci95, collisions, greedy_steps,
+     curve_mean, steps_to_90, ...}
+
+``success_rate``: the runs' final greedy success; ``success_ci95``: half-width of its Student-t
+95% interval over runs, as in ``bench paper`` (it is 0 when all runs agree, so the rows also
+carry ``success_wilson95``, the Wilson score interval); ``collisions`` and ``greedy_steps``: the
+final greedy episode's, mean over runs; ``curve_mean``: mean return over the whole learning
+curve (``curve_ci95``: its 95% half-width); ``steps_to_90``: mean environment steps per run at
+the first checkpoint where at least 90% of the runs succeed greedily (None: never within the
+budget). Rows also carry ``tuned``: whether the map seed is one of `TUNING_SEEDS`, the seeds the
+``scaled`` preset was developed on (report the others as held out).
+
+``--preset``: the learner's hyperparameters (`sar_pz.robot.learner.PRESETS`): ``scaled`` (the
+default here) or ``paper`` (the paper's code, which breaks beyond the paper's size).
+
+Arm families: an arm is run by the first family in `FAMILIES` that accepts it. A family is a
+module-level function ``run(job: LadderJob, report) -> list[dict]`` (a unit of
+`benchmarks.backend.map_jobs`, so it must pickle) returning the rows of its arms on one map, built
+with `make_row`; `register_family` adds one (the SB3 arms plug in this way). The tabular family
+trains all its arms and reward modes on a map in one batched call.
+
+Output: a markdown table (one row per size and arm, the maps pooled, plus the worst map's
+success), the JSON document ``{"rows": [...], "table", "config", "wall_s", ...}``, and two PNGs:
+``ladder_success.png`` (final greedy success against world size, per arm) and
+``ladder_steps.png`` (greedy success against environment steps, per arm, one panel per size).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+SIZES = (7, 10, 14, 20, 28)
+TABULAR_ARMS = ("flat", "flat-att", "hrl", "hrl-att", "hrl-smdp", "hrl-smdp-att")
+TUNING_SEEDS = (0, 1, 2)  # map seeds the scaled preset was developed on; 3, 4, 5, ... are held out
+PAPER_STATES = 7 * 7 * 4 * 2  # the paper map's tabular states: 49 cells x (3 types + 1) x 2 masks
+PAPER_EPISODES = 1500
+CHECKPOINTS = 20  # greedy evaluations per budget (plus the final one)
+QUICK = {"sizes": (7, 10, 14), "maps_per_size": 2, "runs": 4}
+
+
+# -- the worlds and the budget ---------------------------------------------------------------
+
+def world_rule(size: int) -> dict:
+    """Victims and informants of the size x size rung: they grow with the area."""
+    area = size * size
+    return {"victims": max(1, math.ceil(area / 400)), "informants": min(6, 3 + area // 1600)}
+
+
+def tabular_states(size: int, victims: int, informants: int) -> int:
+    return size * size * (informants + 1) * (1 << victims)
+
+
+def budget_rule(states: int) -> int:
+    """Training episodes for a world of `states` tabular states (1500 on the paper's 392)."""
+    return int(max(100, round(PAPER_EPISODES * (states / PAPER_STATES) ** 0.25 / 100) * 100))
+
+
+@dataclass(frozen=True)
+class Rung:
+    """One map of the ladder."""
+
+    size: int
+    map_seed: int
+    victims: int
+    informants: int
+    episodes: int
+
+    @classmethod
+    def of(cls, size: int, map_seed: int) -> "Rung":
+        rule = world_rule(size)
+        return cls(size, map_seed, rule["victims"], rule["informants"],
+                   budget_rule(tabular_states(size, rule["victims"], rule["informants"])))
+
+    def scenario(self) -> Any:
+        from sar_pz import scenarios
+
+        return scenarios.generate(self.size, self.size, seed=self.map_seed, n_victims=self.victims,
+                                  n_informants=self.informants)
+
+    @property
+    def states(self) -> int:
+        return tabular_states(self.size, self.victims, self.informants)
+
+
+@dataclass(frozen=True)
+class LadderJob:
+    """What a family runs: its `arms` on one `rung`, for every reward mode, `runs` runs each."""
+
+    family: str
+    arms: tuple[str, ...]
+    rung: Rung
+    rewards: tuple[str, ...]
+    runs: int
+    seed: int
+    preset: str = "scaled"
+    checkpoints: int = CHECKPOINTS
+    options: dict = field(default_factory=dict)
+
+
+# -- rows ------------------------------------------------------------------------------------
+
+def wilson95(successes: int, n: int) -> list[float]:
+    """The Wilson score 95% interval of a proportion."""
+    if n == 0:
+        return [0.0, 1.0]
+    z = 1.959963984540054
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return [max(0.0, centre - half), min(1.0, centre + half)]
+
+
+def steps_to(evals: Sequence[dict], target: float = 0.9) -> float | None:
+    """Mean environment steps per run at the first evaluation with success rate >= `target`."""
+    for e in evals:
+        if e["success_rate"] >= target - 1e-12:
+            return float(e["env_steps"])
+    return None
+
+
+def make_row(arm: str, rung: Rung, reward: str, success: np.ndarray, collisions: np.ndarray,
+             steps: np.ndarray, curves: np.ndarray, evals: list[dict], **extra) -> dict:
+    """A ladder row from per-run arrays; `evals`: ``[{"env_steps", "success_rate"}, ...]`` in
+    training order, the last one being the final greedy episode. NaN in `curves` (episodes a run
+    did not complete) is skipped."""
+    from benchmarks.paper import mean_ci95
+
+    success = np.asarray(success, bool)
+    per_run = np.array([np.nanmean(c) if np.isfinite(c).any() else math.nan for c in np.asarray(curves, float)])
+    curve_mean, curve_ci = mean_ci95(per_run[np.isfinite(per_run)])
+    rate, ci = mean_ci95(success.astype(float))
+    row = {
+        "arm": arm, "size": rung.size, "map_seed": rung.map_seed, "reward": reward, "runs": int(success.size),
+        "success_rate": float(rate), "success_ci95": float(ci),
+        "success_wilson95": wilson95(int(success.sum()), int(success.size)),
+        "collisions": float(np.mean(collisions)), "greedy_steps": float(np.mean(steps)),
+        "curve_mean": float(curve_mean), "curve_ci95": float(curve_ci), "steps_to_90": steps_to(evals),
+        "tuned": rung.map_seed in TUNING_SEEDS, "episodes": rung.episodes, "victims": rung.victims,
+        "informants": rung.informants, "tabular_states": rung.states,
+        "evals": [{"env_steps": float(e["env_steps"]), "success_rate": float(e["success_rate"])} for e in evals],
+    }
+    row.update(extra)
+    return row
+
+
+# -- the tabular family ----------------------------------------------------------------------
+
+def run_tabular(job: LadderJob, report: Callable[[int], None] | None = None) -> list[dict]:
+    """Every tabular arm and reward mode of `job` on its map, in one batched call."""
+    from sar_pz.robot.batched import RunSpec, heard_facts, train_batched
+    from sar_pz.robot.learner import Hyperparameters
+
+    rung = job.rung
+    sc = rung.scenario()
+    hp = Hyperparameters.preset(job.preset, episodes=rung.episodes)
+    groups = [(a, r) for a in job.arms for r in job.rewards]
+    specs = [RunSpec(a, r) for a, r in groups for _ in range(job.runs)]
+    every = rung.episodes / job.checkpoints
+    checkpoints = sorted({int(round(every * (i + 1))) for i in range(job.checkpoints - 1)})
+    t0 = time.perf_counter()
+    res = train_batched(sc, specs, hp, seed=job.seed, facts=heard_facts(sc), progress=report, checkpoints=checkpoints)
+    wall = time.perf_counter() - t0
+    rows = []
+    for g, (arm, reward) in enumerate(groups):
+        sl = slice(g * job.runs, (g + 1) * job.runs)
+        evals = [{"env_steps": float(e["env_steps"][sl].mean()), "success_rate": float(e["success"][sl].mean())}
+                 for e in res.evaluations]
+        evals.append({"env_steps": float(res.env_steps[sl].mean()), "success_rate": float(res.greedy_success[sl].mean())})
+        rows.append(make_row(arm, rung, reward, res.greedy_success[sl], res.greedy_collisions[sl],
+                             res.greedy_steps[sl], res.curves[sl], evals, preset=job.preset,
+                             env_steps=float(res.env_steps[sl].mean()), max_cycles=int(sc.max_cycles),
+                             train_s=wall))
+    return rows
+
+
+@dataclass(frozen=True)
+class Family:
+    name: str
+    accepts: Callable[[str], bool]
+    run: Callable[[LadderJob, Any], list[dict]]
+
+
+def _is_tabular(arm: str) -> bool:
+    from sar_pz.robot.learner import ARMS
+
+    return arm in ARMS
+
+
+FAMILIES: list[Family] = [Family("tabular", _is_tabular, run_tabular)]
+
+
+def register_family(name: str, accepts: Callable[[str], bool], run: Callable[[LadderJob, Any], list[dict]]) -> None:
+    """Add an arm family (e.g. deep RL arms); families registered later are tried after."""
+    FAMILIES[:] = [f for f in FAMILIES if f.name != name] + [Family(name, accepts, run)]
+
+
+def family_of(arm: str) -> Family:
+    for f in FAMILIES:
+        if f.accepts(arm):
+            return f
+    from sar_pz.robot.learner import ARMS
+
+    raise ValueError(f"unknown arm {arm!r}; known: {', '.join(ARMS)}"
+                     + "".join(f" (and the {f.name} family's)" for f in FAMILIES[1:]))
+
+
+def _run_job(job: LadderJob, report: Callable[[int], None] | None = None) -> list[dict]:
+    fam = next(f for f in FAMILIES if f.name == job.family)
+    return fam.run(job, report)
+
+
+# -- the benchmark ---------------------------------------------------------------------------
+
+def run(sizes: Sequence[int] = SIZES, maps_per_size: int = 3, map_seed: int = 0, arms: Sequence[str] = TABULAR_ARMS,
+        runs: int = 10, reward: str = "dense", preset: str = "scaled", json_path: str | None = None,
+        out: str | None = None, workers: int = 2, seed: int = 0, backend: str = "local",
+        address: str | None = None, progress: bool = True, log: Callable[[str], None] = print) -> dict:
+    """Run the ladder and write its outputs; returns the JSON document."""
+    from benchmarks.backend import map_jobs, progress_bar
+    from sar_pz.robot.learner import PRESETS
+
+    t0 = time.perf_counter()
+    if preset not in PRESETS:
+        raise ValueError(f"unknown preset {preset!r}; known: {', '.join(PRESETS)}")
+    if backend not in ("local", "ray"):
+        raise ValueError(f"--backend must be local or ray, got {backend!r}")
+    rewards = ("dense", "sparse") if reward == "both" else (reward,)
+    if any(r not in ("dense", "sparse") for r in rewards):
+        raise ValueError(f"--reward must be dense, sparse or both, got {reward!r}")
+    by_family: dict[str, list[str]] = {}
+    for a in arms:
+        by_family.setdefault(family_of(a).name, []).append(a)
+    rungs = [Rung.of(n, map_seed + k) for n in sizes for k in range(maps_per_size)]
+    jobs = [LadderJob(fam, tuple(fam_arms), r, rewards, runs, seed * 1_000_003 + r.size * 1009 + r.map_seed, preset)
+            for r in rungs for fam, fam_arms in by_family.items()]
+    # Largest first, so two workers finish together (each job's result is its own: order-free).
+    order = sorted(range(len(jobs)), key=lambda i: -jobs[i].rung.states)
+    sizes_ep = [len(jobs[i].arms) * len(rewards) * runs * jobs[i].rung.episodes for i in order]
+    for n in sizes:
+        r = Rung.of(n, map_seed)
+        log(f"{n} x {n}: {r.victims} victim(s), {r.informants} informants, {r.states} tabular states, "
+            f"{r.episodes} episodes per run; map seeds {map_seed}..{map_seed + maps_per_size - 1}")
+    log(f"arms {', '.join(arms)}; rewards {', '.join(rewards)}; {runs} runs per arm and map; preset {preset}; "
+        f"backend {backend}")
+    bar = progress_bar(sum(sizes_ep), "ladder") if progress else None
+    try:
+        done = map_jobs(_run_job, [jobs[i] for i in order], backend=backend, workers=workers, address=address,
+                        bar=bar, sizes=sizes_ep)
+    finally:
+        if bar is not None:
+            bar.close()
+    results: list[list[dict]] = [[] for _ in jobs]
+    for i, rows in zip(order, done):
+        results[i] = rows
+    rank = {a: i for i, a in enumerate(arms)}
+    rows = sorted((row for rs in results for row in rs),
+                  key=lambda r: (r["size"], r["reward"], rank[r["arm"]], r["map_seed"]))
+    table = markdown_table(rows)
+    doc: dict[str, Any] = {
+        "wall_s": 0.0, "rows": rows, "table": table,
+        "config": {"sizes": list(sizes), "maps_per_size": maps_per_size, "map_seed": map_seed, "arms": list(arms),
+                   "runs": runs, "rewards": list(rewards), "preset": preset, "hyperparameters": PRESETS[preset],
+                   "seed": seed, "backend": backend, "workers": workers, "tuning_seeds": list(TUNING_SEEDS),
+                   "budget_rule": "episodes = 1500 * (tabular states / 392) ** 0.25, to a multiple of 100",
+                   "world_rule": "victims = ceil(cells / 400); informants = 3 + cells // 1600",
+                   "episodes": {n: Rung.of(n, 0).episodes for n in sizes}},
+    }
+    if out:
+        out_dir = Path(out)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        (out_dir / "table.md").write_text(table)
+        doc["files"] = [str(out_dir / "table.md")] + [str(p) for p in plot(rows, out_dir)]
+    doc["wall_s"] = time.perf_counter() - t0
+    if json_path:
+        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
+        Path(json_path).write_text(json.dumps(_json_safe(doc), indent=2))
+    log("\n" + table)
+    log(f"ladder: {doc['wall_s']:.1f} s" + (f"; outputs in {out}" if out else ""))
+    return doc
+
+
+def pooled(rows: Sequence[dict]) -> list[dict]:
+    """Rows of one (size, reward, arm) over its maps: runs pooled."""
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        groups.setdefault((r["size"], r["reward"], r["arm"]), []).append(r)
+    out = []
+    for (size, reward, arm), rs in groups.items():
+        n = sum(r["runs"] for r in rs)
+        wins = sum(round(r["success_rate"] * r["runs"]) for r in rs)
+        w = np.array([r["runs"] for r in rs], float)
+        mean = lambda key: float(np.average([r[key] for r in rs], weights=w))  # noqa: E731
+        s90 = [r["steps_to_90"] for r in rs]
+        out.append({"size": size, "reward": reward, "arm": arm, "maps": len(rs), "runs": n,
+                    "success_rate": wins / n, "success_wilson95": wilson95(wins, n),
+                    "worst_map_success": min(r["success_rate"] for r in rs),
+                    "collisions": mean("collisions"), "greedy_steps": mean("greedy_steps"),
+                    "curve_mean": mean("curve_mean"), "maps_to_90": sum(s is not None for s in s90),
+                    "steps_to_90": float(np.mean(s90)) if all(s is not None for s in s90) else None,
+                    "episodes": rs[0]["episodes"], "victims": rs[0]["victims"], "informants": rs[0]["informants"],
+                    "map_seeds": [r["map_seed"] for r in rs], "tuned": all(r["tuned"] for r in rs),
+                    "held_out": not any(r["tuned"] for r in rs)})
+    return out
+
+
+def markdown_table(rows: Sequence[dict]) -> str:
+    """One line per size, reward and arm, the maps pooled."""
+    lines = ["| size | victims / types | episodes | arm | reward | success (95% Wilson) | worst map | collisions | "
+             "greedy steps | curve mean | env steps to 90% | maps (seeds) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for p in pooled(rows):
+        lo, hi = p["success_wilson95"]
+        s90 = f"{p['steps_to_90']:,.0f}" if p["steps_to_90"] is not None else f"never on {p['maps'] - p['maps_to_90']}/{p['maps']} maps"
+        kind = "tuned" if p["tuned"] else ("held out" if p["held_out"] else "mixed")
+        seeds = ",".join(str(s) for s in p["map_seeds"])
+        lines.append(f"| {p['size']}x{p['size']} | {p['victims']} / {p['informants']} | {p['episodes']} | {p['arm']} | "
+                     f"{p['reward']} | {100 * p['success_rate']:.0f}% ({100 * lo:.0f}-{100 * hi:.0f}) | "
+                     f"{100 * p['worst_map_success']:.0f}% | {p['collisions']:.2f} | {p['greedy_steps']:.1f} | "
+                     f"{p['curve_mean']:.1f} | {s90} | {p['maps']} ({kind}: {seeds}) |")
+    return "\n".join(lines) + "\n"
+
+
+COLORS = {"flat": "tab:blue", "flat-att": "tab:orange", "hrl": "tab:green", "hrl-att": "tab:red",
+          "hrl-smdp": "tab:olive", "hrl-smdp-att": "tab:cyan", "ppo": "tab:purple", "a2c": "tab:brown",
+          "dqn": "tab:pink", "maskable-ppo": "tab:gray"}
+
+
+def plot(rows: Sequence[dict], out: Path) -> list[Path]:
+    """``ladder_success.png`` and ``ladder_steps.png``; returns the files written."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pools = pooled(rows)
+    rewards = sorted({p["reward"] for p in pools})
+    arms = list(dict.fromkeys(r["arm"] for r in rows))
+    sizes = sorted({p["size"] for p in pools})
+    written = []
+
+    fig, axes = plt.subplots(1, len(rewards), figsize=(6.4 * len(rewards) + 1.6, 4.2), dpi=110, squeeze=False)
+    for ax, reward in zip(axes[0], rewards):
+        for k, arm in enumerate(arms):
+            ps = sorted((p for p in pools if p["arm"] == arm and p["reward"] == reward), key=lambda p: p["size"])
+            if not ps:
+                continue
+            x = np.array([p["size"] for p in ps], float) * (1 + 0.012 * (k - len(arms) / 2))  # dodge
+            y = np.array([p["success_rate"] for p in ps])
+            lo = y - np.array([p["success_wilson95"][0] for p in ps])
+            hi = np.array([p["success_wilson95"][1] for p in ps]) - y
+            ax.errorbar(x, 100 * y, yerr=100 * np.vstack([lo, hi]), marker="o", ms=4, capsize=2, lw=1.4,
+                        color=COLORS.get(arm), label=arm)
+        ax.set_xscale("log")
+        ax.set_xticks(sizes, [f"{n}x{n}" for n in sizes])
+        ax.minorticks_off()
+        ax.set_ylim(-3, 103)
+        ax.set_xlabel("world")
+        ax.set_ylabel("greedy success (%), runs of all maps pooled")
+        ax.set_title(f"Success against world size ({reward} reward)")
+        ax.grid(alpha=0.3)
+    axes[0][-1].legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
+    fig.tight_layout()
+    path = out / "ladder_success.png"
+    fig.savefig(path)
+    plt.close(fig)
+    written.append(path)
+
+    panels = [(n, r) for r in rewards for n in sizes]
+    cols = min(len(panels), 3)
+    nrows = math.ceil(len(panels) / cols)
+    fig, axes = plt.subplots(nrows, cols, figsize=(4.3 * cols + 1.6, 3.3 * nrows), dpi=110, squeeze=False)
+    for ax, (n, reward) in zip(axes.flat, panels):
+        for arm in arms:
+            rs = [r for r in rows if r["arm"] == arm and r["size"] == n and r["reward"] == reward and r["evals"]]
+            if not rs:
+                continue
+            k = min(len(r["evals"]) for r in rs)  # maps pooled checkpoint by checkpoint
+            x = np.mean([[e["env_steps"] for e in r["evals"][:k]] for r in rs], axis=0)
+            y = np.mean([[e["success_rate"] for e in r["evals"][:k]] for r in rs], axis=0)
+            ax.plot(x, 100 * y, marker=".", ms=3, lw=1.3, color=COLORS.get(arm), label=arm)
+        ax.axhline(90, color="k", lw=0.6, ls=":")
+        ax.set_ylim(-3, 103)
+        ax.set_title(f"{n}x{n}" + (f" ({reward})" if len(rewards) > 1 else ""), fontsize=10)
+        ax.set_xlabel("environment steps per run")
+        ax.set_ylabel("greedy success (%)")
+        ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0))
+        ax.grid(alpha=0.3)
+    for ax in list(axes.flat)[len(panels):]:
+        ax.axis("off")
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="center right", fontsize=8)
+    fig.suptitle("Greedy success against training steps (maps pooled; dotted: 90%)", fontsize=11)
+    fig.tight_layout(rect=(0, 0, 1 - 1.4 / (4.3 * cols + 1.6), 1))
+    path = out / "ladder_steps.png"
+    fig.savefig(path)
+    plt.close(fig)
+    written.append(path)
+    return written
+
+
+def _json_safe(x: Any) -> Any:
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {str(k): _json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json_safe(v) for v in x]
+    if hasattr(x, "item") and callable(x.item):
+        return _json_safe(x.item())
+    return x
+
+
+# -- command line ----------------------------------------------------------------------------
+
+def _int_list(text: str) -> list[int]:
+    try:
+        values = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
+    if not values:
+        raise argparse.ArgumentTypeError("expected at least one size")
+    return values
+
+
+def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
+    from benchmarks.paper import add_backend_options
+
+    p = parser or argparse.ArgumentParser(prog="sar-pz bench ladder", description=__doc__.split("\n\n")[0])
+    p.add_argument("--sizes", type=_int_list, default=list(SIZES),
+                   help="comma-separated world sides (default: %(default)s; 40 and up: use --backend ray)")
+    p.add_argument("--maps-per-size", type=int, default=3, help="maps per size (default: 3)")
+    p.add_argument("--map-seed", type=int, default=0, help="seed of the first map of each size (default: 0)")
+    p.add_argument("--arms", default=",".join(TABULAR_ARMS), help="comma-separated arms (default: %(default)s)")
+    p.add_argument("--runs", type=int, default=10, help="runs per arm and map (default: 10)")
+    p.add_argument("--reward", choices=("dense", "sparse", "both"), default="dense")
+    p.add_argument("--preset", default="scaled", help="learner hyperparameters: scaled (default) or paper")
+    p.add_argument("--json", dest="json_path", help="write the results as JSON here")
+    p.add_argument("--out", help="directory for table.md and the two PNGs")
+    p.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    p.add_argument("--quick", action="store_true",
+                   help=f"sizes {','.join(map(str, QUICK['sizes']))}, {QUICK['maps_per_size']} maps per size, "
+                        f"{QUICK['runs']} runs (CI)")
+    add_backend_options(p)
+    p.add_argument("--no-progress", action="store_true")
+    return p
+
+
+def main_args(args: argparse.Namespace) -> dict:
+    sizes, maps, runs = list(args.sizes), args.maps_per_size, args.runs
+    if args.quick:
+        sizes = [n for n in sizes if n in QUICK["sizes"]] or list(QUICK["sizes"])
+        maps, runs = min(maps, QUICK["maps_per_size"]), min(runs, QUICK["runs"])
+    if min(sizes) < 3 or max(sizes) > 100:
+        raise ValueError("--sizes must be in 3..100")
+    if maps < 1 or runs < 1 or args.workers < 1:
+        raise ValueError("--maps-per-size, --runs and --workers must be at least 1")
+    if args.map_seed < 0:
+        raise ValueError("--map-seed must be non-negative")
+    if args.address and args.backend != "ray":
+        raise ValueError("--address needs --backend ray")
+    arms = [a.strip() for a in args.arms.split(",") if a.strip()]
+    if not arms:
+        raise ValueError("--arms needs at least one arm")
+    return run(sizes, maps, args.map_seed, arms, runs, args.reward, args.preset, args.json_path, args.out,
+               args.workers, args.seed, args.backend, args.address, progress=not args.no_progress)
+
+
+if __name__ == "__main__":
+    main_args(build_parser().parse_args(sys.argv[1:]))
