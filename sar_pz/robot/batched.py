@@ -147,7 +147,7 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
                     for c in range(len(modes)):
                         sel = new & (copy_of == c)
                         if sel.any():
-                            attention.apply(learner.q, shaping[(j, c)], sel)
+                            learner.attend(attention, shaping[(j, c)], sel)
                     shaped[:, j] |= hit
         done = (terminated | truncated) & active
         if done.any():
@@ -185,12 +185,13 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
 
 def _checkpoint(episode, env_steps, learner, args) -> dict:
     """A greedy episode per run on a copy of the learner (Q, random stream, running options)."""
-    q, rng, option = learner.q, learner.rng, learner.option.copy()
+    q, rng, option, pinned = learner.q, learner.rng, learner.option.copy(), learner._pinned
     learner.q, learner.rng = q.copy(), np.random.default_rng(episode)
+    learner._pinned = None if pinned is None else pinned.copy()
     try:
         steps, collisions, success, _ = _evaluate(learner, *args)
     finally:
-        learner.q, learner.rng, learner.option = q, rng, option
+        learner.q, learner.rng, learner.option, learner._pinned = q, rng, option, pinned
     learner.option[:] = -1
     return {"episode": episode, "env_steps": env_steps.copy(), "success": success, "steps": steps,
             "collisions": collisions}
@@ -222,7 +223,7 @@ def _evaluate(learner, tables, start, timeout, shaping, speaking, shaped, copy_o
             for c in range(n_copies):
                 sel = new & (copy_of == c)
                 if sel.any():
-                    attention.apply(learner.q, shaping[(j, c)], sel)
+                    learner.attend(attention, shaping[(j, c)], sel)
             shaped[:, j] |= alive & (asked == j + 1)
         finished = alive & (terminated | truncated)
         success |= finished & terminated & (m2 == tables.all_saved)

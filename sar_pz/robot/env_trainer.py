@@ -182,7 +182,7 @@ def train_in_env(scenario: scenarios.ScenarioLike = "paper", arm: str = "hrl-att
             heard_log.append(HeardUtterance(episode, f"informant_{speaker - 1}", text, facts))
         context.update(facts, source=f"informant_{speaker - 1}", step=episode)
         if learner.att[0] and context.version != shaped_version and len(context):
-            attention.apply(learner.q, attention.entries(world, context))
+            learner.attend(attention, attention.entries(world, context))
             shaped_version = context.version
         return bool(facts)
 

@@ -130,6 +130,7 @@ class TabularLearner:
         self._any_smdp = bool(self.smdp.any())
         self._any_hier = bool(self.hier.any())
         self._flat_index = self._rows * self.n_states  # row offsets into q viewed as (runs * states, 14)
+        self._pinned: np.ndarray | None = None  # entries shaped by attention (intra-option learning only)
         if self._any_smdp:
             self.q_manager = np.zeros((runs, self.n_states, 3))
             self._ends = np.stack([self._tile(e) for e in option_ends(self.world).T], axis=1)
@@ -144,6 +145,8 @@ class TabularLearner:
         one.epsilon[0] = self.epsilon[run]
         if self._any_smdp and one._any_smdp:
             one.q_manager[0] = self.q_manager[run]
+        if self._pinned is not None:
+            one._pinned = self._pinned[run:run + 1].copy()
         return one
 
     def state_of(self, observation: dict) -> int:
@@ -213,6 +216,18 @@ class TabularLearner:
             opt = np.maximum(self.option, 0)
             self.option = np.where((self.option >= 0) & self._ends[x, opt], -1, self.option)
 
+    def attend(self, attention, entries, runs: np.ndarray | None = None) -> None:
+        """Shape the Q-tables of the runs selected by `runs` with attention `entries` (see
+        `sar_pz.robot.attention.AttentionSpace.apply`). With intra-option learning the shaped
+        entries are pinned against it: a move made at another level does not wash the advice out
+        (the move itself, at its own level, still learns as in the paper)."""
+        attention.apply(self.q, entries, runs)
+        if self.hp.intra_option and entries[0].size:
+            if self._pinned is None:
+                self._pinned = np.zeros(self.q.shape, bool)
+            idx = np.arange(self.runs) if runs is None else np.flatnonzero(runs)
+            self._pinned[idx[:, None], entries[0][None, :], entries[1][None, :]] = True
+
     # -- learning ------------------------------------------------------------------------
     def learn(self, x, a, r, x2, terminated, active, options) -> None:
         """One Q-learning update per active run; workers bootstrap from their own slice."""
@@ -261,6 +276,8 @@ class TabularLearner:
         flat = self.q.reshape(-1)
         i = (base + xs) * N_ACTIONS + a[rows][:, None]
         old = flat[i]
+        if self._pinned is not None:
+            ok &= ~self._pinned.reshape(-1)[i]
         flat[i] = np.where(ok, old + self.hp.alpha * (target - old), old)
 
     def _learn_manager(self, r, x2, terminated, active) -> None:
