@@ -1,6 +1,6 @@
 """Every benchmark, in one report.
 
-    sar-pz bench all --out DIR [--quick] [--sections paper,scale,throughput,extraction,trust]
+    sar-pz bench all --out DIR [--quick] [--sections paper,scale,throughput,extraction,trust[,ladder]]
                      [--runs N] [--episodes N] [--sb3-runs N] [--sb3-steps N] [--workers N]
                      [--seed S] [--backend local|ray] [--address ADDR]
 
@@ -13,7 +13,8 @@
   (`benchmarks.scale`), dense reward;
 * ``throughput``: env steps per second (`benchmarks.throughput`);
 * ``extraction``: extraction accuracy and latency (`benchmarks.extraction`, when present);
-* ``trust``: the trust experiment (`benchmarks.trust`, when present).
+* ``trust``: the trust experiment (`benchmarks.trust`, when present);
+* ``ladder`` (only when named): generated worlds of growing size (`benchmarks.ladder`).
 
 ``--quick`` runs a reduced budget (under two minutes on two cores; CI runs it): the tabular
 arms 10 runs x 300 episodes (paper) and 4 x 300 (scale), the SB3 arms 1 run of at most 3000
@@ -34,6 +35,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 SECTIONS = ("paper", "scale", "throughput", "extraction", "trust")
+OPTIONAL_SECTIONS = ("ladder",)  # only when named in --sections (the ladder's quick form adds about a minute)
 SB3 = ("ppo", "a2c", "dqn", "maskable-ppo")
 PAPER_ARMS = ("flat", "flat-att", "hrl", "hrl-att") + SB3
 
@@ -57,9 +59,9 @@ def run(out: str, quick: bool = False, sections=SECTIONS, runs: int | None = Non
     """Run the chosen sections and write ``report.md`` / ``report.json`` under `out`."""
     from benchmarks import paper, scale
 
-    unknown = [s for s in sections if s not in SECTIONS]
+    unknown = [s for s in sections if s not in SECTIONS + OPTIONAL_SECTIONS]
     if unknown:
-        raise ValueError(f"unknown section(s) {', '.join(unknown)}; known: {', '.join(SECTIONS)}")
+        raise ValueError(f"unknown section(s) {', '.join(unknown)}; known: {', '.join(SECTIONS + OPTIONAL_SECTIONS)}")
     out_dir = Path(out)
     out_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -111,6 +113,19 @@ def run(out: str, quick: bool = False, sections=SECTIONS, runs: int | None = Non
                f"{res['config']['sb3_runs']} runs of {res['config']['sb3_budget']} steps ({res['sb3_s']:.1f} s).",
                "", res["table"]]
         md += _images(out_dir, res, "scale")
+    if "ladder" in sections:
+        from benchmarks import ladder
+
+        lq = ladder.QUICK if quick else {"sizes": ladder.SIZES, "maps_per_size": 3, "runs": runs or 10}
+        res = timed("ladder", lambda: ladder.run(lq["sizes"], lq["maps_per_size"], 0, ladder.TABULAR_ARMS,
+                                                 lq["runs"], "dense", "scaled", None, str(out_dir / "ladder"),
+                                                 workers, seed, backend, address, progress=progress, log=log))
+        doc["sections"]["ladder"] = res
+        md += ["## The ladder: generated worlds of growing size", "",
+               f"`sar-pz bench ladder`: sizes {', '.join(map(str, lq['sizes']))}, {lq['maps_per_size']} maps per size, "
+               f"{lq['runs']} runs per arm and map, dense reward, preset `scaled`; budget "
+               f"{res['config']['budget_rule']}.", "", res["table"]]
+        md += _images(out_dir, res, "ladder")
     if "throughput" in sections:
         from benchmarks import throughput
 

@@ -15,10 +15,12 @@
 * the step limit is the generator's: ``max(50, 2 * (shortest tour + collects + saves))``.
 
 The training budget (`budget_rule`) grows with the tabular state space S of the world (cells x
-(types + 1) x 2^victims): ``episodes = 1500 * (S / 392) ** 0.25``, rounded to a multiple of 100;
-392 is the paper map's S (7 x 7 x 4 x 2), so the paper map and every 7 x 7 rung keep the paper's
-1500 episodes. Every arm of a rung gets the same episodes; the environment steps they take
-differ (a learner that fails runs every episode to the step limit).
+(types + 1) x 2^victims): ``episodes = 1500 + 200 * log2(S / 392)``, rounded to a multiple of
+100; 392 is the paper map's S (7 x 7 x 4 x 2), so the paper map and every 7 x 7 rung keep the
+paper's 1500 episodes (10: 1700, 14: 1900, 20: 2100, 28: 2500, 40: 3200). The exploration schedule
+follows the budget (epsilon falls by 2 / episodes per episode). Every arm of a rung gets the same
+episodes; the environment steps they take differ (a learner that fails runs every episode to the
+step limit).
 
 Each run plays one greedy episode at 20 evenly spaced checkpoints of its budget and at the end
 (on a copy of its learner, so training is untouched). Per arm, size, map and reward mode a row::
@@ -68,8 +70,9 @@ TABULAR_ARMS = ("flat", "flat-att", "hrl", "hrl-att", "hrl-smdp", "hrl-smdp-att"
 TUNING_SEEDS = (0, 1, 2)  # map seeds the scaled preset was developed on; 3, 4, 5, ... are held out
 PAPER_STATES = 7 * 7 * 4 * 2  # the paper map's tabular states: 49 cells x (3 types + 1) x 2 masks
 PAPER_EPISODES = 1500
+EPISODES_PER_DOUBLING = 200
 CHECKPOINTS = 20  # greedy evaluations per budget (plus the final one)
-QUICK = {"sizes": (7, 10, 14), "maps_per_size": 2, "runs": 4}
+QUICK = {"sizes": (7, 10, 14), "maps_per_size": 1, "runs": 4}
 
 
 # -- the worlds and the budget ---------------------------------------------------------------
@@ -85,8 +88,10 @@ def tabular_states(size: int, victims: int, informants: int) -> int:
 
 
 def budget_rule(states: int) -> int:
-    """Training episodes for a world of `states` tabular states (1500 on the paper's 392)."""
-    return int(max(100, round(PAPER_EPISODES * (states / PAPER_STATES) ** 0.25 / 100) * 100))
+    """Training episodes for a world of `states` tabular states: the paper's 1500 on its 392
+    states, plus 200 per doubling of the state space, rounded to a multiple of 100."""
+    extra = EPISODES_PER_DOUBLING * math.log2(max(states, 1) / PAPER_STATES)
+    return int(max(100, round((PAPER_EPISODES + extra) / 100) * 100))
 
 
 @dataclass(frozen=True)
@@ -295,7 +300,7 @@ def run(sizes: Sequence[int] = SIZES, maps_per_size: int = 3, map_seed: int = 0,
         "config": {"sizes": list(sizes), "maps_per_size": maps_per_size, "map_seed": map_seed, "arms": list(arms),
                    "runs": runs, "rewards": list(rewards), "preset": preset, "hyperparameters": PRESETS[preset],
                    "seed": seed, "backend": backend, "workers": workers, "tuning_seeds": list(TUNING_SEEDS),
-                   "budget_rule": "episodes = 1500 * (tabular states / 392) ** 0.25, to a multiple of 100",
+                   "budget_rule": "episodes = 1500 + 200 * log2(tabular states / 392), to a multiple of 100",
                    "world_rule": "victims = ceil(cells / 400); informants = 3 + cells // 1600",
                    "episodes": {n: Rung.of(n, 0).episodes for n in sizes}},
     }

@@ -59,10 +59,12 @@ class Hyperparameters:
 
 # ``paper``: the paper's code, exactly. ``scaled``: what the hierarchy needs beyond the paper's map
 # (see benchmarks/ladder.py and the README): workers bootstrap across option boundaries, the
-# EXPLORE worker learns every move at every level (intra-option), and a larger step size.
+# EXPLORE worker learns every move at every level (intra-option), a larger step size (the world is
+# deterministic), and less random exploration at the start (zero-initialised Q with a step cost
+# already steers toward untried actions).
 PRESETS: dict[str, dict] = {
     "paper": {},
-    "scaled": {"bootstrap": "next", "intra_option": True, "alpha": 0.5},
+    "scaled": {"bootstrap": "next", "intra_option": True, "alpha": 0.5, "epsilon_start": 0.3},
 }
 
 
@@ -218,15 +220,17 @@ class TabularLearner:
 
     def attend(self, attention, entries, runs: np.ndarray | None = None) -> None:
         """Shape the Q-tables of the runs selected by `runs` with attention `entries` (see
-        `sar_pz.robot.attention.AttentionSpace.apply`). With intra-option learning the shaped
-        entries are pinned against it: a move made at another level does not wash the advice out
-        (the move itself, at its own level, still learns as in the paper)."""
+        `sar_pz.robot.attention.AttentionSpace.apply`). With intra-option learning the warnings
+        (negative entries: moves into reported hazards) are pinned against it: a move made at
+        another level, before the robot was told, must not wash the warning out (the move at its
+        own level still learns, as in the paper). Positive advice is left to learning."""
         attention.apply(self.q, entries, runs)
-        if self.hp.intra_option and entries[0].size:
+        warn = entries[2] < 0
+        if self.hp.intra_option and warn.any():
             if self._pinned is None:
                 self._pinned = np.zeros(self.q.shape, bool)
             idx = np.arange(self.runs) if runs is None else np.flatnonzero(runs)
-            self._pinned[idx[:, None], entries[0][None, :], entries[1][None, :]] = True
+            self._pinned[idx[:, None], entries[0][warn][None, :], entries[1][warn][None, :]] = True
 
     # -- learning ------------------------------------------------------------------------
     def learn(self, x, a, r, x2, terminated, active, options) -> None:
