@@ -2,7 +2,7 @@
 
     sar-pz bench ladder [--sizes 7,10,14,20,28] [--maps-per-size 3] [--map-seed 0]
                         [--arms flat,flat-att,hrl,hrl-att,hrl-smdp,hrl-smdp-att] [--runs 10]
-                        [--reward dense|sparse|both] [--preset scaled|paper] [--json FILE] [--out DIR]
+                        [--reward dense|sparse|both] [--episodes N] [--preset scaled|paper] [--json FILE] [--out DIR]
                         [--quick] [--backend local|ray] [--address ADDR] [--workers N] [--seed S]
                         [--no-progress]
 
@@ -105,10 +105,11 @@ class Rung:
     episodes: int
 
     @classmethod
-    def of(cls, size: int, map_seed: int) -> "Rung":
+    def of(cls, size: int, map_seed: int, episodes: int | None = None) -> "Rung":
+        """The rung of `size` and `map_seed`; `episodes` overrides the budget rule."""
         rule = world_rule(size)
-        return cls(size, map_seed, rule["victims"], rule["informants"],
-                   budget_rule(tabular_states(size, rule["victims"], rule["informants"])))
+        budget = budget_rule(tabular_states(size, rule["victims"], rule["informants"]))
+        return cls(size, map_seed, rule["victims"], rule["informants"], int(episodes) if episodes else budget)
 
     def scenario(self) -> Any:
         from sar_pz import scenarios
@@ -253,8 +254,10 @@ def _run_job(job: LadderJob, report: Callable[[int], None] | None = None) -> lis
 def run(sizes: Sequence[int] = SIZES, maps_per_size: int = 3, map_seed: int = 0, arms: Sequence[str] = TABULAR_ARMS,
         runs: int = 10, reward: str = "dense", preset: str = "scaled", json_path: str | None = None,
         out: str | None = None, workers: int = 2, seed: int = 0, backend: str = "local",
-        address: str | None = None, progress: bool = True, log: Callable[[str], None] = print) -> dict:
-    """Run the ladder and write its outputs; returns the JSON document."""
+        address: str | None = None, progress: bool = True, log: Callable[[str], None] = print,
+        episodes: int | None = None) -> dict:
+    """Run the ladder and write its outputs; returns the JSON document. `episodes` overrides
+    the budget rule for every size (for tests and quick looks; the rows then say so)."""
     from benchmarks.backend import map_jobs, progress_bar
     from sar_pz.robot.learner import PRESETS
 
@@ -269,14 +272,14 @@ def run(sizes: Sequence[int] = SIZES, maps_per_size: int = 3, map_seed: int = 0,
     by_family: dict[str, list[str]] = {}
     for a in arms:
         by_family.setdefault(family_of(a).name, []).append(a)
-    rungs = [Rung.of(n, map_seed + k) for n in sizes for k in range(maps_per_size)]
+    rungs = [Rung.of(n, map_seed + k, episodes) for n in sizes for k in range(maps_per_size)]
     jobs = [LadderJob(fam, tuple(fam_arms), r, rewards, runs, seed * 1_000_003 + r.size * 1009 + r.map_seed, preset)
             for r in rungs for fam, fam_arms in by_family.items()]
     # Largest first, so two workers finish together (each job's result is its own: order-free).
     order = sorted(range(len(jobs)), key=lambda i: -jobs[i].rung.states)
     sizes_ep = [len(jobs[i].arms) * len(rewards) * runs * jobs[i].rung.episodes for i in order]
     for n in sizes:
-        r = Rung.of(n, map_seed)
+        r = Rung.of(n, map_seed, episodes)
         log(f"{n} x {n}: {r.victims} victim(s), {r.informants} informants, {r.states} tabular states, "
             f"{r.episodes} episodes per run; map seeds {map_seed}..{map_seed + maps_per_size - 1}")
     log(f"arms {', '.join(arms)}; rewards {', '.join(rewards)}; {runs} runs per arm and map; preset {preset}; "
@@ -300,9 +303,10 @@ def run(sizes: Sequence[int] = SIZES, maps_per_size: int = 3, map_seed: int = 0,
         "config": {"sizes": list(sizes), "maps_per_size": maps_per_size, "map_seed": map_seed, "arms": list(arms),
                    "runs": runs, "rewards": list(rewards), "preset": preset, "hyperparameters": PRESETS[preset],
                    "seed": seed, "backend": backend, "workers": workers, "tuning_seeds": list(TUNING_SEEDS),
-                   "budget_rule": "episodes = 1500 + 200 * log2(tabular states / 392), to a multiple of 100",
+                   "budget_rule": (f"--episodes {episodes} (overriding the rule)" if episodes else
+                                   "episodes = 1500 + 200 * log2(tabular states / 392), to a multiple of 100"),
                    "world_rule": "victims = ceil(cells / 400); informants = 3 + cells // 1600",
-                   "episodes": {n: Rung.of(n, 0).episodes for n in sizes}},
+                   "episodes": {n: Rung.of(n, 0, episodes).episodes for n in sizes}},
     }
     if out:
         out_dir = Path(out)
@@ -472,6 +476,7 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     p.add_argument("--arms", default=",".join(TABULAR_ARMS), help="comma-separated arms (default: %(default)s)")
     p.add_argument("--runs", type=int, default=10, help="runs per arm and map (default: 10)")
     p.add_argument("--reward", choices=("dense", "sparse", "both"), default="dense")
+    p.add_argument("--episodes", type=int, help="episodes per run for every size, overriding the budget rule")
     p.add_argument("--preset", default="scaled", help="learner hyperparameters: scaled (default) or paper")
     p.add_argument("--json", dest="json_path", help="write the results as JSON here")
     p.add_argument("--out", help="directory for table.md and the two PNGs")
@@ -492,8 +497,8 @@ def main_args(args: argparse.Namespace) -> dict:
         maps, runs = min(maps, QUICK["maps_per_size"]), min(runs, QUICK["runs"])
     if min(sizes) < 3 or max(sizes) > 100:
         raise ValueError("--sizes must be in 3..100")
-    if maps < 1 or runs < 1 or args.workers < 1:
-        raise ValueError("--maps-per-size, --runs and --workers must be at least 1")
+    if maps < 1 or runs < 1 or args.workers < 1 or (args.episodes is not None and args.episodes < 1):
+        raise ValueError("--maps-per-size, --runs, --episodes and --workers must be at least 1")
     if args.map_seed < 0:
         raise ValueError("--map-seed must be non-negative")
     if args.address and args.backend != "ray":
@@ -502,7 +507,8 @@ def main_args(args: argparse.Namespace) -> dict:
     if not arms:
         raise ValueError("--arms needs at least one arm")
     return run(sizes, maps, args.map_seed, arms, runs, args.reward, args.preset, args.json_path, args.out,
-               args.workers, args.seed, args.backend, args.address, progress=not args.no_progress)
+               args.workers, args.seed, args.backend, args.address, progress=not args.no_progress,
+               episodes=args.episodes)
 
 
 if __name__ == "__main__":

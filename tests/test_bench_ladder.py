@@ -110,7 +110,8 @@ def test_intra_option_learns_a_move_at_every_level_the_explorer_runs():
 def test_cli_ladder_writes_rows_table_and_plots(tmp_path):
     out, js = tmp_path / "out", tmp_path / "ladder.json"
     rc = main(["bench", "ladder", "--sizes", "7", "--maps-per-size", "2", "--map-seed", "2", "--runs", "2",
-               "--arms", "flat,hrl-att", "--out", str(out), "--json", str(js), "--no-progress", "--workers", "1"])
+               "--arms", "flat,hrl-att", "--episodes", "200", "--out", str(out), "--json", str(js), "--no-progress",
+               "--workers", "1"])
     assert rc == 0
     doc = json.loads(js.read_text())
     rows = doc["rows"]
@@ -118,7 +119,7 @@ def test_cli_ladder_writes_rows_table_and_plots(tmp_path):
     assert {(r["arm"], r["map_seed"]) for r in rows} == {(a, s) for a in ("flat", "hrl-att") for s in (2, 3)}
     assert {r["tuned"] for r in rows} == {True, False}  # seed 2 is a tuning seed, 3 is held out
     for r in rows:
-        assert r["size"] == 7 and r["runs"] == 2 and r["episodes"] == 1500 and len(r["evals"]) == ladder.CHECKPOINTS
+        assert r["size"] == 7 and r["runs"] == 2 and r["episodes"] == 200 and len(r["evals"]) == ladder.CHECKPOINTS
         assert 0 <= r["success_rate"] <= 1 and r["evals"][-1]["success_rate"] == r["success_rate"]
     table = (out / "table.md").read_text()
     assert table.count("| 7x7 |") == 2 and "mixed: 2,3" in table
@@ -134,7 +135,8 @@ def _fake_family(job, report=None):
 def test_other_arm_families_plug_in(monkeypatch):
     monkeypatch.setattr(ladder, "FAMILIES", list(ladder.FAMILIES))
     ladder.register_family("fake", lambda arm: arm.startswith("fake-"), _fake_family)
-    doc = ladder.run([7], 1, 0, ["fake-a", "flat"], runs=1, workers=1, progress=False, log=lambda s: None)
+    doc = ladder.run([7], 1, 0, ["fake-a", "flat"], runs=1, workers=1, progress=False, log=lambda s: None,
+                     episodes=50)
     by_arm = {r["arm"]: r for r in doc["rows"]}
     assert set(by_arm) == {"fake-a", "flat"} and by_arm["fake-a"]["steps_to_90"] == 5.0
     assert "| fake-a |" in doc["table"]

@@ -47,6 +47,16 @@ def test_an_sb3_run_is_identical(ray_local) -> None:
     _same(run_sb3_arms("paper", **kw), run_sb3_arms("paper", backend="ray", workers=2, **kw))
 
 
+def test_ladder_rows_are_identical(ray_local) -> None:
+    from benchmarks import ladder
+
+    kw = dict(sizes=[7], maps_per_size=2, map_seed=4, arms=["flat", "hrl-att"], runs=2, progress=False,
+              log=lambda s: None, episodes=30)
+    local, ray = ladder.run(workers=1, **kw)["rows"], ladder.run(workers=2, backend="ray", **kw)["rows"]
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "train_s"} for r in rows]  # noqa: E731
+    assert strip(local) == strip(ray) and len(local) == 4
+
+
 def test_unknown_backend() -> None:
     with pytest.raises(BackendError):
         map_jobs(lambda job, report: job, [1], backend="dask")

@@ -20,6 +20,20 @@ episode while above 0.1, then stays at 0.01; an attention arm acts greedily for 
 episode once it has heard the verbal input, and after such an episode epsilon is 0.01.
 The same learner drives the batched trainer (many runs at once) and the env trainer (one run
 through the PettingZoo env).
+
+Two opt-in changes (the ``scaled`` preset; off in ``paper``, whose results stay exact) make the
+hierarchy learn on worlds larger than the paper's:
+
+* ``bootstrap="next"``, credit across options: a worker's target at the next state is the value
+  of the option the manager runs *there* (the rule manager's option; for a learned manager, the
+  running option, or every action where it ends). With ``"option"`` (the paper) a worker bootstraps
+  from its own slice, so EXPLORE never sees what reaching a subgoal is worth: the point's EXPLORE
+  values stay 0, as good as any untried cell, and the collect's and save's rewards never reach it.
+* ``intra_option=True``: a move is the same move whatever the robot holds and whichever victims
+  are saved, so each move the EXPLORE worker makes also updates it at every other level (held
+  types x saved mask) where the manager would run EXPLORE (intra-option learning, Sutton, Precup
+  and Singh 1998): the worker learns the way to the victim while it still looks for X. Attention's
+  warnings are pinned against these updates (`TabularLearner.attend`).
 """
 
 from __future__ import annotations
@@ -43,8 +57,12 @@ class Hyperparameters:
     epsilon_floor: float = 0.1
     epsilon_min: float = 0.01
     decay_rate: float = 2.0
-    bootstrap: str = "option"
-    intra_option: bool = False
+    bootstrap: str = "option"  # "option": a worker bootstraps from its own slice (the paper); "next": see above
+    intra_option: bool = False  # a move updates the EXPLORE worker at every level (see above)
+
+    def __post_init__(self) -> None:
+        if self.bootstrap not in ("option", "next"):
+            raise ValueError(f"bootstrap must be 'option' or 'next', got {self.bootstrap!r}")
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -234,7 +252,8 @@ class TabularLearner:
 
     # -- learning ------------------------------------------------------------------------
     def learn(self, x, a, r, x2, terminated, active, options) -> None:
-        """One Q-learning update per active run; workers bootstrap from their own slice."""
+        """One Q-learning update per active run; workers bootstrap from their own slice (or, with
+        ``bootstrap="next"``, from the option that runs at `x2`)."""
         q_next = self.q.reshape(-1, N_ACTIONS)[self._flat_index + x2]
         if self._any_hier and self.hp.bootstrap == "next":
             nxt = np.where(self.hier & ~self.smdp, self.options[x2], -1)
@@ -255,6 +274,8 @@ class TabularLearner:
             self._learn_manager(r, x2, terminated, active & self.smdp)
 
     def _learn_levels(self, x, a, r, x2, terminated, active) -> None:
+        """Intra-option updates: the move of every hierarchical run that moved, at every other
+        (saved mask, held) level of the same reward copy where its EXPLORE worker would act."""
         move = active & self.hier & (a < 4)
         if not move.any():
             return
