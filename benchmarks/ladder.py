@@ -42,9 +42,12 @@ default here) or ``paper`` (the paper's code, which breaks beyond the paper's si
 
 Arm families: an arm is run by the first family in `FAMILIES` that accepts it. A family is a
 module-level function ``run(job: LadderJob, report) -> list[dict]`` (a unit of
-`benchmarks.backend.map_jobs`, so it must pickle) returning the rows of its arms on one map, built
-with `make_row`; `register_family` adds one (the SB3 arms plug in this way). The tabular family
-trains all its arms and reward modes on a map in one batched call.
+`benchmarks.backend.map_jobs`, so it must pickle) returning the rows of its arms on one map (every
+arm of ``job.arms`` x reward of ``job.rewards``), built with `make_row` (``evals``: greedy success
+against environment steps, last entry the final episode); ``report(n)`` advances the progress bar
+by n episodes. `register_family` adds one. The tabular family trains all its arms and reward modes
+on a map in one batched call; the ``sb3`` family hands the SB3 arms (`baselines.SB3_ARMS`) to
+``baselines.ladder_rows(job, report)``.
 
 Output: a markdown table (one row per size and arm, the maps pooled, plus the worst map's
 success), the JSON document ``{"rows": [...], "table", "config", "wall_s", ...}``, and two PNGs:
@@ -226,7 +229,20 @@ def _is_tabular(arm: str) -> bool:
     return arm in ARMS
 
 
-FAMILIES: list[Family] = [Family("tabular", _is_tabular, run_tabular)]
+def _is_sb3(arm: str) -> bool:
+    from benchmarks.paper import _is_sb3_arm
+
+    return _is_sb3_arm(arm)
+
+
+def run_sb3(job: LadderJob, report: Callable[[int], None] | None = None) -> list[dict]:
+    """The SB3 arms on one map: `baselines.ladder_rows(job, report)` (same contract)."""
+    import baselines
+
+    return baselines.ladder_rows(job, report)
+
+
+FAMILIES: list[Family] = [Family("tabular", _is_tabular, run_tabular), Family("sb3", _is_sb3, run_sb3)]
 
 
 def register_family(name: str, accepts: Callable[[str], bool], run: Callable[[LadderJob, Any], list[dict]]) -> None:
@@ -272,6 +288,12 @@ def run(sizes: Sequence[int] = SIZES, maps_per_size: int = 3, map_seed: int = 0,
     by_family: dict[str, list[str]] = {}
     for a in arms:
         by_family.setdefault(family_of(a).name, []).append(a)
+    if "sb3" in by_family:
+        import baselines
+
+        if not hasattr(baselines, "ladder_rows"):
+            raise ValueError(f"arm(s) {', '.join(by_family['sb3'])}: the SB3 arms do not run on the ladder yet "
+                             "(baselines.ladder_rows is missing)")
     rungs = [Rung.of(n, map_seed + k, episodes) for n in sizes for k in range(maps_per_size)]
     jobs = [LadderJob(fam, tuple(fam_arms), r, rewards, runs, seed * 1_000_003 + r.size * 1009 + r.map_seed, preset)
             for r in rungs for fam, fam_arms in by_family.items()]
@@ -298,8 +320,9 @@ def run(sizes: Sequence[int] = SIZES, maps_per_size: int = 3, map_seed: int = 0,
     rows = sorted((row for rs in results for row in rs),
                   key=lambda r: (r["size"], r["reward"], rank[r["arm"]], r["map_seed"]))
     table = markdown_table(rows)
+    checked = claims(rows)
     doc: dict[str, Any] = {
-        "wall_s": 0.0, "rows": rows, "table": table,
+        "wall_s": 0.0, "rows": rows, "table": table, "claims": checked,
         "config": {"sizes": list(sizes), "maps_per_size": maps_per_size, "map_seed": map_seed, "arms": list(arms),
                    "runs": runs, "rewards": list(rewards), "preset": preset, "hyperparameters": PRESETS[preset],
                    "seed": seed, "backend": backend, "workers": workers, "tuning_seeds": list(TUNING_SEEDS),
@@ -318,6 +341,11 @@ def run(sizes: Sequence[int] = SIZES, maps_per_size: int = 3, map_seed: int = 0,
         Path(json_path).parent.mkdir(parents=True, exist_ok=True)
         Path(json_path).write_text(json.dumps(_json_safe(doc), indent=2))
     log("\n" + table)
+    if checked:
+        failed = [c for c in checked if not c["holds"]]
+        log(f"the hierarchy's claims hold on {len(checked) - len(failed)} of {len(checked)} maps"
+            + "".join(f"; not on {c['size']}x{c['size']} seed {c['map_seed']} ({c['reward']}): "
+                      + ", ".join(k for k, v in c.items() if v is False) for c in failed))
     log(f"ladder: {doc['wall_s']:.1f} s" + (f"; outputs in {out}" if out else ""))
     return doc
 
@@ -361,6 +389,25 @@ def markdown_table(rows: Sequence[dict]) -> str:
                      f"{100 * p['worst_map_success']:.0f}% | {p['collisions']:.2f} | {p['greedy_steps']:.1f} | "
                      f"{p['curve_mean']:.1f} | {s90} | {p['maps']} ({kind}: {seeds}) |")
     return "\n".join(lines) + "\n"
+
+
+def claims(rows: Sequence[dict]) -> list[dict]:
+    """Per size, map and reward mode: does the hierarchy hold up? ``hrl-att`` at least 90% greedy
+    success and at least as good as ``flat`` and ``flat-att`` in success and curve mean; ``hrl``
+    at least as good as ``flat`` (in both). Only where those arms ran."""
+    by = {(r["size"], r["map_seed"], r["reward"], r["arm"]): r for r in rows}
+    out = []
+    for size, seed, reward in sorted({k[:3] for k in by}):
+        get = lambda arm: by.get((size, seed, reward, arm))  # noqa: E731
+        att, hrl, flat, flat_att = get("hrl-att"), get("hrl"), get("flat"), get("flat-att")
+        if att is None or hrl is None or flat is None or flat_att is None:
+            continue
+        beats = lambda a, b: a["success_rate"] >= b["success_rate"] and a["curve_mean"] >= b["curve_mean"]  # noqa: E731
+        checks = {"hrl-att >= 90%": att["success_rate"] >= 0.9, "hrl-att >= flat": beats(att, flat),
+                  "hrl-att >= flat-att": beats(att, flat_att), "hrl >= flat": beats(hrl, flat)}
+        out.append({"size": size, "map_seed": seed, "reward": reward, "tuned": att["tuned"], **checks,
+                    "holds": all(checks.values())})
+    return out
 
 
 COLORS = {"flat": "tab:blue", "flat-att": "tab:orange", "hrl": "tab:green", "hrl-att": "tab:red",

@@ -142,9 +142,21 @@ def test_other_arm_families_plug_in(monkeypatch):
     assert "| fake-a |" in doc["table"]
 
 
+def test_claims_compare_the_arms_map_by_map():
+    rung = ladder.Rung.of(7, 0, episodes=10)
+    row = lambda arm, ok, curve: ladder.make_row(arm, rung, "dense", np.array([ok] * 10), np.zeros(10),  # noqa: E731
+                                                 np.zeros(10), np.full((10, 2), curve), [])
+    rows = [row("hrl-att", True, 5.0), row("hrl", True, 1.0), row("flat", True, 2.0), row("flat-att", False, 9.0)]
+    (c,) = ladder.claims(rows)
+    assert c["hrl-att >= 90%"] and c["hrl-att >= flat"] and c["hrl-att >= flat-att"] is False
+    assert c["hrl >= flat"] is False and not c["holds"] and c["tuned"]
+
+
 def test_bad_input_is_a_one_line_error(capsys):
     assert main(["bench", "ladder", "--arms", "flat,sac", "--no-progress"]) == 2
     assert "unknown arm 'sac'" in capsys.readouterr().err
     assert main(["bench", "ladder", "--sizes", "7,x", "--no-progress"]) == 2
+    assert main(["bench", "ladder", "--arms", "flat,ppo", "--no-progress"]) == 2
+    assert "the SB3 arms do not run on the ladder yet" in capsys.readouterr().err
     assert main(["bench", "ladder", "--preset", "fast", "--no-progress"]) == 2
     assert "unknown preset" in capsys.readouterr().err
