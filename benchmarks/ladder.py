@@ -2,7 +2,8 @@
 
     sar-pz bench ladder [--sizes 7,10,14,20,28] [--maps-per-size 3] [--map-seed 0]
                         [--arms flat,flat-att,hrl,hrl-att,hrl-smdp,hrl-smdp-att] [--runs 10]
-                        [--reward dense|sparse|both] [--episodes N] [--preset scaled|paper] [--json FILE] [--out DIR]
+                        [--reward dense|sparse|both] [--episodes N] [--preset scaled|paper] [--hp K=V,...]
+                        [--json FILE] [--out DIR]
                         [--quick] [--backend local|ray] [--address ADDR] [--workers N] [--seed S]
                         [--no-progress]
 
@@ -137,7 +138,7 @@ class LadderJob:
     seed: int
     preset: str = "scaled"
     checkpoints: int = CHECKPOINTS
-    options: dict = field(default_factory=dict)
+    options: dict = field(default_factory=dict)  # family-specific settings (tabular: "hp", overrides)
 
 
 # -- rows ------------------------------------------------------------------------------------
@@ -195,7 +196,7 @@ def run_tabular(job: LadderJob, report: Callable[[int], None] | None = None) -> 
 
     rung = job.rung
     sc = rung.scenario()
-    hp = Hyperparameters.preset(job.preset, episodes=rung.episodes)
+    hp = Hyperparameters.preset(job.preset, **{**job.options.get("hp", {}), "episodes": rung.episodes})
     groups = [(a, r) for a in job.arms for r in job.rewards]
     specs = [RunSpec(a, r) for a, r in groups for _ in range(job.runs)]
     every = rung.episodes / job.checkpoints
@@ -271,11 +272,12 @@ def run(sizes: Sequence[int] = SIZES, maps_per_size: int = 3, map_seed: int = 0,
         runs: int = 10, reward: str = "dense", preset: str = "scaled", json_path: str | None = None,
         out: str | None = None, workers: int = 2, seed: int = 0, backend: str = "local",
         address: str | None = None, progress: bool = True, log: Callable[[str], None] = print,
-        episodes: int | None = None) -> dict:
+        episodes: int | None = None, hp: dict | None = None) -> dict:
     """Run the ladder and write its outputs; returns the JSON document. `episodes` overrides
-    the budget rule for every size (for tests and quick looks; the rows then say so)."""
+    the budget rule for every size (for tests and quick looks; the rows then say so); `hp`
+    overrides fields of the preset (ablations: ``{"intra_option": False}``)."""
     from benchmarks.backend import map_jobs, progress_bar
-    from sar_pz.robot.learner import PRESETS
+    from sar_pz.robot.learner import PRESETS, Hyperparameters
 
     t0 = time.perf_counter()
     if preset not in PRESETS:
@@ -295,7 +297,10 @@ def run(sizes: Sequence[int] = SIZES, maps_per_size: int = 3, map_seed: int = 0,
             raise ValueError(f"arm(s) {', '.join(by_family['sb3'])}: the SB3 arms do not run on the ladder yet "
                              "(baselines.ladder_rows is missing)")
     rungs = [Rung.of(n, map_seed + k, episodes) for n in sizes for k in range(maps_per_size)]
-    jobs = [LadderJob(fam, tuple(fam_arms), r, rewards, runs, seed * 1_000_003 + r.size * 1009 + r.map_seed, preset)
+    hp = dict(hp or {})
+    Hyperparameters.preset(preset, **hp)  # bad overrides fail here, before any work
+    jobs = [LadderJob(fam, tuple(fam_arms), r, rewards, runs, seed * 1_000_003 + r.size * 1009 + r.map_seed, preset,
+                      options={"hp": hp})
             for r in rungs for fam, fam_arms in by_family.items()]
     # Largest first, so two workers finish together (each job's result is its own: order-free).
     order = sorted(range(len(jobs)), key=lambda i: -jobs[i].rung.states)
@@ -324,7 +329,8 @@ def run(sizes: Sequence[int] = SIZES, maps_per_size: int = 3, map_seed: int = 0,
     doc: dict[str, Any] = {
         "wall_s": 0.0, "rows": rows, "table": table, "claims": checked,
         "config": {"sizes": list(sizes), "maps_per_size": maps_per_size, "map_seed": map_seed, "arms": list(arms),
-                   "runs": runs, "rewards": list(rewards), "preset": preset, "hyperparameters": PRESETS[preset],
+                   "runs": runs, "rewards": list(rewards), "preset": preset,
+                   "hyperparameters": {**PRESETS[preset], **hp},
                    "seed": seed, "backend": backend, "workers": workers, "tuning_seeds": list(TUNING_SEEDS),
                    "budget_rule": (f"--episodes {episodes} (overriding the rule)" if episodes else
                                    "episodes = 1500 + 200 * log2(tabular states / 392), to a multiple of 100"),
@@ -512,6 +518,38 @@ def _int_list(text: str) -> list[int]:
     return values
 
 
+def _overrides(text: str) -> dict:
+    """``KEY=VALUE,...`` -> a dict of `Hyperparameters` fields (numbers, true/false, strings)."""
+    from dataclasses import fields
+
+    from sar_pz.robot.learner import Hyperparameters
+
+    known = {f.name: f.type for f in fields(Hyperparameters)}
+    out: dict[str, Any] = {}
+    for item in (t.strip() for t in text.split(",") if t.strip()):
+        key, sep, value = item.partition("=")
+        key = key.strip().replace("-", "_")
+        if not sep or key not in known or key == "episodes":
+            raise argparse.ArgumentTypeError(f"{item!r}: expected KEY=VALUE with KEY one of "
+                                             f"{', '.join(k for k in known if k != 'episodes')}")
+        value = value.strip()
+        kind = str(known[key])
+        try:
+            if "bool" in kind:
+                if value.lower() not in ("true", "false", "1", "0"):
+                    raise ValueError
+                out[key] = value.lower() in ("true", "1")
+            elif "int" in kind:
+                out[key] = int(value)
+            elif "float" in kind:
+                out[key] = float(value)
+            else:
+                out[key] = value
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{item!r}: {value!r} is not a valid {kind}") from None
+    return out
+
+
 def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
     from benchmarks.paper import add_backend_options
 
@@ -525,6 +563,8 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     p.add_argument("--reward", choices=("dense", "sparse", "both"), default="dense")
     p.add_argument("--episodes", type=int, help="episodes per run for every size, overriding the budget rule")
     p.add_argument("--preset", default="scaled", help="learner hyperparameters: scaled (default) or paper")
+    p.add_argument("--hp", type=_overrides, default={}, metavar="KEY=VALUE[,KEY=VALUE]",
+                   help="override fields of the preset, e.g. intra_option=false,alpha=0.1 (ablations)")
     p.add_argument("--json", dest="json_path", help="write the results as JSON here")
     p.add_argument("--out", help="directory for table.md and the two PNGs")
     p.add_argument("--workers", type=int, default=2, help="processes (default 2)")
@@ -555,7 +595,7 @@ def main_args(args: argparse.Namespace) -> dict:
         raise ValueError("--arms needs at least one arm")
     return run(sizes, maps, args.map_seed, arms, runs, args.reward, args.preset, args.json_path, args.out,
                args.workers, args.seed, args.backend, args.address, progress=not args.no_progress,
-               episodes=args.episodes)
+               episodes=args.episodes, hp=args.hp)
 
 
 if __name__ == "__main__":

@@ -69,6 +69,13 @@ def test_checkpoints_evaluate_a_copy_and_training_goes_on(monkeypatch):
     assert a["success"].shape == (3,) and a["steps"].dtype.kind == "i"
 
 
+def test_hp_overrides_parse_into_fields():
+    assert ladder._overrides("intra_option=false, alpha=0.1,bootstrap=option") == {
+        "intra_option": False, "alpha": 0.1, "bootstrap": "option"}
+    with pytest.raises(Exception, match="KEY=VALUE"):
+        ladder._overrides("episodes=5")
+
+
 def test_presets():
     assert Hyperparameters.preset("paper") == Hyperparameters()
     scaled = Hyperparameters.preset("scaled", episodes=7)
@@ -158,5 +165,9 @@ def test_bad_input_is_a_one_line_error(capsys):
     assert main(["bench", "ladder", "--sizes", "7,x", "--no-progress"]) == 2
     assert main(["bench", "ladder", "--arms", "flat,ppo", "--no-progress"]) == 2
     assert "the SB3 arms do not run on the ladder yet" in capsys.readouterr().err
+    assert main(["bench", "ladder", "--hp", "alpha=x", "--no-progress"]) == 2
+    assert "not a valid float" in capsys.readouterr().err
+    assert main(["bench", "ladder", "--hp", "bootstrap=later", "--no-progress"]) == 2
+    assert "bootstrap must be" in capsys.readouterr().err
     assert main(["bench", "ladder", "--preset", "fast", "--no-progress"]) == 2
     assert "unknown preset" in capsys.readouterr().err
