@@ -26,9 +26,39 @@ Informant spaces
     of the ground truth), ``asked`` (``MultiBinary(n)``: which robots asked it this cycle),
     ``time`` (cycles elapsed), ``position`` and ``robot_positions``.
 
+Numeric observations (``observation=``)
+    ``"dict"`` (default): the robot observation above. ``"vector"``: ``Dict({"observation":
+    Box(0, 1, (n,), float32), "action_mask": Box(0, 1, (14,), int8)})``, PettingZoo's convention
+    for masked actions. ``"box"``: the ``observation`` Box alone; the mask stays in
+    ``infos["action_mask"]``. The vector's layout (own cell, information held, victims saved,
+    what the robot has been told, the other robots' cells, what it senses) is the table of
+    `sar_pz.observation`; every robot's spaces are equal, so one policy can serve them all.
+    Informants observe the same in every mode. In the numeric modes every robot info is a number
+    or a fixed-shape array (``event`` is its index in `sar_pz.world.EVENTS`), so libraries that
+    stack infos into tensors (TorchRL) take them; ``"vector"`` leaves ``action_mask`` out of the
+    infos, since it is in the observation.
+
+Language (``language=``)
+    ``"none"`` (default), ``"oracle"``, ``"embedded"`` or ``"ollama"`` (see
+    `sar_pz.observation.Grounder`): at the end of every cycle each robot's heard utterance is
+    grounded into facts (once per speaker and text) and written into that robot's ``told``
+    channels of the vector; in ``"dict"`` mode the facts go to ``infos["facts"]`` instead.
+    ``"oracle"`` reads what the informant literally said, which only scripted informants tell
+    (`record_facts`): use it with `sar_pz.sar_v0.scripted_env` and its parallel form.
+
+Several robots
+    Each robot collects the information types itself (the ordered space is per robot) and asks
+    the informants itself; every informant's utterance is heard by every robot still running,
+    whichever robot asked. Victims are shared: a victim saved by one robot is saved for all
+    (``victims_saved``), and a later ``save`` there is wrong. A robot that enters a ditch leaves
+    the episode; the others go on. ``reward_sharing="individual"`` (default): each robot earns
+    its own rewards. ``"team"``: every robot still running in a cycle receives the sum of what
+    all robots earned in that cycle (timeouts included), the cooperative setting.
+
 Infos
     Robots: ``event`` (move, collect, wrong, ditch, save), ``collisions`` and ``hazard_entries``
-    (episode totals), ``action_mask``. Informants: ``{}``.
+    (episode totals), ``action_mask``; with a language in ``"dict"`` mode, ``facts``.
+    Informants: ``{}``.
 """
 
 from __future__ import annotations
@@ -44,6 +74,14 @@ from pettingzoo import AECEnv
 
 from informants.base import MAX_UTTERANCE
 from sar_pz import scenarios
+from sar_pz.observation import (
+    LANGUAGE_MODES,
+    OBSERVATION_MODES,
+    Grounder,
+    VectorLayout,
+    apply_facts,
+    check_mode,
+)
 from sar_pz.world import EV_DITCH, EVENTS, N_ACTIONS, SENSE_SAFE, SENSE_UNSEEN, World, episode_end, transition
 
 CHARSET = string.printable
@@ -51,6 +89,7 @@ _CHARSET_SET = frozenset(CHARSET)
 FACT_CATEGORIES = ("hazard", "victim", "poi")
 _SILENCE = ("", 0)
 INFORMANT_OBS_KEYS = ("hazards", "victims", "safe_places", "asked", "time", "position", "robot_positions")
+REWARD_SHARING = ("individual", "team")
 
 
 def text_space() -> spaces.Text:
@@ -62,7 +101,9 @@ class raw_env(AECEnv):
     """A SAR robot (or several) and civilian informants in one world. See the module docstring
     and `sar_pz.world` for the rules. Keyword arguments: `scenario` (a built-in name, a JSON path
     or a `Scenario`), `reward` ("dense" or "sparse"), `max_cycles` (default: the scenario's),
-    `render_mode` ("ansi", "rgb_array", "human")."""
+    `render_mode` ("ansi", "rgb_array", "human"), `observation` ("dict", "vector", "box"),
+    `language` ("none", "oracle", "embedded", "ollama"; `extractor` shares a built extractor,
+    `extractor_options` configures a new one) and `reward_sharing` ("individual", "team")."""
 
     metadata = {
         "name": "sar_v0",
@@ -72,10 +113,16 @@ class raw_env(AECEnv):
     }
 
     def __init__(self, scenario: scenarios.ScenarioLike = "paper", reward: str = "dense",
-                 max_cycles: int | None = None, render_mode: str | None = None) -> None:
+                 max_cycles: int | None = None, render_mode: str | None = None, observation: str = "dict",
+                 language: str = "none", reward_sharing: str = "individual", extractor: Any = None,
+                 extractor_options: dict | None = None) -> None:
         super().__init__()
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        self.observation_mode = check_mode("observation", observation, OBSERVATION_MODES)
+        self.language = check_mode("language", language, LANGUAGE_MODES)
+        self.reward_sharing = check_mode("reward_sharing", reward_sharing, REWARD_SHARING)
+        self._team = reward_sharing == "team"
         self.scenario = scenarios.load(scenario)
         self.world = World(self.scenario, reward, max_cycles)
         self.reward_mode = reward
@@ -87,6 +134,10 @@ class raw_env(AECEnv):
         self.informant_agents = [f"informant_{j}" for j in range(self.n_informants)]
         self.possible_agents = self.robots + self.informant_agents
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        self._grounder = (Grounder(self.scenario, language, extractor, extractor_options)
+                          if language != "none" else None)
+        self.layout = (VectorLayout(self.world, self.n_robots, told=language != "none")
+                       if observation != "dict" else None)
         self._build_spaces()
         self._knowledge = [self._knowledge_grids(seat) for seat in sc.informants]
         for grids, seat in zip(self._knowledge, sc.informants):
@@ -101,7 +152,8 @@ class raw_env(AECEnv):
         sc = self.scenario
         K, V = len(sc.info_order), len(sc.victims)
         grid = [sc.rows, sc.cols]
-        robot_obs = spaces.Dict({
+        mask_space = spaces.Box(0, 1, (N_ACTIONS,), np.int8)
+        robot_obs: spaces.Space = spaces.Dict({
             "position": spaces.MultiDiscrete(grid),
             "information": spaces.MultiBinary(K),
             "victims_saved": spaces.MultiBinary(V),
@@ -111,6 +163,10 @@ class raw_env(AECEnv):
             **({"sensed": spaces.Box(SENSE_UNSEEN, SENSE_SAFE, (sc.rows, sc.cols), np.int8)}
                if sc.sensing_radius is not None else {}),
         })
+        if self.observation_mode == "vector":
+            robot_obs = spaces.Dict({"observation": self.layout.space(), "action_mask": mask_space})
+        elif self.observation_mode == "box":
+            robot_obs = self.layout.space()
         self._sensed_cache: dict[int, np.ndarray] = {}
         informant_obs = spaces.Dict({
             "hazards": spaces.MultiBinary(grid),
@@ -171,6 +227,11 @@ class raw_env(AECEnv):
         self.collisions = [0] * self.n_robots
         self.hazard_entries = [0] * self.n_robots
         self.events = ["move"] * self.n_robots
+        self._event_codes = [0] * self.n_robots
+        self.heard_facts: list[list[dict]] = [[] for _ in range(self.n_robots)]
+        self._said: dict[tuple[int, str], list[dict]] = {}
+        self.told = (np.zeros((self.n_robots, self.layout.blocks["told"][1] - self.layout.blocks["told"][0]),
+                              np.float32) if self.layout is not None and "told" in self.layout.blocks else None)
         self._queues: list[deque] = [deque() for _ in range(self.n_robots)]
         self.heard: list[tuple[str, int]] = [_SILENCE] * self.n_robots
         self._asked = [[0] * self.n_robots for _ in range(self.n_informants)]
@@ -188,7 +249,12 @@ class raw_env(AECEnv):
             return self._observe_robot(i)
         return self._observe_informant(i - self.n_robots)
 
-    def _observe_robot(self, i: int) -> dict[str, Any]:
+    def _observe_robot(self, i: int) -> Any:
+        if self.layout is not None:
+            vec = self.layout.vector(i, self.states, self.saved, self.alive, self.told)
+            if self.observation_mode == "box":
+                return vec
+            return {"observation": vec, "action_mask": self.world.action_mask(self.states[i], self.saved).copy()}
         w = self.world
         cell, held = divmod(self.states[i], w.n_held)
         info = np.zeros(w.n_held - 1, np.int8)
@@ -239,12 +305,17 @@ class raw_env(AECEnv):
         return divmod(self.states[i] // self.world.n_held, self.world.cols)
 
     def _robot_info(self, i: int) -> dict[str, Any]:
-        return {
-            "event": self.events[i],
+        mode = self.observation_mode
+        info: dict[str, Any] = {
+            "event": self.events[i] if mode == "dict" else self._event_codes[i],
             "collisions": self.collisions[i],
             "hazard_entries": self.hazard_entries[i],
-            "action_mask": self.world.action_mask(self.states[i], self.saved).copy(),
         }
+        if mode != "vector":
+            info["action_mask"] = self.world.action_mask(self.states[i], self.saved).copy()
+        if mode == "dict" and self._grounder is not None:
+            info["facts"] = self.heard_facts[i]
+        return info
 
     def step(self, action: Any) -> None:
         if not self.agents:  # never reset, or every agent done (the order-enforcing wrapper warns)
@@ -271,11 +342,17 @@ class raw_env(AECEnv):
         s, ev, r, saved, entered, collided, asked = transition(t, self.states[i], a, self.saved)
         self.states[i], self.saved = s, saved
         self.events[i] = EVENTS[ev]
+        self._event_codes[i] = ev
         self.collisions[i] += collided
         self.hazard_entries[i] += entered
         if asked:
             self._asked[asked - 1][i] = 1
-        self.rewards[self.robots[i]] = r
+        if self._team:
+            for robot in self.robots:
+                if robot in self.rewards and not (self.terminations[robot] or self.truncations[robot]):
+                    self.rewards[robot] += r
+        else:
+            self.rewards[self.robots[i]] += r
         terminated, _ = episode_end(t, ev, saved, self.cycle + 1)
         if terminated:
             self.alive[i] = ev != EV_DITCH
@@ -322,6 +399,8 @@ class raw_env(AECEnv):
         self.cycle += 1
         for i, queue in enumerate(self._queues):
             self.heard[i] = queue.popleft() if queue else _SILENCE
+        if self._grounder is not None:
+            self._ground_heard()
         t = self.world.lists
         if t.mask_saved_victims and self.n_robots > 1 and self.saved != self._saved_before:
             # a save later in the cycle changes the "useful" masks of robots that acted before it
@@ -333,6 +412,8 @@ class raw_env(AECEnv):
         _, truncated = episode_end(t, 0, self.saved, self.cycle)
         if not (everyone or truncated or self._ending):
             return
+        running = [a for a in self.robots if a in self.terminations and not (self.terminations[a] or self.truncations[a])]
+        timeouts = 0
         for agent in self.agents:
             if self.terminations[agent] or self.truncations[agent]:
                 continue
@@ -342,13 +423,34 @@ class raw_env(AECEnv):
             if truncated:
                 self.truncations[agent] = True
                 if self._index[agent] < self.n_robots:
-                    self.rewards[agent] += t.timeout_reward
+                    timeouts += 1
+                    if not self._team:
+                        self.rewards[agent] += t.timeout_reward
+        if self._team and timeouts:
+            for robot in running:  # every robot that ran this cycle shares the timeouts
+                self.rewards[robot] += timeouts * t.timeout_reward
         self._ending.clear()
 
-    def record_facts(self, speaker: int, facts: list[dict]) -> None:
+    def _ground_heard(self) -> None:
+        """Ground what each robot heard this cycle; write it into its ``told`` channels (numeric
+        modes) or its ``infos["facts"]`` (dict mode)."""
+        cols = self.world.cols
+        for i, (text, speaker) in enumerate(self.heard):
+            facts = self._grounder.ground(speaker, text, self._said.get((speaker, text))) if text else []
+            self.heard_facts[i] = facts
+            if facts and self.told is not None:
+                apply_facts(self.told[i], facts, cols)
+            robot = self.robots[i]
+            if self.observation_mode == "dict" and self.infos.get(robot):
+                self.infos[robot]["facts"] = facts
+
+    def record_facts(self, speaker: int, facts: list[dict], text: str | None = None) -> None:
         """Note the facts informant `speaker` literally expressed (ground truth of what was said,
-        shown by `render`). Called by wrappers that know them, such as the scripted-informant
-        wrapper."""
+        shown by `render`; with `text`, also what ``language="oracle"`` grounds that utterance
+        into). Called by wrappers that know them, such as the scripted-informant wrapper, before
+        the utterance is heard."""
+        if text:
+            self._said[(speaker + 1, text)] = facts
         for fact in facts:
             if fact.get("category") in self.revealed:
                 self.revealed[fact["category"]].add(tuple(fact["cell"]))

@@ -5,9 +5,11 @@ Each seat's script comes from the scenario (``kind`` and ``params`` of the seat,
 `informants.create`) unless you pass your own ``informants={seat: Informant}``. The scripts are
 seeded from the env's seed, so a seeded run repeats exactly.
 
-Every robot's ``infos`` gains ``"ground_truth"``: the utterances of the last cycle as
-``{"speaker", "text", "facts"}``, where ``facts`` is what the utterance literally expresses (the
-script's `said`). It is there to score extraction and trust; no agent is meant to read it.
+Every robot's ``infos`` gains ``"ground_truth"`` (in the env's ``"dict"`` observation mode; in
+the numeric modes, whose infos hold numbers only, read `ScriptedInformants.ground_truth`): the
+utterances of the last cycle as ``{"speaker", "text", "facts"}``, where ``facts`` is what the
+utterance literally expresses (the script's `said`). It is there to score extraction and trust;
+no agent is meant to read it. The same `said` is what ``language="oracle"`` grounds.
 """
 
 from __future__ import annotations
@@ -101,11 +103,17 @@ class ScriptedInformants(AECEnv):
         self.observation_spaces = {a: self.env.observation_space(a) for a in self.possible_agents}
         self.action_spaces = {a: self.env.action_space(a) for a in self.possible_agents}
         self.facts_by_utterance: dict[tuple[int, str], list[dict]] = {}
+        self._infos_carry_log = self.env.observation_mode == "dict"
         self.agents: list[str] = []
 
     @property
     def unwrapped(self) -> raw_env:
         return self.env
+
+    @property
+    def ground_truth(self) -> list[dict]:
+        """Who said what in the last cycle, and the facts it literally expressed."""
+        return list(self._last_log)
 
     @property
     def scenario(self):
@@ -178,17 +186,15 @@ class ScriptedInformants(AECEnv):
             text = ""
         else:
             text = clean_utterance(script.act(InformantView(env, j)))
-        cycle = env.cycle  # before the step, which may end the cycle
+        if text:  # recorded before the step, which may end the cycle and so be heard
+            said = [dict(f) for f in (script.said or [])]
+            env.record_facts(j, said, text)
+            self.facts_by_utterance[(j + 1, text)] = said
+            self._log.append({"speaker": agent, "text": text, "facts": said, "cycle": env.cycle})
         if env.agent_selection == agent:
             env.step(text)
-        else:  # step_cycle's fast path
+        else:  # the whole-cycle fast path
             env._informant_step(j, text)
-        if not text:
-            return
-        said = [dict(f) for f in (script.said or [])]
-        env.record_facts(j, said)
-        self.facts_by_utterance[(j + 1, text)] = said
-        self._log.append({"speaker": agent, "text": text, "facts": said, "cycle": cycle})
 
     def step_cycle(self, action: Any) -> float:
         """One whole cycle for a single-robot world, without the AEC bookkeeping: the robot acts,
@@ -198,12 +204,18 @@ class ScriptedInformants(AECEnv):
         robot = env.robots[0]
         env.rewards[robot] = 0.0
         env._robot_step(0, action)
+        self.speak_and_end_cycle()
+        return env.rewards[robot]
+
+    def speak_and_end_cycle(self) -> None:
+        """The rest of a whole cycle once the robots have acted: every live informant's script
+        speaks, then the cycle ends (the native parallel form and `step_cycle`)."""
+        env = self.env
         for j, agent in enumerate(env.informant_agents):
             if not (env.terminations[agent] or env.truncations[agent]):
                 self._speak(j)
         env._end_cycle()
         self._last_log, self._log, self._log_cycle = self._log, [], env.cycle
-        return env.rewards[robot]
 
     def _add(self, gained: dict[str, float]) -> None:
         for a, r in self.env.rewards.items():
@@ -220,7 +232,10 @@ class ScriptedInformants(AECEnv):
         self._cumulative_rewards = {a: self._cumulative_rewards.get(a, 0.0) + self.rewards[a] for a in self.agents}
         self.terminations = {a: env.terminations[a] for a in self.agents}
         self.truncations = {a: env.truncations[a] for a in self.agents}
-        self.infos = {a: dict(env.infos[a], **{GROUND_TRUTH_KEY: list(self._last_log)}) for a in self.agents}
+        if self._infos_carry_log:
+            self.infos = {a: dict(env.infos[a], **{GROUND_TRUTH_KEY: list(self._last_log)}) for a in self.agents}
+        else:
+            self.infos = {a: dict(env.infos[a]) for a in self.agents}
         self.agent_selection = env.agent_selection
 
     def render(self) -> Any:

@@ -1,0 +1,185 @@
+"""Numeric robot observations and the grounding of what robots hear: one builder for every form
+of the env (``observation="vector"`` and ``"box"``) and for ``sar_pz/SAR-v0``.
+
+A robot's vector is ``Box(0, 1, (n,), float32)``, the concatenation of these blocks, in this
+order (``C = rows * cols`` cells in row-major order, ``K`` information types, ``V`` victims):
+
+=============  ==========  ===================================================================
+block          size        value
+=============  ==========  ===================================================================
+``cell``       C           1 at the robot's own cell (one-hot)
+``held``       K           1 for each information type held, in the scenario's order (the
+                           first ``k`` of the order: types are collected in order)
+``saved``      V           1 for each victim saved (by any robot)
+``told``       3 C         only with ``language != "none"``: what the robot has been told of
+                           each cell, channel by channel: hazard, point of interest, victim.
+                           The value is the grounded fact's confidence (1 for ``oracle``); a
+                           later fact on the same cell and channel replaces it; a ``clear``
+                           fact wipes the cell in all three channels
+``others``     C           only with several robots: 1 at each cell where another robot still
+                           in the episode stands (a robot that entered a ditch is gone)
+``sensed``     3 C         only when the scenario has sensing (``sensing_radius``): the ground
+                           truth the robot senses this step, channel by channel: hazard,
+                           victim, safe place (cells outside the sensing window are 0)
+=============  ==========  ===================================================================
+
+With one robot, no sensing and ``language="none"`` that is ``C + K + V`` numbers: the layout of
+``SAR-v0`` is exactly this one. `VectorLayout.blocks` gives the offsets.
+
+Grounding (`Grounder`): every utterance a robot hears is turned into facts once (cached per
+speaker and text for the extractors), then written into that robot's ``told`` channels:
+``"oracle"`` takes the informant's own `said` (what the utterance literally expresses, so
+language errors are isolated away), ``"embedded"`` the offline extractor, ``"ollama"`` an Ollama
+model (falling back to ``embedded``), ``"none"`` ignores what is said.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import numpy as np
+from gymnasium import spaces
+
+from sar_pz.world import SENSE_HAZARD, SENSE_SAFE, SENSE_VICTIM, World
+
+OBSERVATION_MODES = ("dict", "vector", "box")
+LANGUAGE_MODES = ("none", "oracle", "embedded", "ollama")
+CHANNELS = ("hazard", "poi", "victim")  # the ``told`` channels, in order
+SENSED_CHANNELS = ("hazard", "victim", "safe")  # the ``sensed`` channels, in order
+_SENSE_CHANNEL = {SENSE_HAZARD: 0, SENSE_VICTIM: 1, SENSE_SAFE: 2}
+
+
+def check_mode(name: str, value: Any, allowed: tuple[str, ...]) -> str:
+    """`value` if it is one of `allowed`, else a ValueError naming the option."""
+    if not isinstance(value, str) or value not in allowed:
+        raise ValueError(f"{name} must be one of {', '.join(map(repr, allowed))}, got {value!r}")
+    return value
+
+
+class VectorLayout:
+    """Where each block of a robot's vector lies (see the module docstring), and how to fill it.
+
+    `blocks` maps a block name to its ``(start, stop)``; blocks a world does not have are absent.
+    """
+
+    def __init__(self, world: World, n_robots: int, told: bool) -> None:
+        self.world = world
+        C, K, V = world.n_cells, world.n_held - 1, world.n_victims
+        sizes = [("cell", C), ("held", K), ("saved", V)]
+        if told:
+            sizes.append(("told", len(CHANNELS) * C))
+        if n_robots > 1:
+            sizes.append(("others", C))
+        if world.sensing_radius is not None:
+            sizes.append(("sensed", len(SENSED_CHANNELS) * C))
+        self.blocks: dict[str, tuple[int, int]] = {}
+        at = 0
+        for name, size in sizes:
+            self.blocks[name] = (at, at + size)
+            at += size
+        self.size = at
+        self._held = self.blocks["held"][0]
+        self._saved = self.blocks["saved"][0]
+        self._told = self.blocks.get("told")
+        self._others = self.blocks["others"][0] if "others" in self.blocks else None
+        self._sensed = self.blocks["sensed"][0] if "sensed" in self.blocks else None
+        self._saved_bits: dict[int, np.ndarray] = {}
+        self._sensed_index: dict[int, np.ndarray] = {}
+
+    def space(self) -> spaces.Box:
+        return spaces.Box(0.0, 1.0, (self.size,), np.float32)
+
+    def vector(self, i: int, states: list[int], saved: int, alive: list[bool], told: np.ndarray | None) -> np.ndarray:
+        """Robot `i`'s vector (a new array). `states` are the robots' world states, `saved` the
+        victims' bit mask, `alive` which robots are still in the world, `told` the robots'
+        ``told`` channels (``(n_robots, 3 C)``) or None."""
+        w = self.world
+        out = np.zeros(self.size, np.float32)
+        cell, held = divmod(states[i], w.n_held)
+        out[cell] = 1.0
+        if held:
+            out[self._held:self._held + held] = 1.0
+        if saved:
+            out[self._saved:self._saved + w.n_victims] = self._bits(saved)
+        if self._told is not None:
+            out[self._told[0]:self._told[1]] = told[i]
+        if self._others is not None:
+            for j, s in enumerate(states):
+                if j != i and alive[j]:
+                    out[self._others + s // w.n_held] = 1.0
+        if self._sensed is not None:
+            out[self._sensed_cells(cell)] = 1.0
+        return out
+
+    def _bits(self, saved: int) -> np.ndarray:
+        bits = self._saved_bits.get(saved)
+        if bits is None:
+            bits = np.array([(saved >> v) & 1 for v in range(self.world.n_victims)], np.float32)
+            self._saved_bits[saved] = bits
+        return bits
+
+    def _sensed_cells(self, cell: int) -> np.ndarray:
+        """The indices, in the vector, of the sensed channels that are 1 for a robot on `cell`."""
+        index = self._sensed_index.get(cell)
+        if index is None:
+            cells, codes = self.world.sensed(cell)
+            C = self.world.n_cells
+            index = np.array([self._sensed + _SENSE_CHANNEL[int(code)] * C + int(c)
+                              for c, code in zip(cells, codes) if int(code) in _SENSE_CHANNEL], np.int64)
+            self._sensed_index[cell] = index
+        return index
+
+
+def apply_facts(told: np.ndarray, facts: list[dict], cols: int) -> None:
+    """Write grounded `facts` into one robot's ``told`` channels (a flat ``3 C`` array)."""
+    C = told.size // len(CHANNELS)
+    for fact in facts:
+        r, c = fact["cell"]
+        i = r * cols + c
+        if fact["category"] == "clear":
+            told[i::C] = 0.0
+        elif fact["category"] in CHANNELS:
+            told[CHANNELS.index(fact["category"]) * C + i] = float(fact.get("confidence", 1.0))
+
+
+class Grounder:
+    """Utterances to facts for one scenario, under one `language` mode (see the module docstring).
+
+    `extractor` shares an already built extractor; otherwise ``"embedded"`` and ``"ollama"`` build
+    one (once per process and knowledge base) with `extractor_options`.
+    """
+
+    def __init__(self, scenario: Any, language: str, extractor: Any = None,
+                 extractor_options: Mapping[str, Any] | None = None) -> None:
+        self.language = check_mode("language", language, LANGUAGE_MODES)
+        self.scenario = scenario
+        self.extractor = extractor
+        if language in ("embedded", "ollama") and extractor is None:
+            from sar_pz.language import make_extractor
+
+            self.extractor = make_extractor(language, knowledge=scenario, **dict(extractor_options or {}))
+        self._knowledge = None
+        self._cache: dict[tuple[int, str], list[dict]] = {}
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state["_knowledge"] = None  # rebuilt on demand
+        return state
+
+    def ground(self, speaker: int, text: str, said: list[dict] | None) -> list[dict]:
+        """The facts a robot takes from `text`, spoken by ``informant_{speaker - 1}``; `said` is
+        what the utterance literally expressed (None when unknown: the oracle then grounds
+        nothing)."""
+        if self.language == "none" or not text:
+            return []
+        if self.language == "oracle":
+            from sar_pz.language import load_knowledge, oracle_facts
+
+            if self._knowledge is None:
+                self._knowledge = load_knowledge(self.scenario)
+            return oracle_facts(said or [], self._knowledge)
+        key = (speaker, text)
+        facts = self._cache.get(key)
+        if facts is None:
+            facts = self._cache[key] = self.extractor.extract(text)
+        return facts
