@@ -14,15 +14,23 @@ Measured, on the paper scenario and on ``scenarios.generate(32, 32, seed=0)``:
   action for every live agent is one cycle; reset when every agent is done).
 * ``single``: steps/s of ``gym.make("sar_pz/SAR-v0", scenario=...)`` with random moves, reset
   on terminated / truncated.
+* ``robots_parallel``: cycles/s of the robots-only Parallel form as MARL libraries use it,
+  ``sar_v0.scripted_parallel_env(scenario=..., observation="vector")`` (the scenario's scripts
+  speak), on the paper map and on ``scenarios.generate(32, 32, seed=0, n_robots=4)``.
 
 References, with the same loop shapes:
 
-* ``taxi``: steps/s of ``gym.make("Taxi-v4")``, random actions 0..5.
+* ``taxi``: steps/s of Gymnasium's Taxi (``Taxi-v4``, or ``Taxi-v3`` on Gymnasium 1.2, which
+  RLlib pins), random actions 0..5.
+* ``rps_parallel``: cycles/s of PettingZoo's rock-paper-scissors Parallel env
+  (``pettingzoo.classic.rps_v2.parallel_env()``), random actions 0..2.
 * ``minimal``: turns/s of `MinimalGame`, a two-agent PettingZoo AEC game (Discrete(2) actions
   and observations, 0/1 rewards, 100-cycle episodes) wrapped as PettingZoo wraps its own envs
   (``AssertOutOfBoundsWrapper`` then ``OrderEnforcingWrapper``).
 
-Ratios: AEC (paper and 32x32) / minimal game, goal >= 1.0; single-agent / Taxi, goal >= 0.5.
+Ratios: AEC (paper and 32x32) / minimal game, goal >= 1.0; single-agent / Taxi, goal >= 0.5;
+robots-only Parallel / rock-paper-scissors, goal >= 2.0 on the paper map and >= 1.0 on the 32x32
+world with 4 robots.
 
 Every measurement warms up briefly, then runs its loop for a fixed wall time (2 s; 0.3 s with
 ``--quick``), three times (once with ``--quick``), and reports the median rate. Random actions
@@ -70,6 +78,7 @@ N_PREDRAWN = 1 << 16  # pre-generated random actions per stream, cycled through
 CHECK_EVERY = 32  # the clock is read once every this many steps (a power of two)
 SEED = 0
 GENERATED = (32, 32, 0)  # rows, cols, seed of the generated scenario
+MULTI_ROBOTS = 4  # robots of the generated world of the robots-only Parallel row
 
 # ratio name -> (numerator result, denominator result, goal)
 GOALS: dict[str, tuple[str, str, float]] = {
@@ -77,6 +86,8 @@ GOALS: dict[str, tuple[str, str, float]] = {
     "aec_32x32/minimal": ("aec_32x32", "minimal_aec", 1.0),
     "single_paper/taxi": ("single_paper", "taxi", 0.5),
     "single_32x32/taxi": ("single_32x32", "taxi", 0.5),
+    "robots_parallel_paper/rps": ("robots_parallel_paper", "rps_parallel", 2.0),
+    "robots_parallel_32x32_4r/rps": ("robots_parallel_32x32_4r", "rps_parallel", 1.0),
 }
 
 
@@ -260,13 +271,37 @@ def _sar_cases(label: str, scenario: Any) -> list[tuple]:
     ]
 
 
+def _robots_parallel_case(label: str, scenario: Any, seed: int) -> tuple:
+    robots = frozenset(f"robot_{i}" for i in range(scenario.n_robots))
+    return (f"robots_parallel_{label}", "parallel robots-only, vector", label, "cycles/s",
+            lambda: sar_v0.scripted_parallel_env(scenario=scenario, observation="vector"),
+            lambda env, s, it=_predrawn(4, seed): _parallel_loop(env, it, robots, s))
+
+
+def taxi_id() -> str:
+    """The newest Taxi Gymnasium registers (``Taxi-v4``; ``Taxi-v3`` before Gymnasium 1.3)."""
+    return "Taxi-v4" if "Taxi-v4" in gym.registry else "Taxi-v3"
+
+
+def rps_parallel_env() -> Any:
+    """PettingZoo's rock-paper-scissors as a ParallelEnv (its module imports pygame)."""
+    try:
+        from pettingzoo.classic import rps_v2
+    except ImportError as err:
+        raise RuntimeError(f"the rock-paper-scissors reference needs pygame ({err}): pip install pygame") from None
+    return rps_v2.parallel_env()
+
+
 def _reference_cases() -> list[tuple]:
     players = frozenset(MinimalGame().possible_agents)
+    taxi = taxi_id()
     return [
-        ("taxi", "gym Taxi-v4", "-", "steps/s", lambda: gym.make("Taxi-v4"),
+        ("taxi", f"gym {taxi}", "-", "steps/s", lambda: gym.make(taxi),
          lambda env, s, it=_predrawn(6, 100): _gym_loop(env, it, s)),
         ("minimal_aec", "AEC minimal 2-agent game", "-", "turns/s", minimal_env,
          lambda env, s, it=_predrawn(2, 101): _aec_loop(env, it, players, s)),
+        ("rps_parallel", "parallel PettingZoo rps_v2", "-", "cycles/s", rps_parallel_env,
+         lambda env, s, it=_predrawn(3, 102): _parallel_loop(env, it, frozenset(("player_0", "player_1")), s)),
     ]
 
 
@@ -291,20 +326,23 @@ def run(quick: bool = False, seconds: float | None = None, repeats: int | None =
         raise ValueError("seconds must be > 0 and repeats >= 1")
     rows, cols, gen_seed = GENERATED
     cases = (_reference_cases() + _sar_cases("paper", scenarios.load("paper"))
-             + _sar_cases(f"{rows}x{cols}", scenarios.generate(rows, cols, seed=gen_seed)))
+             + _sar_cases(f"{rows}x{cols}", scenarios.generate(rows, cols, seed=gen_seed))
+             + [_robots_parallel_case("paper", scenarios.load("paper"), 40),
+                _robots_parallel_case(f"{rows}x{cols}_{MULTI_ROBOTS}r",
+                                      scenarios.generate(rows, cols, seed=gen_seed, n_robots=MULTI_ROBOTS), 41)])
     results = []
     for name, kind, scenario, unit, make, loop in cases:
         result = _measure(name, kind, scenario, unit, make, loop, seconds, repeats)
         results.append(result)
         if verbose:
-            print(f"  {name:<16} {result['rate']:>12,.0f} {unit}", file=sys.stderr, flush=True)
+            print(f"  {name:<24} {result['rate']:>12,.0f} {unit}", file=sys.stderr, flush=True)
     return {
         "results": results,
         "ratios": _ratios(results),
         "quick": bool(quick),
         "seconds": seconds,
         "repeats": repeats,
-        "generated": {"rows": rows, "cols": cols, "seed": gen_seed},
+        "generated": {"rows": rows, "cols": cols, "seed": gen_seed, "robots_parallel_robots": MULTI_ROBOTS},
         "python": platform.python_version(),
         "platform": platform.platform(),
     }
@@ -314,7 +352,7 @@ def format_table(report: dict[str, Any]) -> str:
     """The report as a plain-text table: one row per measurement, the ratios under their
     numerators."""
     by_num = {v["numerator"]: (k, v) for k, v in report["ratios"].items()}
-    header = f"{'name':<16} {'what':<30} {'rate':>14}  {'unit':<9} {'ratio':>7} {'goal':>6}  result"
+    header = f"{'name':<24} {'what':<30} {'rate':>14}  {'unit':<9} {'ratio':>7} {'goal':>6}  result"
     lines = [header, "-" * len(header)]
     for r in report["results"]:
         ratio = goal = verdict = ""
@@ -322,7 +360,7 @@ def format_table(report: dict[str, Any]) -> str:
             key, v = by_num[r["name"]]
             ratio, goal = f"{v['value']:.2f}", f">={v['goal']:g}"
             verdict = f"{'PASS' if v['pass'] else 'below'} (vs {v['denominator']})"
-        lines.append(f"{r['name']:<16} {r['kind']:<30} {r['rate']:>14,.0f}  {r['unit']:<9} {ratio:>7} {goal:>6}  {verdict}")
+        lines.append(f"{r['name']:<24} {r['kind']:<30} {r['rate']:>14,.0f}  {r['unit']:<9} {ratio:>7} {goal:>6}  {verdict}")
     mode = "quick" if report["quick"] else "full"
     lines.append(f"({mode}: median of {report['repeats']} x {report['seconds']:g} s per row; "
                  f"Python {report['python']})")

@@ -5,8 +5,9 @@
 step.
 
 Every action is checked before any is applied: a missing, unknown or ill-typed action raises and
-leaves the cycle untouched. A step after the end warns (as the AEC form's order enforcing does)
-and returns empty dicts.
+leaves the cycle untouched. A step after the end returns empty dicts, and warns (as the AEC form's
+order enforcing does) unless it was given no actions, which is what a caller with a fixed agent
+set does at the end (SuperSuit's ``black_death_v3``).
 """
 
 from __future__ import annotations
@@ -64,10 +65,11 @@ class ParallelSAR(ParallelEnv):
         env = self.env
         agents = self.agents
         self._check(actions)
-        if not agents:
-            from pettingzoo.utils.env_logger import EnvLogger
+        if not agents:  # an empty step of an empty agent set is a no-op, as in PettingZoo's conversion
+            if actions:
+                from pettingzoo.utils.env_logger import EnvLogger
 
-            EnvLogger.warn_step_after_terminated_truncated()
+                EnvLogger.warn_step_after_terminated_truncated()
             return {}, {}, {}, {}, {}
         env.rewards = {a: 0.0 for a in agents}
         for agent in agents:

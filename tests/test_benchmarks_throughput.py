@@ -11,8 +11,8 @@ import pytest
 from benchmarks import throughput
 from benchmarks.throughput import GOALS, run
 
-NAMES = {"taxi", "minimal_aec", "aec_paper", "parallel_paper", "single_paper",
-         "aec_32x32", "parallel_32x32", "single_32x32"}
+NAMES = {"taxi", "minimal_aec", "rps_parallel", "aec_paper", "parallel_paper", "single_paper",
+         "aec_32x32", "parallel_32x32", "single_32x32", "robots_parallel_paper", "robots_parallel_32x32_4r"}
 
 
 @pytest.fixture(scope="module")
