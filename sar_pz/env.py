@@ -30,18 +30,37 @@ Numeric observations (``observation=``)
     ``"dict"`` (default): the robot observation above. ``"vector"``: ``Dict({"observation":
     Box(0, 1, (n,), float32), "action_mask": Box(0, 1, (14,), int8)})``, PettingZoo's convention
     for masked actions. ``"box"``: the ``observation`` Box alone; the mask stays in
-    ``infos["action_mask"]``. The vector's layout (own cell, information held, victims saved,
-    what the robot has been told, the other robots' cells, what it senses) is the table of
-    `sar_pz.observation`; every robot's spaces are equal, so one policy can serve them all.
+    ``infos["action_mask"]``. Every robot's spaces are equal, so one policy can serve them all.
     Informants observe the same in every mode. In the numeric modes every robot info is a number
     or a fixed-shape array (``event`` is its index in `sar_pz.world.EVENTS`), so libraries that
     stack infos into tensors (TorchRL) take them; ``"vector"`` leaves ``action_mask`` out of the
-    infos, since it is in the observation.
+    infos, since it is in the observation. The vector is the concatenation of these blocks, in
+    this order (``C = rows * cols`` cells in row-major order, ``K`` information types, ``V``
+    victims; `sar_pz.observation.VectorLayout.blocks` gives the offsets):
+
+    ===========  =====  ============================================================================
+    block        size   value
+    ===========  =====  ============================================================================
+    ``cell``     C      1 at the robot's own cell (one-hot)
+    ``held``     K      1 for each information type held, in the scenario's order (the first ``k``)
+    ``saved``    V      1 for each victim saved (by any robot)
+    ``told``     3 C    only with ``language != "none"``: what the robot has been told of each
+                        cell, in channels hazard, point of interest, victim: the grounded fact's
+                        confidence (1 for ``oracle``); a later fact on the same cell and channel
+                        replaces it, a ``clear`` fact wipes the cell in all three channels
+    ``others``   C      only with several robots: 1 where another robot still in the episode stands
+    ``sensed``   3 C    only when the scenario has sensing (``sensing_radius``): the ground truth
+                        sensed this step, in channels hazard, victim, safe place (0 outside the
+                        sensing window); the same as the ``sensed`` grid of ``"dict"``
+    ===========  =====  ============================================================================
+
+    With one robot, no sensing and no language that is ``C + K + V`` numbers; ``SAR-v0``'s
+    observation is exactly robot_0's ``"box"`` vector.
 
 Language (``language=``)
     ``"none"`` (default), ``"oracle"``, ``"embedded"`` or ``"ollama"`` (see
     `sar_pz.observation.Grounder`): at the end of every cycle each robot's heard utterance is
-    grounded into facts (once per speaker and text) and written into that robot's ``told``
+    grounded into facts (by an extractor once per speaker and text) and written into its ``told``
     channels of the vector; in ``"dict"`` mode the facts go to ``infos["facts"]`` instead.
     ``"oracle"`` reads what the informant literally said, which only scripted informants tell
     (`record_facts`): use it with `sar_pz.sar_v0.scripted_env` and its parallel form.

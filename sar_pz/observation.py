@@ -1,30 +1,8 @@
 """Numeric robot observations and the grounding of what robots hear: one builder for every form
 of the env (``observation="vector"`` and ``"box"``) and for ``sar_pz/SAR-v0``.
 
-A robot's vector is ``Box(0, 1, (n,), float32)``, the concatenation of these blocks, in this
-order (``C = rows * cols`` cells in row-major order, ``K`` information types, ``V`` victims):
-
-=============  ==========  ===================================================================
-block          size        value
-=============  ==========  ===================================================================
-``cell``       C           1 at the robot's own cell (one-hot)
-``held``       K           1 for each information type held, in the scenario's order (the
-                           first ``k`` of the order: types are collected in order)
-``saved``      V           1 for each victim saved (by any robot)
-``told``       3 C         only with ``language != "none"``: what the robot has been told of
-                           each cell, channel by channel: hazard, point of interest, victim.
-                           The value is the grounded fact's confidence (1 for ``oracle``); a
-                           later fact on the same cell and channel replaces it; a ``clear``
-                           fact wipes the cell in all three channels
-``others``     C           only with several robots: 1 at each cell where another robot still
-                           in the episode stands (a robot that entered a ditch is gone)
-``sensed``     3 C         only when the scenario has sensing (``sensing_radius``): the ground
-                           truth the robot senses this step, channel by channel: hazard,
-                           victim, safe place (cells outside the sensing window are 0)
-=============  ==========  ===================================================================
-
-With one robot, no sensing and ``language="none"`` that is ``C + K + V`` numbers: the layout of
-``SAR-v0`` is exactly this one. `VectorLayout.blocks` gives the offsets.
+The layout of a robot's vector (the blocks, their order and values) is the table in `sar_pz.env`;
+`VectorLayout.blocks` gives the offsets of a given world.
 
 Grounding (`Grounder`): every utterance a robot hears is turned into facts once (cached per
 speaker and text for the extractors), then written into that robot's ``told`` channels:
@@ -57,7 +35,7 @@ def check_mode(name: str, value: Any, allowed: tuple[str, ...]) -> str:
 
 
 class VectorLayout:
-    """Where each block of a robot's vector lies (see the module docstring), and how to fill it.
+    """Where each block of a robot's vector lies (the table of `sar_pz.env`), and how to fill it.
 
     `blocks` maps a block name to its ``(start, stop)``; blocks a world does not have are absent.
     """
