@@ -325,6 +325,10 @@ class raw_env(AECEnv):
 
     def _robot_info(self, i: int) -> dict[str, Any]:
         mode = self.observation_mode
+        if mode == "dict" and self._grounder is None:  # the common case, kept lean
+            return {"event": self.events[i], "collisions": self.collisions[i],
+                    "hazard_entries": self.hazard_entries[i],
+                    "action_mask": self.world.action_mask(self.states[i], self.saved).copy()}
         info: dict[str, Any] = {
             "event": self.events[i] if mode == "dict" else self._event_codes[i],
             "collisions": self.collisions[i],
