@@ -435,7 +435,8 @@ class raw_env(AECEnv):
         _, truncated = episode_end(t, 0, self.saved, self.cycle)
         if not (everyone or truncated or self._ending):
             return
-        running = [a for a in self.robots if a in self.terminations and not (self.terminations[a] or self.truncations[a])]
+        running = [a for a in self.robots if a in self.terminations
+                   and not (self.terminations[a] or self.truncations[a])] if self._team else []
         timeouts = 0
         for agent in self.agents:
             if self.terminations[agent] or self.truncations[agent]:

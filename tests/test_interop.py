@@ -104,6 +104,13 @@ def test_rllib_ppo_shared_module_trains_two_iterations_on_three_robots(ray_sessi
     assert ray_session.is_initialized()  # the example left the session it did not start alone
 
 
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")
+def test_rllib_takes_the_vector_form_through_its_flatten_connector(ray_session, one_thread):
+    history = example("rllib_ppo_shared_policy").train(iterations=1, robots=3, size=9, batch=200,
+                                                       observation="vector", log=lambda s: None)
+    assert history[0]["env_steps"] >= 200 and np.isfinite(history[0]["policy_loss"])
+
+
 # -- SuperSuit + Stable-Baselines3 ---------------------------------------------------------------------
 
 def test_supersuit_vec_env_keeps_every_robot_slot():
