@@ -23,7 +23,8 @@ References, with the same loop shapes:
 * ``taxi``: steps/s of Gymnasium's Taxi (``Taxi-v4``, or ``Taxi-v3`` on Gymnasium 1.2, which
   RLlib pins), random actions 0..5.
 * ``rps_parallel``: cycles/s of PettingZoo's rock-paper-scissors Parallel env
-  (``pettingzoo.classic.rps_v2.parallel_env()``), random actions 0..2.
+  (``pettingzoo.make("parallel", "classic/rps-v2")``, i.e. ``rps_v2.parallel_env()``), random
+  actions 0..2.
 * ``minimal``: turns/s of `MinimalGame`, a two-agent PettingZoo AEC game (Discrete(2) actions
   and observations, 0/1 rewards, 100-cycle episodes) wrapped as PettingZoo wraps its own envs
   (``AssertOutOfBoundsWrapper`` then ``OrderEnforcingWrapper``).
@@ -284,12 +285,18 @@ def taxi_id() -> str:
 
 
 def rps_parallel_env() -> Any:
-    """PettingZoo's rock-paper-scissors as a ParallelEnv (its module imports pygame)."""
+    """PettingZoo's rock-paper-scissors as a ParallelEnv, from its registry where it has one
+    (its module imports pygame)."""
+    import pettingzoo
+
     try:
+        if "classic/rps-v2" in getattr(pettingzoo, "parallel_registry", {}):
+            return pettingzoo.make("parallel", "classic/rps-v2")
         from pettingzoo.classic import rps_v2
+
+        return rps_v2.parallel_env()
     except ImportError as err:
         raise RuntimeError(f"the rock-paper-scissors reference needs pygame ({err}): pip install pygame") from None
-    return rps_v2.parallel_env()
 
 
 def _reference_cases() -> list[tuple]:

@@ -58,6 +58,7 @@ def factories(name: str, kind: str, mode: str, **kw):
 @pytest.mark.filterwarnings("ignore:Agents have different:UserWarning")
 @pytest.mark.filterwarnings("ignore:Action space for each agent probably should be:UserWarning")
 @pytest.mark.filterwarnings("ignore:Observation space for each agent probably should be:UserWarning")
+@pytest.mark.filterwarnings("ignore:The class of observation spaces is different:UserWarning")
 @pytest.mark.parametrize("mode", MODES)
 @pytest.mark.parametrize("kind", KINDS)
 @pytest.mark.parametrize("name", SCENARIOS)
