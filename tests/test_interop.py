@@ -39,26 +39,29 @@ def one_thread():
 
 @pytest.mark.filterwarnings("ignore:PettingZoo in TorchRL is tested using version")
 @pytest.mark.parametrize("mode", ["vector", "box"])
-def test_torchrl_wrapper_specs_and_masked_rollout(mode, one_thread):
+@pytest.mark.parametrize("world", ["paper", "9x9-3robots"])
+def test_torchrl_wrapper_specs_and_masked_rollout(world, mode, one_thread):
     import torch
     from torchrl.envs import PettingZooWrapper
     from torchrl.envs.utils import check_env_specs
 
-    useful = Scenario.from_dict(dict(WORLD.to_dict(), action_mask="useful"))  # masks that are not all ones
+    sc = scenarios.load("paper") if world == "paper" else WORLD
+    useful = Scenario.from_dict(dict(sc.to_dict(), action_mask="useful"))  # masks that are not all ones
     env = PettingZooWrapper(env=sar_v0.scripted_parallel_env(scenario=useful, observation=mode, language="oracle"),
                             use_mask=True, categorical_actions=True, done_on_any=False, seed=0)
-    assert env.group_map == {"robot": ["robot_0", "robot_1", "robot_2"]}  # one group: identical spaces
+    n = sc.n_robots
+    assert env.group_map == {"robot": [f"robot_{i}" for i in range(n)]}  # one group: identical spaces
     check_env_specs(env)  # TorchRL's own check: specs and real data agree
     td = env.rollout(120, break_when_any_done=False)
     mask, action = td["robot", "action_mask"], td["robot", "action"]
     live = td["robot", "mask"]
-    assert mask.shape == (120, 3, 14) and mask.dtype == torch.bool and not mask.all()
+    assert mask.shape == (120, n, 14) and mask.dtype == torch.bool and not mask.all()
     chosen = mask.gather(-1, action.unsqueeze(-1)).squeeze(-1)
     assert chosen[live].all()  # random actions drawn from the masked spec are allowed ones
     obs = td["robot", "observation", "observation"] if mode == "vector" else td["robot", "observation"]
     assert obs.shape[-1] == sar_v0.scripted_parallel_env(scenario=useful, observation=mode,
                                                          language="oracle").unwrapped.layout.size
-    assert td["next", "robot", "reward"].shape == (120, 3, 1)
+    assert td["next", "robot", "reward"].shape == (120, n, 1)
     assert td["next", "done"].any()  # episodes ended (and the wrapper reset the env)
 
 
@@ -80,12 +83,14 @@ def ray_session():
     ray.shutdown()
 
 
-def test_rllib_parallel_pettingzoo_env_takes_the_env():
+@pytest.mark.parametrize("world", ["paper", "9x9-3robots"])
+def test_rllib_parallel_pettingzoo_env_takes_the_env(world):
     from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
 
-    env = ParallelPettingZooEnv(sar_v0.scripted_parallel_env(scenario=WORLD, observation="box", language="oracle"))
+    sc = scenarios.load("paper") if world == "paper" else WORLD
+    env = ParallelPettingZooEnv(sar_v0.scripted_parallel_env(scenario=sc, observation="box", language="oracle"))
     obs, infos = env.reset(seed=0)
-    assert sorted(obs) == ["robot_0", "robot_1", "robot_2"]
+    assert sorted(obs) == [f"robot_{i}" for i in range(sc.n_robots)]
     assert all(env.observation_space[a].contains(o) for a, o in obs.items())
     for _ in range(200):
         obs, rew, term, trunc, infos = env.step({a: env.action_space[a].sample() for a in obs if a in env.par_env.agents})
