@@ -8,7 +8,9 @@ reward_sharing="team")`` on a generated world, unmodified. TorchRL groups the ro
 group ``"robot"`` (their spaces are identical), reads ``action_mask`` from the observation Dict,
 and with ``use_mask=True`` marks robots that left the episode (a ditch) in ``("robot", "mask")``.
 One policy network is shared by every robot (``share_params=True``); the critic sees every
-robot's observation (``centralized=True``: MAPPO) or only its own (IPPO).
+robot's observation (``centralized=True``: MAPPO) or only its own (IPPO). The losses are averaged
+over the robots still in their episode only (the mask), so a robot that fell into a ditch adds
+nothing until the episode ends.
 """
 
 from __future__ import annotations
@@ -73,8 +75,9 @@ def train(iterations: int = 5, frames: int = 1200, robots: int = 3, size: int = 
     policy, critic = build(env, mappo)
     collector = Collector(env, policy, frames_per_batch=frames, total_frames=frames * iterations,
                           auto_register_policy_transforms=False)  # a feed-forward policy needs no InitTracker
+    # per-robot losses (reduction="none"), averaged over the robots still in their episode
     loss = ClipPPOLoss(actor_network=policy, critic_network=critic, clip_epsilon=0.2, entropy_coeff=0.01,
-                       normalize_advantage=False)
+                       normalize_advantage=False, reduction="none")
     loss.set_keys(reward=(GROUP, "reward"), action=(GROUP, "action"), sample_log_prob=(GROUP, "action_log_prob"),
                   value=(GROUP, "state_value"), done=(GROUP, "done"), terminated=(GROUP, "terminated"))
     loss.make_value_estimator(ValueEstimators.GAE, gamma=0.99, lmbda=0.95)
@@ -88,7 +91,10 @@ def train(iterations: int = 5, frames: int = 1200, robots: int = 3, size: int = 
         buffer.extend(data.reshape(-1))
         for _ in range(epochs):
             for _ in range(frames // minibatch):
-                parts = loss(buffer.sample())
+                batch = buffer.sample()
+                live = batch[GROUP, "mask"].float()  # robots that left the episode (a ditch) do not count
+                parts = {k: (loss_part * live).sum() / live.sum().clamp(min=1.0)
+                         for k, loss_part in loss(batch).items() if k.startswith("loss_")}
                 total = parts["loss_objective"] + parts["loss_critic"] + parts["loss_entropy"]
                 optimiser.zero_grad()
                 total.backward()
