@@ -66,6 +66,11 @@ class SAREnv(gym.Env):
         self.action_space = self.world_env.action_space("robot_0")
         self._done = True
 
+    @property
+    def layout(self):
+        """Where each block of the observation lies (`sar_pz.observation.VectorLayout`)."""
+        return self.world_env.layout
+
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
         self.multi.reset(seed=seed, options=options)

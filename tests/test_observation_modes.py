@@ -206,6 +206,8 @@ def test_sar_v0_is_a_view_of_the_box_form():
         pobs, pinfo = par.reset(seed=seed)
         dobs, _ = dict_env.reset(seed=seed)
         assert single.observation_space == par.observation_space("robot_0")
+        assert single.layout.blocks == par.unwrapped.layout.blocks == {
+            "cell": (0, 117), "held": (117, 120), "saved": (120, 121), "told": (121, 472)}
         while True:
             assert np.array_equal(obs, pobs["robot_0"])
             a = planner.act(dobs["robot_0"]) if rng.random() < 0.8 else int(rng.integers(14))
