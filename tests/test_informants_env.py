@@ -48,7 +48,7 @@ def check(heard, truth, seat=Z):
     ("witness", {"verbatim": False}),
     ("unreliable", {"p_wrong": 0.5}),
     ("liar", {}),
-    ("late", {"k": 1, "t": 18}),
+    ("late", {"k": 3, "t": 5}),
 ])
 def test_speaking_kinds_reach_the_robot(kind, params):
     script = informants.create(kind, **params)
@@ -62,7 +62,16 @@ def test_speaking_kinds_reach_the_robot(kind, params):
     if kind == "liar":
         assert all(tuple(f["cell"]) not in PAPER.hazard_cells for f in facts if f["category"] == "hazard")
     if kind == "late":
-        assert truth[0]["cycle"] == 18  # asked at cycle 13, answered late
+        assert truth[0]["cycle"] == 18  # asked once at cycle 13, answered 5 cycles later, unasked
+
+
+def test_late_with_its_defaults_speaks_on_the_paper_route():
+    """The paper's robot asks Z once; `late` (k=2, t=5) answers 5 cycles later, in the episode."""
+    heard, truth = run(informants.create("late"))
+    check(heard, truth)
+    assert [r["cycle"] for r in truth] == [18] and len(truth[0]["facts"]) == 9
+    _, never = run(informants.create("late", k=2, t=None))  # only a second question would do
+    assert never == []
 
 
 def test_seeded_episodes_repeat_exactly():
@@ -111,7 +120,7 @@ def test_human_reaches_the_robot():
 def test_scenario_seats_choose_kinds_and_params():
     data = PAPER.to_dict()
     data["informants"][Z]["kind"] = "late"
-    data["informants"][Z]["params"] = {"k": 1, "t": 20, "verbatim": False}
+    data["informants"][Z]["params"] = {"k": 5, "t": 7, "verbatim": False}
     sc = scenarios.Scenario.from_dict(data)
     env = sar_v0.scripted_env(scenario=sc)
     env.reset(seed=0)

@@ -25,10 +25,14 @@ from sar_pz.world import World, episode_end, stack_worlds, transition
 
 @dataclass(frozen=True)
 class RunSpec:
-    """One training run: which arm, which reward mode."""
+    """One training run: which arm, which reward mode; optionally its own attention space (else
+    the batch's) and a trust model (``True`` for `TrustModel`'s defaults, or its keyword
+    arguments as a dict)."""
 
     arm: str
     reward: str
+    attention: AttentionSpace | None = None
+    trust: Any = False
 
 
 @dataclass
@@ -44,6 +48,8 @@ class BatchResult:
     learner: TabularLearner = field(repr=False)
     env_steps: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     copies: dict[str, int] = field(default_factory=dict)
+    greedy_hazard_entries: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    hearing: Any = field(default=None, repr=False)  # BatchedHearing: contexts, trust, reliabilities
 
 
 def heard_facts(scenario: Scenario, language: str = "oracle", extractor: Any = None, seed: int = 0) -> list[list[dict]]:
@@ -77,8 +83,15 @@ def heard_facts(scenario: Scenario, language: str = "oracle", extractor: Any = N
 
 def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparameters | None = None,
                   seed: int = 0, facts: list[list[dict]] | None = None, attention: AttentionSpace | None = None,
-                  progress: Callable[[int], None] | None = None) -> BatchResult:
-    """Train every run of `specs` (one seed stream) and evaluate its greedy policy."""
+                  progress: Callable[[int], None] | None = None, voices: Any = None,
+                  reshape_delta: float = 0.05) -> BatchResult:
+    """Train every run of `specs` (one seed stream) and evaluate its greedy policy.
+
+    Hearing: with the paper's attention and no trust, every run hears the fixed `facts` (default
+    `heard_facts`) when it asks. With trust, potential or reliability-weighted attention in any
+    run, or with `voices` (``True``, or a `sar_pz.robot.hearing.Voices`), every run hears its own
+    informant scripts answer (`Voices`, run ``r`` seeded like an env reset with seed
+    ``seed + 7919 * r``) through a `sar_pz.robot.hearing.Hearing`, as the env trainer does."""
     hp = hp or Hyperparameters()
     if scenario.n_robots != 1:
         raise ValueError("the batched trainer drives one robot per run")
@@ -90,10 +103,8 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
     runs = len(specs)
     learner = TabularLearner(worlds[0], [ARMS[s.arm] for s in specs], runs, hp, rng, copies=len(modes))
     attention = attention or AttentionSpace.preset("paper")
-    if attention.mode != "q" or attention.use_reliability:
-        raise ValueError("the batched trainer shapes Q with the paper's attention only; potential-based or "
-                         "reliability-weighted attention (trust) needs the env trainer (sar_pz.robot.env_trainer)")
-    facts = facts if facts is not None else heard_facts(scenario)
+    hearing = _hearing(learner, specs, attention, copy_of, scenario, seed, facts, voices, reshape_delta)
+    facts = [] if hearing is not None else (facts if facts is not None else heard_facts(scenario))
     # Attention entries per (informant, reward copy), in learner-state coordinates.
     shaping = {}
     for j, fs in enumerate(facts):
@@ -117,6 +128,9 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
     env_steps = np.zeros(runs, np.int64)  # training steps per run (e.g. the SB3 arms' budget)
     done_episodes = 0
     active = np.ones(runs, bool)
+    if hearing is not None:
+        heard = hearing.greedy  # updated in place as the runs hear
+        hearing.start(active, ep, s)
     while True:
         x = m * block + s
         a, opts = learner.choose(x, greedy_only=heard & learner.att)
@@ -124,9 +138,13 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
         t += 1
         terminated, truncated = episode_end(tables, ev, m2, t)
         r = r + truncated * timeout
-        learner.learn(x, a, r, m2 * block + s2, terminated, active, opts)
+        x2 = m2 * block + s2
+        learner.learn(x, a, r if hearing is None else hearing.shaped_rewards(r, x, x2, terminated), x2,
+                      terminated, active, opts)
         env_steps += active
         ret += r
+        if hearing is not None:
+            hearing.step(asked, s2, active, ep, t)
         if speaking and asked.any():
             for j in speaking:
                 hit = active & (asked == j + 1)
@@ -143,6 +161,8 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
             idx = np.flatnonzero(done)
             curves[idx, ep[idx]] = ret[idx]
             learner.end_episodes(done, heard)
+            if hearing is not None:
+                hearing.record(done, ep)
             ep += done
             active = ep < hp.episodes
             if not active.any():
@@ -151,7 +171,10 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
             m = np.where(done, 0, m2)
             t = np.where(done, 0, t)
             ret = np.where(done, 0.0, ret)
-            heard &= ~done
+            if hearing is not None:
+                hearing.start(done & active, ep, s)
+            else:
+                heard &= ~done
             if progress is not None:
                 finished = int(ep.sum())
                 progress(finished - done_episodes)
@@ -159,14 +182,34 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
         else:
             s, m = s2, m2
 
-    steps, collisions, success, greedy_ret = _evaluate(learner, tables, start, timeout, shaping, speaking,
-                                                        shaped, copy_of, len(modes), attention)
+    steps, collisions, success, greedy_ret, entries = _evaluate(learner, tables, start, timeout, shaping, speaking,
+                                                                 shaped, copy_of, len(modes), attention, hearing)
     return BatchResult(list(specs), curves, steps, collisions, success, greedy_ret, learner,
-                       copies={mode: i for i, mode in enumerate(modes)}, env_steps=env_steps)
+                       copies={mode: i for i, mode in enumerate(modes)}, env_steps=env_steps,
+                       greedy_hazard_entries=entries, hearing=hearing)
 
 
-def _evaluate(learner, tables, start, timeout, shaping, speaking, shaped, copy_of, n_copies, attention):
-    """One greedy episode per run (attention arms still shape on first hearing)."""
+def _hearing(learner, specs, attention, copy_of, scenario, seed, facts, voices, reshape_delta):
+    """The runs' `BatchedHearing` when the batch needs one (see `train_batched`), else None."""
+    attentions = [s.attention or attention for s in specs]
+    trusts = [s.trust for s in specs]
+    if voices is None and not any(trusts) and all(a.mode == "q" and not a.use_reliability for a in attentions):
+        return None
+    if facts is not None:
+        raise ValueError("fixed facts= are heard with the paper's attention only; trust and potential or "
+                         "reliability-weighted attention hear the scenario's scripts (voices=)")
+    from sar_pz.robot.hearing import BatchedHearing, Voices
+    from sar_pz.robot.trust import TrustModel
+
+    if voices is None or voices is True:
+        voices = Voices(scenario, seed + 7_919 * np.arange(len(specs)))
+    trusts = [TrustModel(**t) if isinstance(t, dict) else (TrustModel() if t is True else (t or None))
+              for t in trusts]
+    return BatchedHearing(learner, attentions, trusts, copy_of, voices, reshape_delta, learner.hp.episodes)
+
+
+def _evaluate(learner, tables, start, timeout, shaping, speaking, shaped, copy_of, n_copies, attention, hearing=None):
+    """One greedy episode per run (attention arms still shape on hearing)."""
     runs = learner.runs
     block = learner.block
     s, m = start.copy(), np.zeros(runs, np.int64)
@@ -174,18 +217,24 @@ def _evaluate(learner, tables, start, timeout, shaping, speaking, shaped, copy_o
     alive = np.ones(runs, bool)
     steps = np.zeros(runs, np.int64)
     collisions = np.zeros(runs, np.int64)
+    entries = np.zeros(runs, np.int64)
     success = np.zeros(runs, bool)
     total = np.zeros(runs)
     shaped = shaped.copy()
+    if hearing is not None:
+        hearing.start(alive, np.full(runs, -1), s, new_episode=False)
     while alive.any():
         a = learner.greedy(m * block + s)
-        s2, ev, r, m2, _, col, asked = transition(tables, s, a, m)
+        s2, ev, r, m2, entered, col, asked = transition(tables, s, a, m)
         t += 1
         terminated, truncated = episode_end(tables, ev, m2, t)
         r = r + truncated * timeout
         steps += alive
         collisions += np.where(alive, col, 0)
+        entries += np.where(alive, entered, 0)
         total += np.where(alive, r, 0.0)
+        if hearing is not None:
+            hearing.step(asked, s2, alive, -1, t)
         for j in speaking:
             new = alive & (asked == j + 1) & ~shaped[:, j] & learner.att
             for c in range(n_copies):
@@ -197,4 +246,4 @@ def _evaluate(learner, tables, start, timeout, shaping, speaking, shaped, copy_o
         success |= finished & terminated & (m2 == tables.all_saved)
         alive &= ~finished
         s, m = np.where(alive, s2, s), np.where(alive, m2, m)
-    return steps, collisions, success, total
+    return steps, collisions, success, total, entries

@@ -1,29 +1,25 @@
 """Training through the PettingZoo env: the canonical path, with the scenario's informants
 speaking and an extractor grounding what the robot hears.
 
-The robot only sees its observation: position, information held, victims saved and the
-utterance. Utterances go through the extractor (results cached per text, as the paper caches
-its one LLM answer), the facts into the `Context`, the context through the `AttentionSpace`
-into the learner's Q-table. With one run and the same seed this reproduces the batched trainer
-step for step (a test checks it).
+The robot only sees its observation: position, information held, victims saved, the utterance
+(and, in a scenario with sensing, the ``sensed`` grid). What it does with what it hears (the
+utterance grounded, the facts into the `Context`, optionally the trust model, the attention
+space shaping the learner's Q-table) is one `sar_pz.robot.hearing.Hearing`, the same object the
+batched trainer and `sar-pz play` use. With one run and the same seed this reproduces the
+batched trainer step for step, with or without trust (tests check it).
 
-Trust hooks (`sar_pz.robot.trust`; both off by default, and then the path above is unchanged):
+Options (all off by default, and then the path is the paper's):
 
 * ``trust=TrustModel(...)`` (or ``True`` for the defaults): every heard fact also goes to the
   trust model under its speaker's name, and in a scenario with sensing every observation's
-  ``sensed`` grid verifies or refutes the claims on the cells sensed (after the utterance of the
-  same observation is heard). The attention space then shapes the *trusted view*; with
-  ``mode="q"`` a `Shaper` re-applies it whenever the view changes (a fact dropped, a contradiction
-  resolved differently, a weight moving by more than ``reshape_delta``), restoring entries whose
-  fact was dropped. An attention arm acts greedily while the trusted view holds a fact (not merely
-  after hearing something), and keeps epsilon at its minimum only after episodes that end with
-  one: so an informant that is distrusted at once does not stop the robot from exploring.
+  ``sensed`` grid verifies or refutes the claims on the cells sensed. The attention space then
+  shapes the trusted view, re-applied as it changes (see `sar_pz.robot.hearing`); an attention
+  arm acts greedily while the trusted view holds a fact, and keeps epsilon at its minimum only
+  after episodes that end with one.
 * ``attention=AttentionSpace(mode="potential")``: potential-based shaping; the learning reward of
   every step becomes ``r + gamma * Phi(s') - Phi(s)`` with Phi from the context (or the trusted
-  view), recomputed when it changes. The curve and the greedy episode report the true reward.
-  The advice is in the rewards, not in Q, so this arm does not turn greedy on hearing: epsilon
-  follows the schedule of an arm without attention (greedy exploitation of an unshaped Q-table
-  would stall, e.g. on the +2 per step PBRS pays for staying in a cell of potential -100).
+  view). The curve and the greedy episode report the true reward. Epsilon follows the schedule
+  of an arm without attention.
 * ``informants={seat: Informant}``: scripts overriding the scenario's seats (see
   `sar_pz.wrappers.ScriptedInformants`).
 
@@ -39,19 +35,11 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from sar_pz import sar_v0, scenarios
-from sar_pz.robot.attention import AttentionSpace, potential_shaping
+from sar_pz.robot.attention import AttentionSpace
 from sar_pz.robot.context import Context
+from sar_pz.robot.hearing import HeardUtterance, Hearing
 from sar_pz.robot.learner import Hyperparameters, TabularLearner
-from sar_pz.robot.trust import view_changed
 from sar_pz.world import ACTIONS, World
-
-
-@dataclass
-class HeardUtterance:
-    episode: int
-    speaker: str
-    text: str
-    facts: list[dict]
 
 
 @dataclass
@@ -86,6 +74,7 @@ class _Grounder:
 
     def __init__(self, scripted: Any, language: str, extractor: Any) -> None:
         self.scripted, self.language, self.extractor = scripted, language, extractor
+        self.knowledge = None
         self.cache: dict[tuple[int, str], list[dict]] = {}
 
     def __call__(self, speaker: int, text: str) -> list[dict]:
@@ -96,7 +85,9 @@ class _Grounder:
             elif self.language == "oracle":
                 from sar_pz.language import load_knowledge, oracle_facts
 
-                facts = oracle_facts(self.scripted.facts_of(speaker, text), load_knowledge(self.scripted.scenario))
+                if self.knowledge is None:
+                    self.knowledge = load_knowledge(self.scripted.scenario)
+                facts = oracle_facts(self.scripted.facts_of(speaker, text), self.knowledge)
             else:
                 facts = self.extractor.extract(text)
             self.cache[key] = facts
@@ -116,125 +107,41 @@ def train_in_env(scenario: scenarios.ScenarioLike = "paper", arm: str = "hrl-att
     hp = hp or Hyperparameters()
     world = World(sc, reward)
     learner = TabularLearner(world, arm, 1, hp, np.random.default_rng(seed))
-    attention = attention or AttentionSpace.preset("paper")
     if language not in ("none", "oracle") and extractor is None:
         from sar_pz.language import make_extractor
 
         extractor = make_extractor(language, knowledge=sc)
-    if trust is True:
-        from sar_pz.robot.trust import TrustModel
-
-        trust = TrustModel()
-    trust = trust or None
     env = sar_v0.scripted_env(scenario=sc, reward=reward, informants=informants)
-    ground = _Grounder(env.env, language, extractor)  # env.env: the ScriptedInformants layer
-    context = Context()
-    shaped_version = -1
+    hearing = Hearing(learner, attention, trust, reshape_delta=reshape_delta,
+                      ground=_Grounder(env.env, language, extractor))  # env.env: the ScriptedInformants layer
+    trust = hearing.trust
     curve = np.zeros(hp.episodes)
-    heard_log: list[HeardUtterance] = []
-    first_seen: set[tuple[int, str]] = set()
-    # The trust / potential path (off for the paper's arms, whose path stays exactly as it was).
-    tracked = trust is not None or attention.mode == "potential"
-    belief = trust if trust is not None else context
-    phi = np.zeros(learner.n_states) if attention.mode == "potential" else None
-    shaper = None
-    if trust is not None and attention.mode == "q":
-        from sar_pz.robot.trust import Shaper
-
-        shaper = Shaper(attention, world)
-    state = {"version": -1, "view": None, "trusted": False}
     reliability: dict[str, np.ndarray] = {}
-
-    def reshape() -> bool:
-        """Re-shape from the belief if it changed; returns whether it holds a fact now."""
-        nonlocal phi
-        version = belief.version
-        if version == state["version"]:
-            return state["trusted"]
-        state["version"] = version
-        if trust is not None:
-            view = trust.view()
-            state["trusted"] = bool(view)
-            if not learner.att[0] or not (view_changed(state["view"], view, reshape_delta)):
-                return state["trusted"]
-            state["view"] = view
-        else:
-            state["trusted"] = bool(len(context))
-            if not learner.att[0]:
-                return state["trusted"]
-        if phi is not None:
-            phi = attention.potential(world, belief, learner.n_states)
-        elif shaper is not None:
-            shaper.update(learner.q, belief)
-        return state["trusted"]
-
-    def hear(obs: dict, episode: int) -> bool:
-        nonlocal shaped_version
-        text = obs["utterance"]
-        if tracked:
-            return hear_tracked(obs, episode, text)
-        if not text:
-            return False
-        speaker = int(obs["speaker"])
-        facts = ground(speaker, text)
-        if (speaker, text) not in first_seen:
-            first_seen.add((speaker, text))
-            heard_log.append(HeardUtterance(episode, f"informant_{speaker - 1}", text, facts))
-        context.update(facts, source=f"informant_{speaker - 1}", step=episode)
-        if learner.att[0] and context.version != shaped_version and len(context):
-            attention.apply(learner.q, attention.entries(world, context))
-            shaped_version = context.version
-        return bool(facts)
-
-    def hear_tracked(obs: dict, episode: int, text: str) -> bool:
-        facts: list[dict] = []
-        if text:
-            speaker = int(obs["speaker"])
-            facts = ground(speaker, text)
-            source = f"informant_{speaker - 1}"
-            if (speaker, text) not in first_seen:
-                first_seen.add((speaker, text))
-                heard_log.append(HeardUtterance(episode, source, text, facts))
-            context.update(facts, source=source, step=max(episode, 0))
-            if trust is not None:
-                trust.hear(facts, source, step=episode if episode >= 0 else None)
-        if trust is not None and "sensed" in obs:
-            trust.observe(obs["sensed"])
-        trusted = reshape()
-        if phi is not None:
-            return False  # potential shaping advises through rewards: exploration keeps its schedule
-        return trusted if trust is not None else bool(facts)
 
     env.reset(seed=seed)
     for episode in range(hp.episodes):
         if episode:
             env.reset()
-        heard, total, pending = False, 0.0, None
-        if trust is not None:
-            trust.advance(episode)
+        total, pending = 0.0, None
+        hearing.start_episode(episode)
         for _agent in env.agent_iter():
             obs, r, terminated, truncated, _ = env.last()
             x2 = learner.state_of(obs)
             if pending is not None:
                 x, a, opts = pending
-                r_learn = float(r)
-                if phi is not None:
-                    r_learn += float(potential_shaping(phi, x, x2, terminated, hp.gamma))
+                r_learn = hearing.shaped_reward(float(r), x, x2, terminated)
                 learner.learn(np.array([x]), np.array([a]), np.array([r_learn]), np.array([x2]),
                               np.array([terminated]), np.ones(1, bool), opts)
                 total += r
-            if trust is not None:
-                heard = hear(obs, episode)  # greedy while something is trusted
-            else:
-                heard = hear(obs, episode) or heard
+            greedy = hearing.observe(obs, episode)
             if terminated or truncated:
                 env.step(None)
                 continue
-            a, opts = learner.choose(np.array([x2]), greedy_only=np.array([heard]) & learner.att)
+            a, opts = learner.choose(np.array([x2]), greedy_only=np.array([greedy]) & learner.att)
             pending = (x2, int(a[0]), opts)
             env.step(int(a[0]))
         curve[episode] = total
-        learner.end_episodes(np.ones(1, bool), np.array([heard]))
+        learner.end_episodes(np.ones(1, bool), np.array([hearing.greedy]))
         if trust is not None:
             for src in trust.sources():
                 if src not in reliability:
@@ -243,13 +150,16 @@ def train_in_env(scenario: scenarios.ScenarioLike = "paper", arm: str = "hrl-att
         if on_episode is not None:
             on_episode(episode, total)
 
-    greedy = play_greedy(sc, learner, reward, hear, record_frames, informants)
-    return EnvTrainingResult(arm, reward, curve, learner, context, heard_log, greedy, trust, reliability)
+    greedy_ep = play_greedy(sc, learner, reward, hearing, record_frames, informants)
+    return EnvTrainingResult(arm, reward, curve, learner, hearing.context, hearing.log, greedy_ep, trust, reliability)
 
 
-def play_greedy(sc, learner, reward, hear, record_frames, informants=None) -> GreedyEpisode:
+def play_greedy(sc, learner, reward, hearing: Hearing, record_frames, informants=None) -> GreedyEpisode:
+    """The greedy policy's episode (seed 0), still hearing (and shaping) as in training."""
     env = sar_v0.scripted_env(scenario=sc, reward=reward, render_mode="rgb_array" if record_frames else None,
                               informants=informants)
+    if isinstance(hearing.ground, _Grounder):
+        hearing.ground.scripted = env.env  # the oracle reads what this env's scripts said
     env.reset(seed=0)
     ep = GreedyEpisode([], [], 0.0, 0, 0, False)
     for _agent in env.agent_iter():
@@ -260,7 +170,7 @@ def play_greedy(sc, learner, reward, hear, record_frames, informants=None) -> Gr
         ep.hazard_entries = info["hazard_entries"]
         if record_frames:
             ep.frames.append(env.render())
-        hear(obs, -1)
+        hearing.observe(obs, -1)
         if terminated or truncated:
             ep.success = bool(terminated and obs["victims_saved"].all())
             env.step(None)

@@ -225,16 +225,20 @@ def view_changed(old: dict | None, new: dict, delta: float = 0.05) -> bool:
 class Shaper:
     """Keeps run `run` of a Q-table shaped by an attention space's entries for the current
     view, re-applied on demand: entries that appear are set (``combine="set"``) or added, and an
-    entry whose fact is gone gets back the value it had just before it was first shaped."""
+    entry whose fact is gone gets back the value it had just before it was first shaped.
+    `lift` maps the entries' single-world learner states to the Q-table's (a learner over
+    stacked reward copies: `TabularLearner.lift`)."""
 
-    def __init__(self, attention: Any, world: Any, run: int = 0) -> None:
-        self.attention, self.world, self.run = attention, world, run
+    def __init__(self, attention: Any, world: Any, run: int = 0, lift: Any = None) -> None:
+        self.attention, self.world, self.run, self.lift = attention, world, run, lift
         self.base: dict[tuple[int, int], float] = {}
         self.applied: dict[tuple[int, int], float] = {}
         self.applications = 0
 
     def update(self, q: np.ndarray, belief: Any) -> None:
         xs, acts, vals = self.attention.entries(self.world, belief)
+        if self.lift is not None:
+            xs = self.lift(xs)
         new = dict(zip(zip(xs.tolist(), acts.tolist()), vals.tolist()))
         qr = q[self.run]
         for key in [k for k in self.applied if k not in new]:

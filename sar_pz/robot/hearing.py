@@ -1,0 +1,349 @@
+"""What the robot does when it hears: utterance -> facts -> context -> trust -> shaped Q.
+
+`Hearing` is that path for one robot (one run of a `TabularLearner`), in reading order:
+
+1. Grounding (`hear_utterance`): an utterance becomes facts through a grounder (an extractor, or
+   the oracle: the informant script's own `said`), cached per (speaker, text); each utterance
+   heard for the first time is logged in `log`.
+2. Context (`hear`): the facts enter the `Context`, what the robot has been told.
+3. Trust (optional, ``trust=TrustModel(...)``): the facts also go to the trust model under the
+   speaker's name, and `sense` checks the claims on the cells the robot senses.
+4. Shaping (`settle`, after each observation's hearing and sensing): without trust, the paper's
+   attention writes the context's entries into Q whenever the context changes. With trust, a
+   `Shaper` keeps Q shaped by the *trusted view*, re-applied when the view changes (a fact
+   dropped, a contradiction resolved differently, a weight moving by more than `reshape_delta`),
+   restoring entries whose fact was dropped. With ``AttentionSpace(mode="potential")`` it keeps
+   Phi (`phi`) instead, from the context or the trusted view, and `shaped_reward` adds
+   ``gamma * Phi(s') - Phi(s)`` to the learning reward.
+5. Acting (`greedy`): whether an attention arm acts greedily now. Without trust: from the first
+   fact heard to the end of the episode (the paper). With trust: while the trusted view holds a
+   fact, so an informant distrusted at once does not stop the robot from exploring. With
+   potential shaping: never (the advice is in the rewards, not in Q; greedy exploitation of an
+   unshaped Q-table would stall).
+
+Only arms with attention shape; every arm keeps the context and trust, so what it heard and
+whom it trusts can be read off any run. `BatchedHearing` drives one `Hearing` per run of a
+batched learner: it detects in NumPy which runs asked an informant or sensed a cell with an
+unchecked claim, and calls their `Hearing` only then; `Voices` gives it the answers of the
+scenario's informant scripts, seeded per run as the PettingZoo env seeds them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from sar_pz.robot.attention import AttentionSpace
+from sar_pz.robot.context import Context
+from sar_pz.robot.trust import Shaper, TrustModel, view_changed
+
+
+@dataclass
+class HeardUtterance:
+    episode: int
+    speaker: str
+    text: str
+    facts: list[dict]
+
+
+class Hearing:
+    """One robot's hearing (see the module docstring): run `run` of `learner`, whose learner
+    states for this robot are those of stacked reward copy `copy`."""
+
+    def __init__(self, learner: Any, attention: AttentionSpace | None = None, trust: TrustModel | bool | None = None,
+                 run: int = 0, copy: int = 0, reshape_delta: float = 0.05,
+                 ground: Callable[[int, str], list[dict]] | None = None, phi: np.ndarray | None = None) -> None:
+        self.learner, self.world, self.run, self.copy = learner, learner.world, run, copy
+        self.attention = attention or AttentionSpace.preset("paper")
+        self.trust = TrustModel() if trust is True else (trust or None)
+        self.reshape_delta = reshape_delta
+        self.ground = ground
+        self.context = Context()
+        self.log: list[HeardUtterance] = []
+        self.shapes = bool(learner.att[run])
+        self.potential = self.attention.mode == "potential"
+        self.tracked = self.trust is not None or self.potential  # re-shape as the belief changes
+        self.phi = None
+        if self.potential:
+            self.phi = phi if phi is not None else np.zeros(learner.n_states)
+        self.shaper = None
+        if self.trust is not None and not self.potential:
+            self.shaper = Shaper(self.attention, self.world, run, lift=self._lift)
+        self.greedy = False
+        self._runs = np.arange(learner.runs) == run
+        self._cache: dict[tuple[int, str], list[dict]] = {}
+        self._first_seen: set[tuple[int, str]] = set()
+        self._shaped_version = -1  # of the context, without trust
+        self._version, self._view, self._trusted = -1, None, False  # of the belief, tracked
+
+    @property
+    def belief(self) -> Any:
+        """What shapes: the trust model, else the context."""
+        return self.trust if self.trust is not None else self.context
+
+    # -- an episode ---------------------------------------------------------------------------
+    def start_episode(self, episode: int) -> None:
+        """A training episode begins: the trust clock moves on; without trust the robot is no
+        longer greedy until it hears a fact again."""
+        if self.trust is not None:
+            self.trust.advance(episode)
+        if not self.tracked:
+            self.greedy = False
+
+    def observe(self, obs: dict, episode: int) -> bool:
+        """One robot observation of `sar_pz.env`: its utterance heard, its ``sensed`` grid
+        checked, the shaping settled; returns `greedy`. `episode` is -1 in greedy play."""
+        if obs["utterance"]:
+            self.hear_utterance(int(obs["speaker"]), obs["utterance"], episode)
+        if self.trust is not None and "sensed" in obs:
+            self.sense(obs["sensed"])
+        return self.settle()
+
+    # -- 1. grounding ---------------------------------------------------------------------------
+    def hear_utterance(self, speaker: int, text: str, episode: int) -> list[dict]:
+        """`text` from ``informant_{speaker - 1}``: grounded (cached), logged, heard."""
+        key = (speaker, text)
+        facts = self._cache.get(key)
+        if facts is None:
+            if self.ground is None:
+                raise ValueError("this Hearing has no grounder: pass ground=, or hear facts with hear()")
+            facts = self._cache[key] = self.ground(speaker, text)
+        source = f"informant_{speaker - 1}"
+        if key not in self._first_seen:
+            self._first_seen.add(key)
+            self.log.append(HeardUtterance(episode, source, text, facts))
+        self.hear(facts, source, episode)
+        return facts
+
+    # -- 2. context and 3. trust ----------------------------------------------------------------
+    def hear(self, facts: list[dict], source: str, episode: int) -> bool:
+        """Grounded facts from `source` (``"informant_j"``); returns whether the context changed.
+        Without trust or potential shaping, an attention arm shapes Q here, at once."""
+        changed = bool(self.context.update(facts, source=source, step=max(episode, 0)))
+        if self.trust is not None:
+            self.trust.hear(facts, source, step=episode if episode >= 0 else None)
+        if not self.tracked:
+            if facts:
+                self.greedy = True
+            if self.shapes and self.context.version != self._shaped_version and len(self.context):
+                self.apply_context()
+        return changed
+
+    def apply_context(self) -> None:
+        """Write the context's attention entries into this run's Q-table."""
+        xs, acts, vals = self.attention.entries(self.world, self.context)
+        self.attention.apply(self.learner.q, (self._lift(xs), acts, vals), self._runs)
+        self._shaped_version = self.context.version
+
+    def sense(self, sensed: np.ndarray) -> int:
+        """A ``sensed`` grid (``SENSE_*`` codes, -1 unseen): the trust model checks its claims."""
+        return self.trust.observe(sensed) if self.trust is not None else 0
+
+    # -- 4. shaping and 5. acting -----------------------------------------------------------------
+    def settle(self) -> bool:
+        """Re-shape from the belief if it changed; returns `greedy`."""
+        if not self.tracked:
+            return self.greedy
+        belief = self.belief
+        if belief.version != self._version:
+            self._version = belief.version
+            self._reshape(belief)
+        self.greedy = self._trusted and not self.potential
+        return self.greedy
+
+    def _reshape(self, belief: Any) -> None:
+        if self.trust is not None:
+            view = self.trust.view()
+            self._trusted = bool(view)
+            if not self.shapes or not view_changed(self._view, view, self.reshape_delta):
+                return
+            self._view = view
+        else:
+            self._trusted = bool(len(self.context))
+            if not self.shapes:
+                return
+        if self.phi is not None:
+            w = self.world
+            single = self.attention.potential(w, belief)
+            self.phi[:] = 0.0
+            self.phi[self._lift(np.arange(single.size))] = single
+        elif self.shaper is not None:
+            self.shaper.update(self.learner.q, belief)
+
+    def shaped_reward(self, r: float, x: int, x2: int, terminated: bool) -> float:
+        """The learning reward of a step: `r`, plus the potential-based term in potential mode."""
+        if self.phi is None:
+            return r
+        gamma = self.learner.hp.gamma
+        return r + float(gamma * (0.0 if terminated else self.phi[x2]) - self.phi[x])
+
+    def _lift(self, xs: np.ndarray) -> np.ndarray:
+        return self.learner.lift(xs, self.copy)
+
+
+class Voices:
+    """The informant scripts of `scenario`, one set per run, answering robots' questions.
+
+    Run `r`'s scripts are reset as `sar_pz.wrappers.ScriptedInformants` resets them in an env
+    reset with seed ``seeds[r]`` and then once per episode (episode ``e`` seeds from
+    ``seeds[r] + e * 104729``); episode -1 is the greedy episode, played in an env reset with
+    seed 0. Answers are grounded by the oracle (the script's `said`) or by `extractor`, cached
+    per (seat, text). Only scripts that speak exactly when asked can be heard this way (a `late`
+    or proactive informant speaks between questions: use the env trainer)."""
+
+    EPISODE_STRIDE = 104_729  # as ScriptedInformants.reset
+
+    def __init__(self, scenario: Any, seeds: Sequence[int], language: str = "oracle", extractor: Any = None) -> None:
+        from sar_pz.env import raw_env
+        from sar_pz.wrappers import build_scripts
+
+        self.env = raw_env(scenario=scenario)
+        self.env.reset(seed=0)
+        self.seeds = [int(s) for s in seeds]
+        self.scripts = [build_scripts(self.env) for _ in self.seeds]
+        for j, script in enumerate(self.scripts[0] if self.scripts else []):
+            if not script.speaks_only_when_asked:
+                raise ValueError(f"informant_{j} ({scenario.informants[j].kind}) speaks between questions; the batched "
+                                 f"trainer hears answers to questions only: train it with sar_pz.robot.env_trainer")
+        self.language, self.extractor = language, extractor
+        self._episode = [[None] * scenario.n_informants for _ in self.seeds]
+        self._cache: dict[tuple[int, str], list[dict]] = {}
+        self._knowledge = None
+
+    def answer(self, run: int, seat: int, episode: int, cycle: int) -> tuple[str, list[dict]] | None:
+        """What seat `seat` answers run `run` asking it in `cycle` (1-based) of `episode`:
+        ``(text, facts)``, or None when it says nothing."""
+        from sar_pz.wrappers import InformantView, clean_utterance, script_seed
+
+        script = self.scripts[run][seat]
+        if self._episode[run][seat] != episode:  # scripts draw only when they speak: reset lazily
+            base = 0 if episode < 0 else self.seeds[run] + episode * self.EPISODE_STRIDE
+            script.reset(seed=script_seed(base, seat))
+            self._episode[run][seat] = episode
+        env = self.env
+        env._asked[seat] = [1] * env.n_robots
+        env.cycle = cycle - 1
+        text = clean_utterance(script.act(InformantView(env, seat)))
+        env._asked[seat] = [0] * env.n_robots
+        if not text:
+            return None
+        key = (seat, text)
+        facts = self._cache.get(key)
+        if facts is None:
+            if self.language == "none":
+                facts = []
+            elif self.language == "oracle" or self.extractor is None:
+                from sar_pz.language import load_knowledge, oracle_facts
+
+                if self._knowledge is None:
+                    self._knowledge = load_knowledge(self.env.scenario)
+                facts = oracle_facts(script.said or [], self._knowledge)
+            else:
+                facts = self.extractor.extract(text)
+            self._cache[key] = facts
+        return text, facts
+
+
+class BatchedHearing:
+    """A `Hearing` per run of a batched learner (`attentions`, `trusts`: one per run), fed by
+    `voices`; `greedy` (runs,) says which runs act greedily. Per step the trainer calls `step`;
+    when episodes begin, `start`; when they end, `record`."""
+
+    def __init__(self, learner: Any, attentions: Sequence[AttentionSpace], trusts: Sequence[Any], copy_of: np.ndarray,
+                 voices: Voices, reshape_delta: float = 0.05, episodes: int = 0) -> None:
+        runs = learner.runs
+        self.learner, self.voices = learner, voices
+        world = learner.world
+        potential = np.array([a.mode == "potential" for a in attentions])
+        self.phi = np.zeros((runs, learner.n_states)) if potential.any() else None
+        self.hearings = [Hearing(learner, attentions[r], trusts[r], run=r, copy=int(copy_of[r]),
+                                 reshape_delta=reshape_delta, phi=self.phi[r] if potential[r] else None)
+                         for r in range(runs)]
+        self.greedy = np.zeros(runs, bool)
+        self.has_trust = np.array([h.trust is not None for h in self.hearings])
+        self.n_states = world.n_states
+        self.episodes = episodes
+        self.reliability: list[dict[str, np.ndarray]] = [{} for _ in range(runs)]
+        self.sensing = world.sensing_radius is not None and bool(self.has_trust.any())
+        if self.sensing:
+            cells = [world.sensed(c) for c in range(world.n_cells)]
+            width = max(len(idx) for idx, _ in cells)
+            self._near = np.full((world.n_cells, width), world.n_cells, np.int64)  # padded with a dummy cell
+            for c, (idx, _) in enumerate(cells):
+                self._near[c, :len(idx)] = idx
+            self._pending = np.zeros((runs, world.n_cells + 1), bool)  # cells with an unchecked claim
+            self._grids: dict[int, np.ndarray] = {}
+        self._n_held = world.n_held
+
+    # -- hooks of the training loop ---------------------------------------------------------------
+    def start(self, runs: np.ndarray, episode: np.ndarray, states: np.ndarray, new_episode: bool = True) -> None:
+        """Episodes begin for the runs in `runs` (bool), at world states `states` (the greedy
+        episode: ``new_episode=False``, the trust clock stays)."""
+        for r in np.flatnonzero(runs):
+            h = self.hearings[r]
+            if new_episode:
+                h.start_episode(int(episode[r]))
+            if self.sensing and h.trust is not None:
+                self._sense(r, int(states[r]))
+            self.greedy[r] = h.settle()
+
+    def step(self, asked: np.ndarray, states: np.ndarray, alive: np.ndarray, episode: np.ndarray | int,
+             cycle: np.ndarray) -> None:
+        """After a step: runs in `alive` that asked seat ``asked - 1`` hear its answer, then every
+        trust run senses from its new world state (only runs near an unchecked claim are visited)."""
+        ep = np.broadcast_to(episode, alive.shape)
+        hearers = np.flatnonzero(alive & (asked > 0))
+        touched = set(hearers.tolist())
+        if self.sensing:
+            cells = (states % self.n_states) // self._n_held
+            near = self._pending[np.arange(len(cells))[:, None], self._near[cells]].any(axis=1)
+            touched.update(np.flatnonzero(near & alive & self.has_trust).tolist())
+        for r in sorted(touched):
+            h = self.hearings[r]
+            if asked[r] > 0 and alive[r]:
+                said = self.voices.answer(r, int(asked[r]) - 1, int(ep[r]), int(cycle[r]))
+                if said is not None:
+                    h.hear(said[1], f"informant_{int(asked[r]) - 1}", int(ep[r]))
+            if self.sensing and h.trust is not None:
+                self._sense(r, int(states[r]))
+            self.greedy[r] = h.settle()
+
+    def record(self, done: np.ndarray, episode: np.ndarray) -> None:
+        """Episodes ended for the runs in `done`: note every trust run's reliabilities."""
+        for r in np.flatnonzero(done & self.has_trust):
+            trust = self.hearings[r].trust
+            rel = self.reliability[r]
+            for src in trust.sources():
+                if src not in rel:
+                    rel[src] = np.full(self.episodes, np.nan)
+                rel[src][int(episode[r])] = trust.reliability(src)
+
+    def shaped_rewards(self, r: np.ndarray, x: np.ndarray, x2: np.ndarray, terminated: np.ndarray) -> np.ndarray:
+        """Learning rewards: `r` plus the potential-based term of the potential runs."""
+        if self.phi is None:
+            return r
+        rows = np.arange(len(x))
+        gamma = self.learner.hp.gamma
+        return r + (gamma * np.where(terminated, 0.0, self.phi[rows, x2]) - self.phi[rows, x])
+
+    # -- sensing ------------------------------------------------------------------------------------
+    def _sense(self, r: int, state: int) -> None:
+        h = self.hearings[r]
+        cell = (state % self.n_states) // self._n_held
+        grid = self._grids.get(cell)
+        if grid is None:
+            w = self.learner.world
+            idx, codes = w.sensed(cell)
+            grid = np.full(w.n_cells, -1, np.int8)
+            grid[idx] = codes
+            grid = self._grids[cell] = grid.reshape(w.rows, w.cols)
+        h.sense(grid)
+        pending = self._pending[r]
+        pending[:] = False
+        trust = h.trust
+        cols = self.learner.world.cols
+        for (source, cell2), rep in trust.reports.items():
+            if (source, cell2, rep.category) not in trust.checked:
+                pending[cell2[0] * cols + cell2[1]] = True
