@@ -1,21 +1,22 @@
 """The trust benchmark: attention arms against truthful, unreliable and lying informants.
 
-    sar-pz bench trust [--runs 10] [--episodes 600] [--arms ...] [--conditions ...] [--maps paper,generated]
-                       [--json FILE] [--out DIR] [--workers 2] [--seed S] [--quick]
+    sar-pz bench trust [--runs 20] [--episodes 1500] [--arms ...] [--conditions ...] [--maps paper,generated]
+                       [--sweep] [--json FILE] [--out DIR] [--workers 2] [--seed S] [--quick]
                        [--language oracle|embedded]
 
-(also ``python -m benchmarks.trust ...``). Every run trains one learner through the env trainer
-(`sar_pz.robot.env_trainer.train_in_env`, the canonical path: the informants speak through the
-env, sensing comes from the env observation, the oracle or the embedded extractor grounds what is
-heard), dense rewards, then plays its greedy policy once. Independent runs go to ``--workers``
-processes (`benchmarks.backend`); each run has its own seed, so results do not depend on the
-number of workers.
+(also ``python -m benchmarks.trust ...``). Every (map, condition) cell is one batch of the
+batched trainer (`sar_pz.robot.batched.train_batched`): ``--runs`` runs of every arm, dense
+rewards, the paper's budget of 1500 episodes, each run hearing the condition's informant scripts
+through `sar_pz.robot.hearing` (the same scripts, grounding, trust model and shaping as the env
+trainer, which it reproduces step for step: `tests/test_trust.py`), then playing its greedy
+policy once. The runs of a cell hear the same seeded scripts (as if each run's env were reset
+with the cell's seed) and differ in their own exploration. Cells go to ``--workers`` processes
+(`benchmarks.backend`); results do not depend on the number of workers.
 
 Maps (both with ``sensing_radius`` 1: the robot senses its cell and the eight around it)
     ``paper``: the paper's world; ``generated``: ``scenarios.generate(7, 7, seed=1,
     n_informants=3, hazard_density=0.12)`` (six hazards; X knows the victim, Y the safe places,
-    Z the hazards; chosen because plain HRL still collides there after 600 episodes, while a
-    10 x 10 world is not learned at all in that budget).
+    Z the hazards).
 
 Conditions (the informant seats of the map, rewritten)
     ``none``: every seat silent. ``truthful``: every seat that knows something is a witness (the
@@ -26,26 +27,34 @@ Conditions (the informant seats of the map, rewritten)
     same cells, the lie told first. (Collisions count once the robot holds the type of an
     informant who knows the hazard, so in ``mix`` they count from X on.)
 
+Sweep (``--sweep``)
+    The ``liar`` condition with the liar lying about a share 0, 0.25, 0.5, 0.75, 1 of its facts
+    (`liar`'s ``share``), and the ``unreliable`` condition with ``p_wrong`` 0, 0.25, 0.5, 0.75, 1;
+    success and collisions of every arm against both, in one plot (``trust_sweep.png``).
+
 Arms
     ``flat-att``, ``hrl-att``: the paper's attention arms (no trust, Q shaped on hearing).
     ``hrl-att-trust``: the trust model (`sar_pz.robot.trust`): claims verified or refuted by
     sensing, Beta reliability per informant, shaping scaled by reliability and re-applied as it
     changes, refuted or distrusted facts removed. ``hrl-att-pbrs``: potential-based shaping
     (``AttentionSpace(mode="potential")``) from the plain context, no trust: a wrong fact cannot
-    change the optimal policy. ``hrl-att-pbrs-trust``: both (optional).
+    change the optimal policy. ``hrl-att-pbrs-trust``, ``flat-att-trust``: optional.
 
 Output: JSON ``{"wall_s", "rows": [{"arm", "condition", "runs", "success_rate", "collisions",
-"greedy_steps", "curve_mean", "map", "hazard_entries", "episodes", ...}], "trust": [...]}`` where
-``collisions``, ``greedy_steps`` and ``hazard_entries`` are means over runs of the greedy episode
-and ``curve_mean`` the mean return over all training episodes; for the trust arm under a liar the
-row also has ``trust_in_liar`` (mean over runs of the liars' reliability at the end of every
-``curve_stride``-th episode; 0.5, the prior, before the liar first spoke), ``liar_reliability_final``,
-``episodes_to_distrust`` (mean first episode, 0-based, at whose end the liar's reliability is
-below 0.5; ``distrusted_runs`` how many runs got there), ``first_heard_liar`` (mean episode the
-liar was first heard: the robot must reach its point first) and ``episodes_heard_to_distrust``
-(mean episodes from first hearing the liar to distrusting it). ``goals`` checks, per map and arm: liar (and mix) collisions and success no
-worse than ``none``; truthful strictly fewer collisions than ``none``. ``--out`` gets
-``trust.md`` (the tables) and ``trust_curve.png`` (trust in the liar vs episode).
+"greedy_steps", "curve_mean", "map", "hazard_entries", "episodes", ...}], "trust": [...],
+"sweep": [...]}`` where ``collisions``, ``greedy_steps`` and ``hazard_entries`` are means over
+runs of the greedy episode and ``curve_mean`` the mean return over all training episodes; for
+the trust arm under a liar the row also has ``trust_in_liar`` (mean over runs of the liars'
+reliability at the end of every ``curve_stride``-th episode; 0.5, the prior, before the liar
+first spoke), ``liar_reliability_final``, ``episodes_to_distrust`` (mean first episode, 0-based,
+at whose end the liar's reliability is below 0.5; ``distrusted_runs`` how many runs got there),
+``first_heard_liar`` (mean episode the liar was first heard: the robot must reach its point
+first) and ``episodes_heard_to_distrust`` (mean episodes from first hearing the liar to
+distrusting it). ``sweep`` rows: ``{"map", "arm", "sweep": "liar_share"|"p_wrong", "value",
+"success_rate", "collisions", "runs"}``. ``goals`` checks, per map and arm: liar (and mix)
+collisions and success no worse than ``none``; truthful strictly fewer collisions than ``none``.
+``--out`` gets ``trust.md`` (the tables), ``trust_curve.png`` (trust in the liar vs episode) and,
+with ``--sweep``, ``trust_sweep.png``.
 """
 
 from __future__ import annotations
@@ -67,8 +76,10 @@ MAPS = ("paper", "generated")
 GENERATED = dict(rows=7, cols=7, seed=1, n_informants=3, hazard_density=0.12)
 SENSING_RADIUS = 1
 P_WRONG = 0.3
-DEFAULT_RUNS, DEFAULT_EPISODES = 10, 600
+DEFAULT_RUNS, DEFAULT_EPISODES = 20, 1500
 QUICK_RUNS, QUICK_EPISODES = 2, 300
+LIAR_SHARES = (0.0, 0.25, 0.5, 0.75, 1.0)
+P_WRONGS = (0.0, 0.25, 0.5, 0.75, 1.0)
 QUICK_ARMS = ("hrl-att", "hrl-att-trust")
 QUICK_CONDITIONS = ("none", "truthful", "liar")
 CURVE_STRIDE = 10
@@ -109,8 +120,10 @@ def base_map(name: str) -> dict:
     return d
 
 
-def condition_scenario(base: dict, condition: str) -> tuple[dict, list[str]]:
-    """The scenario dict of `condition` and the agent names of its lying seats."""
+def condition_scenario(base: dict, condition: str, share: float | None = None,
+                       p_wrong: float | None = None) -> tuple[dict, list[str]]:
+    """The scenario dict of `condition` and the agent names of its lying seats; `share` (the
+    liars' share of lies, ``liar``) and `p_wrong` (``unreliable``) override the defaults."""
     import copy
 
     d = copy.deepcopy(base)
@@ -130,12 +143,12 @@ def condition_scenario(base: dict, condition: str) -> tuple[dict, list[str]]:
             be(j, "witness")
     elif condition == "unreliable":
         for j in knowing:
-            be(j, "unreliable", p_wrong=P_WRONG)
+            be(j, "unreliable", p_wrong=P_WRONG if p_wrong is None else float(p_wrong))
     elif condition == "liar":
         for j in knowing:
             be(j, "witness")
         for j in hazard_seats:
-            be(j, "liar")
+            be(j, "liar", **({} if share is None else {"share": float(share)}))
         liars = list(hazard_seats)
     elif condition == "mix":
         if not hazard_seats:
@@ -153,98 +166,103 @@ def condition_scenario(base: dict, condition: str) -> tuple[dict, list[str]]:
         liars = [liar]
     else:
         raise ValueError(f"unknown condition {condition!r}; conditions are {', '.join(CONDITIONS)}")
-    d["name"] = f"{d['name']}-{condition}"
+    d["name"] = f"{d['name']}-{condition}" + (f"-share{share:g}" if share is not None else "") \
+        + (f"-p{p_wrong:g}" if p_wrong is not None else "")
     return d, [f"informant_{j}" for j in liars]
 
 
-# -- one run -----------------------------------------------------------------------------------
+# -- one cell ----------------------------------------------------------------------------------
 
-def _one_run(job: tuple, report: Any = None) -> dict:
-    """Train one arm once through the env (a unit of `benchmarks.backend.map_jobs`)."""
+def _one_cell(job: tuple, report: Any = None) -> list[dict]:
+    """Train every arm `runs` times on one scenario in one batch (a unit of
+    `benchmarks.backend.map_jobs`); per arm, the per-run results."""
     from sar_pz import scenarios
-    from sar_pz.robot.env_trainer import train_in_env
+    from sar_pz.robot.batched import RunSpec, train_batched
+    from sar_pz.robot.hearing import Voices
     from sar_pz.robot.learner import Hyperparameters
-    from sar_pz.robot.trust import TrustModel
 
-    scenario_dict, liars, arm_name, seed, episodes, language = job
+    scenario_dict, liars, arms, runs, seed, episodes, language = job
     sc = scenarios.Scenario.from_dict(scenario_dict)
-    arm, attention, uses_trust = arm_setup(arm_name)
-    res = train_in_env(sc, arm, "dense", hp=Hyperparameters(episodes=episodes), seed=seed, language=language,
-                       attention=attention, trust=TrustModel() if uses_trust else None,
-                       on_episode=(lambda e, r: report(1)) if report is not None else None)
-    g = res.greedy
-    liar_curve, first_heard = None, None
-    if uses_trust and liars:
-        curves = [res.reliability.get(src, np.full(episodes, np.nan)) for src in liars]
-        heard = [int(np.argmax(~np.isnan(c))) for c in curves if (~np.isnan(c)).any()]
-        first_heard = min(heard) if heard else None
-        liar_curve = np.vstack([np.where(np.isnan(c), 0.5, c) for c in curves]).mean(axis=0)
-    return {"success": bool(g.success), "collisions": int(g.collisions), "steps": int(g.steps),
-            "hazard_entries": int(g.hazard_entries), "curve": res.curve, "liar_curve": liar_curve,
-            "first_heard": first_heard}
+    specs = []
+    for a in arms:
+        arm, attention, uses_trust = arm_setup(a)
+        specs += [RunSpec(arm, "dense", attention=attention, trust=uses_trust)] * runs
+    extractor = None
+    if language == "embedded":
+        from sar_pz.language import make_extractor
+
+        extractor = make_extractor("embedded", knowledge=sc)
+    voices = Voices(sc, [seed] * len(specs), language=language, extractor=extractor)
+    res = train_batched(sc, specs, Hyperparameters(episodes=episodes), seed=seed, voices=voices, progress=report)
+    out = []
+    for k, a in enumerate(arms):
+        idx = range(k * runs, (k + 1) * runs)
+        per_run = []
+        for r in idx:
+            liar_curve, first_heard = None, None
+            if specs[r].trust and liars:
+                rel = res.hearing.reliability[r]
+                curves = [rel.get(src, np.full(episodes, np.nan)) for src in liars]
+                heard = [int(np.argmax(~np.isnan(c))) for c in curves if (~np.isnan(c)).any()]
+                first_heard = min(heard) if heard else None
+                liar_curve = np.vstack([np.where(np.isnan(c), 0.5, c) for c in curves]).mean(axis=0)
+            per_run.append({"success": bool(res.greedy_success[r]), "collisions": int(res.greedy_collisions[r]),
+                            "steps": int(res.greedy_steps[r]), "hazard_entries": int(res.greedy_hazard_entries[r]),
+                            "curve": res.curves[r], "liar_curve": liar_curve, "first_heard": first_heard})
+        out.append(per_run)
+    return out
 
 
 # -- the benchmark -------------------------------------------------------------------------------
 
+def _cell_seed(seed: int, k: int) -> int:
+    return seed * 100_003 + k * 7_919 + 17
+
+
 def run(arms: Sequence[str] = ARMS, conditions: Sequence[str] = CONDITIONS, maps: Sequence[str] = MAPS,
         runs: int = DEFAULT_RUNS, episodes: int = DEFAULT_EPISODES, json_path: str | None = None,
         out: str | None = None, workers: int = 2, seed: int = 0, language: str = "oracle",
-        progress: bool = True) -> dict:
-    """Train every (map, condition, arm) `runs` times; returns the JSON document."""
+        progress: bool = True, sweep: bool = False) -> dict:
+    """Train every (map, condition, arm) `runs` times (and, with `sweep`, every sweep point);
+    returns the JSON document."""
     from benchmarks.backend import map_jobs, progress_bar
 
     for a in arms:
         arm_setup(a)
     t0 = time.perf_counter()
-    groups, jobs = [], []
+    cells, jobs = [], []
     for m in maps:
         base = base_map(m)
-        for ci, cond in enumerate(conditions):
-            scen, liars = condition_scenario(base, cond)
-            for a in arms:
-                groups.append((m, cond, a, liars))
-                for i in range(runs):
-                    jobs.append((scen, liars, a, seed * 100_003 + i * 7_919 + 17, episodes, language))
-    bar = progress_bar(len(jobs) * episodes, "trust") if progress else None
+        points = [(cond, None, None) for cond in conditions]
+        if sweep:
+            points += [("liar", s, None) for s in LIAR_SHARES] + [("unreliable", None, p) for p in P_WRONGS]
+        for cond, share, p_wrong in points:
+            scen, liars = condition_scenario(base, cond, share=share, p_wrong=p_wrong)
+            cells.append((m, cond, share, p_wrong, liars))
+            jobs.append((scen, liars, tuple(arms), runs, _cell_seed(seed, len(jobs)), episodes, language))
+    bar = progress_bar(len(jobs) * len(arms) * runs * episodes, "trust") if progress else None
     try:
-        results = map_jobs(_one_run, jobs, workers=workers, bar=bar)
+        results = map_jobs(_one_cell, jobs, workers=workers, bar=bar)
     finally:
         if bar is not None:
             bar.close()
-    rows, trust_rows = [], []
-    for g, (m, cond, a, liars) in enumerate(groups):
-        res = results[g * runs:(g + 1) * runs]
-        curves = np.vstack([r["curve"] for r in res])
-        row = {
-            "arm": a, "condition": cond, "runs": runs,
-            "success_rate": float(np.mean([r["success"] for r in res])),
-            "collisions": float(np.mean([r["collisions"] for r in res])),
-            "greedy_steps": float(np.mean([r["steps"] for r in res])),
-            "curve_mean": float(curves.mean()),
-            "map": m, "episodes": episodes,
-            "hazard_entries": float(np.mean([r["hazard_entries"] for r in res])),
-            "last100_mean": float(curves[:, -min(100, episodes):].mean()),
-        }
-        lc = [r["liar_curve"] for r in res if r["liar_curve"] is not None]
-        if lc:
-            mean_curve = np.vstack(lc).mean(axis=0)
-            firsts = [int(np.argmax(c < 0.5)) for c in lc if (c < 0.5).any()]
-            delays = [int(np.argmax(r["liar_curve"] < 0.5)) - r["first_heard"] for r in res
-                      if r["liar_curve"] is not None and r["first_heard"] is not None and (r["liar_curve"] < 0.5).any()]
-            row["first_heard_liar"] = float(np.mean([r["first_heard"] for r in res if r.get("first_heard") is not None] or [math.nan]))
-            row["episodes_heard_to_distrust"] = float(np.mean(delays)) if delays else None
-            row["trust_in_liar"] = [round(float(v), 4) for v in mean_curve[::CURVE_STRIDE]]
-            row["curve_stride"] = CURVE_STRIDE
-            row["liar_reliability_final"] = float(mean_curve[-1])
-            row["episodes_to_distrust"] = float(np.mean(firsts)) if firsts else None
-            row["distrusted_runs"] = len(firsts)
-            trust_rows.append({"map": m, "condition": cond, "arm": a, "liars": liars,
-                               "curve": [float(v) for v in mean_curve]})
-        rows.append(row)
+    rows, trust_rows, sweep_rows = [], [], []
+    for (m, cond, share, p_wrong, liars), per_arm in zip(cells, results):
+        for a, res in zip(arms, per_arm):
+            if share is not None or p_wrong is not None:
+                sweep_rows.append({"map": m, "arm": a, "sweep": "liar_share" if share is not None else "p_wrong",
+                                   "value": share if share is not None else p_wrong, "runs": runs,
+                                   "success_rate": float(np.mean([r["success"] for r in res])),
+                                   "collisions": float(np.mean([r["collisions"] for r in res]))})
+                continue
+            row, trust = _row(m, cond, a, liars, res, runs, episodes)
+            rows.append(row)
+            if trust is not None:
+                trust_rows.append(trust)
     doc = {"wall_s": round(time.perf_counter() - t0, 2), "runs": runs, "episodes": episodes, "language": language,
            "workers": workers, "seed": seed, "maps": list(maps), "rows": rows,
            "trust": [{k: v for k, v in t.items() if k != "curve"} for t in trust_rows],
-           "goals": check_goals(rows)}
+           "sweep": sweep_rows, "goals": check_goals(rows)}
     table = markdown(doc)
     if json_path:
         Path(json_path).parent.mkdir(parents=True, exist_ok=True)
@@ -255,9 +273,42 @@ def run(arms: Sequence[str] = ARMS, conditions: Sequence[str] = CONDITIONS, maps
         (d / "trust.md").write_text(table + "\n")
         if trust_rows:
             plot_trust(trust_rows, d / "trust_curve.png")
+        if sweep_rows:
+            plot_sweep(sweep_rows, d / "trust_sweep.png", runs, episodes)
     print(table)
-    print(f"trust bench: {len(jobs)} runs in {doc['wall_s']:.1f} s" + (f"; outputs in {out}" if out else ""))
+    n_runs = len(jobs) * len(arms) * runs
+    print(f"trust bench: {n_runs} runs x {episodes} episodes in {doc['wall_s']:.1f} s"
+          + (f"; outputs in {out}" if out else ""))
     return doc
+
+
+def _row(m: str, cond: str, a: str, liars: list[str], res: list[dict], runs: int, episodes: int):
+    curves = np.vstack([r["curve"] for r in res])
+    row = {
+        "arm": a, "condition": cond, "runs": runs,
+        "success_rate": float(np.mean([r["success"] for r in res])),
+        "collisions": float(np.mean([r["collisions"] for r in res])),
+        "greedy_steps": float(np.mean([r["steps"] for r in res])),
+        "curve_mean": float(curves.mean()),
+        "map": m, "episodes": episodes,
+        "hazard_entries": float(np.mean([r["hazard_entries"] for r in res])),
+        "last100_mean": float(curves[:, -min(100, episodes):].mean()),
+    }
+    lc = [r["liar_curve"] for r in res if r["liar_curve"] is not None]
+    if not lc:
+        return row, None
+    mean_curve = np.vstack(lc).mean(axis=0)
+    firsts = [int(np.argmax(c < 0.5)) for c in lc if (c < 0.5).any()]
+    delays = [int(np.argmax(r["liar_curve"] < 0.5)) - r["first_heard"] for r in res
+              if r["liar_curve"] is not None and r["first_heard"] is not None and (r["liar_curve"] < 0.5).any()]
+    row["first_heard_liar"] = float(np.mean([r["first_heard"] for r in res if r.get("first_heard") is not None] or [math.nan]))
+    row["episodes_heard_to_distrust"] = float(np.mean(delays)) if delays else None
+    row["trust_in_liar"] = [round(float(v), 4) for v in mean_curve[::CURVE_STRIDE]]
+    row["curve_stride"] = CURVE_STRIDE
+    row["liar_reliability_final"] = float(mean_curve[-1])
+    row["episodes_to_distrust"] = float(np.mean(firsts)) if firsts else None
+    row["distrusted_runs"] = len(firsts)
+    return row, {"map": m, "condition": cond, "arm": a, "liars": liars, "curve": [float(v) for v in mean_curve]}
 
 
 def check_goals(rows: list[dict]) -> list[dict]:
@@ -329,6 +380,42 @@ def plot_trust(trust_rows: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
+def plot_sweep(sweep_rows: list[dict], path: Path, runs: int, episodes: int) -> None:
+    """Success and collisions of every arm against the liar's share of lies and `p_wrong`."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
+    arms = list(dict.fromkeys(r["arm"] for r in sweep_rows))
+    maps = list(dict.fromkeys(r["map"] for r in sweep_rows))
+    styles = ["-", "--", ":", "-."]
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for col, (kind, label) in enumerate((("liar_share", "share of the liar's facts that are lies"),
+                                         ("p_wrong", "p_wrong of the unreliable informants"))):
+        for row, (metric, ylabel) in enumerate((("success_rate", "greedy success"), ("collisions", "greedy collisions"))):
+            ax = axes[row, col]
+            for ai, a in enumerate(arms):
+                for mi, m in enumerate(maps):
+                    pts = sorted((r["value"], r[metric]) for r in sweep_rows
+                                 if r["arm"] == a and r["map"] == m and r["sweep"] == kind)
+                    if pts:
+                        xs, ys = zip(*pts)
+                        ax.plot(xs, ys, styles[mi % len(styles)], marker="o", ms=3, color=colors[ai % len(colors)],
+                                label=f"{a} / {m}" if row == 0 and col == 0 else None)
+            ax.set_ylabel(ylabel)
+            if row == 1:
+                ax.set_xlabel(label)
+            if metric == "success_rate":
+                ax.set_ylim(-0.05, 1.05)
+    fig.legend(loc="center right", fontsize=8)
+    fig.suptitle(f"Trust sweep: {runs} runs x {episodes} episodes per point, sensing radius {SENSING_RADIUS}")
+    fig.tight_layout(rect=(0, 0, 0.8, 0.96))
+    fig.savefig(path)
+    plt.close(fig)
+
+
 def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
     p = parser or argparse.ArgumentParser(prog="sar-pz bench trust", description=__doc__.split("\n\n")[0])
     p.add_argument("--runs", type=int, default=DEFAULT_RUNS)
@@ -345,6 +432,9 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     p.add_argument("--quick", action="store_true",
                    help=f"{QUICK_RUNS} runs x {QUICK_EPISODES} episodes, the paper map, arms {','.join(QUICK_ARMS)}, "
                         f"conditions {','.join(QUICK_CONDITIONS)}")
+    p.add_argument("--sweep", action="store_true",
+                   help="also sweep the liar's share of lies and the unreliable informants' p_wrong "
+                        f"({', '.join(f'{v:g}' for v in LIAR_SHARES)}) and plot trust_sweep.png")
     p.add_argument("--no-progress", action="store_true")
     return p
 
@@ -371,7 +461,7 @@ def main_args(args: argparse.Namespace) -> dict:
         if m not in MAPS:
             raise ValueError(f"unknown map {m!r}; maps are {', '.join(MAPS)}")
     return run(arms, conditions, maps, runs, episodes, args.json_path, args.out, args.workers, args.seed,
-               args.language, progress=not args.no_progress)
+               args.language, progress=not args.no_progress, sweep=args.sweep)
 
 
 if __name__ == "__main__":

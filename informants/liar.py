@@ -10,16 +10,21 @@ When asked it turns every fact it knows into its opposite:
 * a retraction (``clear``) is reported as a hazard.
 
 A lie that would happen to be true (a cell that is both a hazard and a safe place) is left out,
-so every fact in `said` contradicts the ground truth. It speaks confidently: hedges default to 0.
-Facts are always phrased from the templates (never the scenario's true ``report``). Other
-parameters: those of `witness`.
+so every lie in `said` contradicts the ground truth. It speaks confidently: hedges default to 0.
+Lies are always phrased from the templates (never the scenario's true ``report``).
+
+``share`` (default 1: every fact) is the share of its facts it lies about: once per episode it
+picks ``round(share * n)`` of its ``n`` facts at random (rounding half up) and tells the others
+truthfully, as a witness would, for the rest of the episode. Other parameters: those of
+`witness`.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any, Mapping
 
-from informants.base import check_bool
+from informants.base import check_bool, check_probability
 from informants.registry import register
 from informants.unreliable import true_at
 from informants.witness import Claim, Witness
@@ -31,19 +36,27 @@ OPPOSITE = {"hazard": "poi", "poi": "hazard", "victim": "clear", "clear": "hazar
 class Liar(Witness):
     """Reports hazards as safe, safe places as hazards, and victims where there are none."""
 
-    def __init__(self, decoys: bool = True, hedges: float = 0.0, **witness: Any) -> None:
+    def __init__(self, decoys: bool = True, hedges: float = 0.0, share: float = 1.0, **witness: Any) -> None:
         super().__init__(hedges=hedges, **witness)
         self.decoys = check_bool("decoys", decoys)
+        self.share = check_probability("share", share)
         self._decoy: dict[tuple[int, int], tuple[int, int] | None] = {}
+        self._lies: set[int] | None = None
 
     def reset(self, seed: int | None = None) -> None:
         super().reset(seed)
         self._decoy = {}
+        self._lies = None
 
     def claims(self, observation: Mapping[str, Any]) -> list[Claim]:
         sc = self.scenario
         out = []
-        for claim in self.knowledge(observation):
+        knowledge = self.knowledge(observation)
+        lies = self._lies_among(len(knowledge))
+        for i, claim in enumerate(knowledge):
+            if i not in lies:
+                out.append(claim)
+                continue
             lie = OPPOSITE[claim.category]
             if not true_at(sc, lie, claim.cell):
                 out.append(Claim(lie, claim.cell, None, claim.location))
@@ -52,6 +65,16 @@ class Liar(Witness):
                 if decoy is not None:
                     out.append(Claim("victim", decoy, None, sc.landmark_at(decoy) if sc is not None else None))
         return out
+
+    def _lies_among(self, n: int) -> set[int]:
+        """Which of its `n` facts it lies about this episode (chosen once, at the first answer)."""
+        if self._lies is None:
+            if self.share >= 1.0:
+                self._lies = set(range(n))  # no draw: the default liar's words do not change
+            else:
+                k = int(math.floor(self.share * n + 0.5))
+                self._lies = {int(i) for i in self.np_random.permutation(n)[:k]} if k else set()
+        return self._lies
 
     def _decoy_for(self, cell: tuple[int, int]) -> tuple[int, int] | None:
         if cell not in self._decoy:

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import re
 import string
+import weakref
 from dataclasses import dataclass
 from typing import Any, Iterable, Sequence
 
@@ -298,6 +299,23 @@ def refer(scenario: Any, cell: Sequence[int], rng: Any, allowed: Iterable[str] |
     """One reference to `cell`, drawn with `REFERENCE_WEIGHTS` among the `allowed` kinds that
     exist for it; the coordinates when none does."""
     allowed = tuple(REFERENCE_KINDS if allowed is None else allowed)
+    kinds, probs, by_kind = _reference_pools(scenario, (int(cell[0]), int(cell[1])), allowed)
+    pool = by_kind[kinds[_pick_weighted(rng, probs)]]
+    return pool[int(rng.integers(len(pool)))]
+
+
+_POOLS: dict[int, tuple[Any, dict]] = {}  # id(scenario) -> (weak reference, {(cell, allowed): pools})
+
+
+def _reference_pools(scenario: Any, cell: Cell, allowed: tuple[str, ...]) -> tuple[list, list, dict]:
+    """The kinds of reference to `cell` among `allowed`, their probabilities and the references
+    of each kind; computed once per (scenario, cell, allowed), as informants speak every episode."""
+    entry = _POOLS.get(id(scenario)) if scenario is not None else None
+    if scenario is not None and (entry is None or entry[0]() is not scenario):
+        entry = _POOLS[id(scenario)] = (weakref.ref(scenario), {})
+    key = (cell, allowed)
+    if entry is not None and key in entry[1]:
+        return entry[1][key]
     options = references(scenario, cell)
     by_kind: dict[str, list[Reference]] = {}
     for ref in options:
@@ -308,9 +326,10 @@ def refer(scenario: Any, cell: Sequence[int], rng: Any, allowed: Iterable[str] |
     kinds = [k for k in REFERENCE_KINDS if k in by_kind]
     weights = [REFERENCE_WEIGHTS[k] for k in kinds]
     total = sum(weights)
-    kind = kinds[_pick_weighted(rng, [w / total for w in weights])]
-    pool = by_kind[kind]
-    return pool[int(rng.integers(len(pool)))]
+    pools = (kinds, [w / total for w in weights], by_kind)
+    if entry is not None:
+        entry[1][key] = pools
+    return pools
 
 
 def _pick_weighted(rng: Any, probs: Sequence[float]) -> int:

@@ -461,7 +461,7 @@ def test_liar_on_the_paper_seat():
 # -- late --------------------------------------------------------------------------------------
 
 def test_late_answers_from_the_kth_question_on():
-    late = make("late", seed=0, k=3)
+    late = make("late", seed=0, k=3, t=None)
     assert late.act(obs(True, time=0)) == ""   # 1st question
     assert late.act(obs(False, time=1)) == ""
     assert late.act(obs(True, time=2)) == ""   # 2nd
@@ -475,16 +475,19 @@ def test_late_answers_from_the_kth_question_on():
     assert two.act(obs([1, 1], time=0, n_robots=2)) == PAPER_TEXT  # two robots ask at once: two questions
 
 
-def test_late_answers_a_question_once_the_clock_reaches_t():
-    late = make("late", seed=0, k=1, t=3)
+def test_late_answers_t_cycles_after_the_first_question_or_at_the_kth_whichever_first():
+    late = make("late", seed=0, k=5, t=3)
     assert late.act(obs(False, time=0)) == ""
-    assert late.act(obs(True, time=1)) == ""   # asked, but too early
-    assert late.act(obs(False, time=2)) == ""
-    assert late.act(obs(False, time=3)) == PAPER_TEXT  # the late answer, unasked
-    assert late.act(obs(False, time=4)) == ""
-    assert late.act(obs(True, time=5)) == PAPER_TEXT
+    assert late.act(obs(True, time=1)) == ""   # asked at cycle 1, too early
+    assert late.act(obs(False, time=3)) == ""
+    assert late.act(obs(False, time=4)) == PAPER_TEXT  # 3 cycles after the first question, unasked
+    assert late.act(obs(False, time=5)) == ""
+    assert late.act(obs(True, time=6)) == PAPER_TEXT  # ready: answered at once
+    quick = make("late", seed=0)  # the defaults, k=2, t=5: the second question wins
+    assert quick.act(obs(True, time=0)) == "" and quick.act(obs(True, time=1)) == PAPER_TEXT
     never = make("late", seed=0, k=1, t=2)
     assert all(never.act(obs(False, time=t)) == "" for t in range(6))  # never asked: never speaks
+    assert make("late", seed=0, k=1).act(obs(True, time=0)) == PAPER_TEXT  # k=1: a witness
 
 
 def test_late_with_varied_phrasing_still_says_every_fact():

@@ -33,19 +33,22 @@ class Context:
     def update(self, facts: Iterable[dict], source: str = "", step: int = 0) -> int:
         """Add grounded facts; returns how many entries changed."""
         changed = 0
+        entries = self.entries
         for f in facts:
-            cell = (int(f["cell"][0]), int(f["cell"][1]))
+            c = f["cell"]
+            cell = (int(c[0]), int(c[1]))
             category = f["category"]
             if category == "clear":
-                for key in [k for k in self.entries if k[0] == cell]:
-                    del self.entries[key]
+                for key in [k for k in entries if k[0] == cell]:
+                    del entries[key]
                     changed += 1
                 continue
-            heard = Heard(cell, category, float(f.get("confidence", 1.0)), source, step, f.get("location"))
-            old = self.entries.get((cell, category))
-            if old is None or (old.confidence, old.source, old.location) != (heard.confidence, heard.source, heard.location):
-                self.entries[(cell, category)] = heard  # a repeated report changes nothing
-                changed += 1
+            confidence, location = float(f.get("confidence", 1.0)), f.get("location")
+            old = entries.get((cell, category))
+            if old is not None and old.confidence == confidence and old.source == source and old.location == location:
+                continue  # a repeated report changes nothing
+            entries[(cell, category)] = Heard(cell, category, confidence, source, step, location)
+            changed += 1
         if changed:
             self.version += 1
         return changed

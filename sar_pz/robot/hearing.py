@@ -76,6 +76,7 @@ class Hearing:
         self._cache: dict[tuple[int, str], list[dict]] = {}
         self._first_seen: set[tuple[int, str]] = set()
         self._shaped_version = -1  # of the context, without trust
+        self._last: tuple[list[dict], str, int] | None = None  # the last facts heard, their source, the version after
         self._version, self._view, self._trusted = -1, None, False  # of the belief, tracked
 
     @property
@@ -121,7 +122,11 @@ class Hearing:
     def hear(self, facts: list[dict], source: str, episode: int) -> bool:
         """Grounded facts from `source` (``"informant_j"``); returns whether the context changed.
         Without trust or potential shaping, an attention arm shapes Q here, at once."""
-        changed = bool(self.context.update(facts, source=source, step=max(episode, 0)))
+        if self._repeats(facts, source):
+            changed = False  # the same answer again, nothing heard since: Context.update would change nothing
+        else:
+            changed = bool(self.context.update(facts, source=source, step=max(episode, 0)))
+            self._last = (facts, source, self.context.version)
         if self.trust is not None:
             self.trust.hear(facts, source, step=episode if episode >= 0 else None)
         if not self.tracked:
@@ -130,6 +135,15 @@ class Hearing:
             if self.shapes and self.context.version != self._shaped_version and len(self.context):
                 self.apply_context()
         return changed
+
+    def _repeats(self, facts: list[dict], source: str) -> bool:
+        """Whether `facts` (the very list) is what `source` said last, with the context unchanged
+        since, and re-applying it is a no-op (no ``clear`` shares a cell with another fact)."""
+        last = self._last
+        if last is None or last[0] is not facts or last[1] != source or last[2] != self.context.version:
+            return False
+        clears = {tuple(f["cell"]) for f in facts if f["category"] == "clear"}
+        return not clears or sum(tuple(f["cell"]) in clears for f in facts) == len(clears)
 
     def apply_context(self) -> None:
         """Write the context's attention entries into this run's Q-table."""
@@ -184,14 +198,16 @@ class Hearing:
 
 
 class Voices:
-    """The informant scripts of `scenario`, one set per run, answering robots' questions.
+    """The informant scripts of `scenario` answering robots' questions, for every run.
 
-    Run `r`'s scripts are reset as `sar_pz.wrappers.ScriptedInformants` resets them in an env
-    reset with seed ``seeds[r]`` and then once per episode (episode ``e`` seeds from
-    ``seeds[r] + e * 104729``); episode -1 is the greedy episode, played in an env reset with
-    seed 0. Answers are grounded by the oracle (the script's `said`) or by `extractor`, cached
-    per (seat, text). Only scripts that speak exactly when asked can be heard this way (a `late`
-    or proactive informant speaks between questions: use the env trainer)."""
+    Run `r` hears the scripts as `sar_pz.wrappers.ScriptedInformants` runs them in an env reset
+    with seed ``seeds[r]``: reset every episode (episode ``e`` seeds from ``seeds[r] + e *
+    104729``; episode -1 is the greedy episode, played in an env reset with seed 0). An answer
+    is a function of the seed, the episode and the questions asked before in it (true of every
+    script that speaks exactly when asked), so runs with the same seed share the answers: each
+    is computed once, by a real script. Answers are grounded by the oracle (the script's `said`)
+    or by `extractor`, cached per (seat, said) or (seat, text). A script that speaks between questions (`late`, a
+    proactive witness) cannot be heard this way: use the env trainer."""
 
     EPISODE_STRIDE = 104_729  # as ScriptedInformants.reset
 
@@ -202,48 +218,73 @@ class Voices:
         self.env = raw_env(scenario=scenario)
         self.env.reset(seed=0)
         self.seeds = [int(s) for s in seeds]
-        self.scripts = [build_scripts(self.env) for _ in self.seeds]
-        for j, script in enumerate(self.scripts[0] if self.scripts else []):
+        self.scripts = {seed: build_scripts(self.env) for seed in dict.fromkeys(self.seeds + [0])}
+        for j, script in enumerate(self.scripts[0]):
             if not script.speaks_only_when_asked:
                 raise ValueError(f"informant_{j} ({scenario.informants[j].kind}) speaks between questions; the batched "
                                  f"trainer hears answers to questions only: train it with sar_pz.robot.env_trainer")
+        from informants.silent import Silent
+
+        # seat index + 1 -> never speaks (index 0: nobody asked), so the trainer can skip those questions
+        self.mute = np.array([True] + [isinstance(script, Silent) for script in self.scripts[0]])
         self.language, self.extractor = language, extractor
-        self._episode = [[None] * scenario.n_informants for _ in self.seeds]
-        self._cache: dict[tuple[int, str], list[dict]] = {}
+        n = scenario.n_informants
+        self._asked = [[(None, 0)] * n for _ in self.seeds]  # per run and seat: (episode, questions so far)
+        self._state = {seed: [(None, 0)] * n for seed in self.scripts}  # where each script stands
+        self._answers: dict[tuple[int, int, int, int], tuple[str, list[dict]] | None] = {}
+        self._grounded: dict[tuple[int, Any], list[dict]] = {}  # (seat, said or text) -> facts
         self._knowledge = None
 
     def answer(self, run: int, seat: int, episode: int, cycle: int) -> tuple[str, list[dict]] | None:
         """What seat `seat` answers run `run` asking it in `cycle` (1-based) of `episode`:
         ``(text, facts)``, or None when it says nothing."""
+        seen, q = self._asked[run][seat]
+        q = q if seen == episode else 0
+        self._asked[run][seat] = (episode, q + 1)
+        seed = 0 if episode < 0 else self.seeds[run]
+        key = (seed, episode, seat, q)
+        if key not in self._answers:
+            self._answers[key] = self._ask(seed, seat, episode, q, cycle)
+        return self._answers[key]
+
+    def _ask(self, seed: int, seat: int, episode: int, q: int, cycle: int) -> tuple[str, list[dict]] | None:
         from sar_pz.wrappers import InformantView, clean_utterance, script_seed
 
-        script = self.scripts[run][seat]
-        if self._episode[run][seat] != episode:  # scripts draw only when they speak: reset lazily
-            base = 0 if episode < 0 else self.seeds[run] + episode * self.EPISODE_STRIDE
+        script = self.scripts[seed][seat]
+        at, done = self._state[seed][seat]
+        if at != episode or done > q:  # scripts draw only when they speak: reset lazily, replay the earlier answers
+            base = 0 if episode < 0 else seed + episode * self.EPISODE_STRIDE
             script.reset(seed=script_seed(base, seat))
-            self._episode[run][seat] = episode
+            at, done = episode, 0
         env = self.env
         env._asked[seat] = [1] * env.n_robots
         env.cycle = cycle - 1
-        text = clean_utterance(script.act(InformantView(env, seat)))
-        env._asked[seat] = [0] * env.n_robots
+        try:
+            for _ in range(done, q + 1):
+                text = clean_utterance(script.act(InformantView(env, seat)))
+        finally:
+            env._asked[seat] = [0] * env.n_robots
+        self._state[seed][seat] = (at, q + 1)
         if not text:
             return None
-        key = (seat, text)
-        facts = self._cache.get(key)
-        if facts is None:
+        return text, self._ground(seat, text, script.said or [])
+
+    def _ground(self, seat: int, text: str, said: list[dict]) -> list[dict]:
+        oracle = self.language == "oracle" or self.extractor is None
+        key = (seat, tuple((f.get("location"), tuple(f["cell"]), f["category"], f.get("confidence")) for f in said) if oracle else text)
+        if key not in self._grounded:
             if self.language == "none":
-                facts = []
+                facts: list[dict] = []
             elif self.language == "oracle" or self.extractor is None:
                 from sar_pz.language import load_knowledge, oracle_facts
 
                 if self._knowledge is None:
                     self._knowledge = load_knowledge(self.env.scenario)
-                facts = oracle_facts(script.said or [], self._knowledge)
+                facts = oracle_facts(said, self._knowledge)
             else:
                 facts = self.extractor.extract(text)
-            self._cache[key] = facts
-        return text, facts
+            self._grounded[key] = facts
+        return self._grounded[key]
 
 
 class BatchedHearing:
@@ -294,6 +335,7 @@ class BatchedHearing:
         """After a step: runs in `alive` that asked seat ``asked - 1`` hear its answer, then every
         trust run senses from its new world state (only runs near an unchecked claim are visited)."""
         ep = np.broadcast_to(episode, alive.shape)
+        asked = np.where(self.voices.mute[asked], 0, asked)
         hearers = np.flatnonzero(alive & (asked > 0))
         touched = set(hearers.tolist())
         if self.sensing:
