@@ -2,8 +2,8 @@
 
 Every cycle the map is drawn, the person types a line for the seat (an empty line is silence,
 ``quit`` or end of input ends the session), the robot hears it in its next observation, the
-extractor grounds it, the attention space reshapes the robot's Q-table, and the robot acts
-greedily. Standard input that is not a terminal is read the same way, so a session can be
+extractor grounds it, the attention space reshapes the robot's Q-table (one
+`sar_pz.robot.hearing.Hearing`, as in training), and the robot acts greedily. Standard input that is not a terminal is read the same way, so a session can be
 scripted (``printf 'fire at the bank\\n\\n' | sar-pz play``).
 
 The robot is loaded from ``--checkpoint`` or, without one, trained on the spot (HRL with
@@ -24,8 +24,8 @@ import numpy as np
 
 from sar_pz import sar_v0, scenarios
 from sar_pz.robot.attention import AttentionSpace
-from sar_pz.robot.context import Context
-from sar_pz.world import ACTIONS, World
+from sar_pz.robot.hearing import Hearing
+from sar_pz.world import ACTIONS
 
 
 @dataclass
@@ -88,9 +88,10 @@ def play(scenario: scenarios.ScenarioLike = "paper", seat: int | None = None, ch
 
         say(f"loading the {language} extractor ...")
         extractor = make_extractor(language, knowledge=sc)
-    world = World(sc, reward)
-    attention = AttentionSpace.preset("paper", held="any")  # adapt at once, whatever it holds
-    context = Context()
+    # What the robot does when it hears (sar_pz.robot.hearing): ground, remember, shape its Q-table
+    # at once (the paper's attention, adapted to whatever it holds), whatever arm it is.
+    hearing = Hearing(learner, AttentionSpace.preset("paper", held="any"), shapes=True,
+                      ground=lambda _speaker, text: extractor.extract(text))
     report = PlayReport()
     agent_name = f"informant_{seat}"
 
@@ -118,21 +119,21 @@ def play(scenario: scenarios.ScenarioLike = "paper", seat: int | None = None, ch
         report.route.append((int(obs["position"][0]), int(obs["position"][1])))
         if obs["utterance"]:
             speaker = int(obs["speaker"]) - 1
-            facts = extractor.extract(obs["utterance"])
+            version = hearing.context.version
+            facts = hearing.hear_utterance(speaker + 1, obs["utterance"], 0)
             if speaker == seat:
                 report.facts.append(facts)
                 say("robot grounded: " + (", ".join(f"{f['category']} at {f.get('location') or tuple(f['cell'])}"
                                                    for f in facts) or "nothing"))
             env.unwrapped.record_facts(speaker, facts)
-            if context.update(facts, source=f"informant_{speaker}"):
-                attention.apply(learner.q, attention.entries(world, context))
-                if speaker == seat:  # re-plan: learn again in simulation with what the person said
-                    t0 = time.perf_counter()
-                    told = [{"cell": list(h.cell), "category": h.category, "confidence": h.confidence}
-                            for h in context.entries.values() if h.source == agent_name]
-                    learner, reward = robot_for(sc, seat, None, episodes, seat_facts=told)
-                    attention.apply(learner.q, attention.entries(world, context))
-                    say(f"robot re-planned with what you said ({time.perf_counter() - t0:.1f} s)")
+            if hearing.context.version != version and speaker == seat:
+                # re-plan: learn again in simulation with what the person said
+                t0 = time.perf_counter()
+                told = [{"cell": list(h.cell), "category": h.category, "confidence": h.confidence}
+                        for h in hearing.context.entries.values() if h.source == agent_name]
+                learner, reward = robot_for(sc, seat, None, episodes, seat_facts=told)
+                hearing.use(learner)
+                say(f"robot re-planned with what you said ({time.perf_counter() - t0:.1f} s)")
         if terminated or truncated or report.quit:
             if terminated:
                 report.success = bool(obs["victims_saved"].all())

@@ -117,46 +117,51 @@ def test_render_test(name, kind, capsys):
     assert "cycle" in capsys.readouterr().out
 
 
-SAFE_SPACE_SEED = 13  # a Discrete(14) seeded with it first draws remove, remove, use, use
+def can_end_within(sc: Scenario, cycles: int) -> bool:
+    """Whether some robot's episode can end within `cycles` cycles, whatever the actions: a
+    search over the world's own transition from every start (a ditch entered, or all saved)."""
+    from sar_pz.world import N_ACTIONS, World, episode_end, transition
+
+    w = World(sc)
+    frontier = {(s, 0) for s in w.start_states()}
+    for cycle in range(1, cycles + 1):
+        reached = set()
+        for s, saved in frontier:
+            for a in range(N_ACTIONS):
+                s2, ev, _, saved2, *_ = transition(w.lists, s, a, saved)
+                if episode_end(w.lists, ev, saved2, cycle)[0]:
+                    return True
+                reached.add((s2, saved2))
+        frontier = reached
+    return False
 
 
-@pytest.fixture()
-def deterministic_spaces(monkeypatch):
-    """Seed every space that PettingZoo's max_cycles_test samples without a seed.
-
-    That test samples actions unseeded and expects (nearly) every agent to survive its 4 cycles;
-    here a robot that walks into a ditch ends its episode, and when the last robot is gone the
-    informants' too (documented), which would make the test's agent counts random. With a fixed
-    seed the robots take 4 harmless (wrong) actions, on every map."""
-    import gymnasium.spaces.space as space_module
-
-    real = space_module.seeding
-    monkeypatch.setattr(space_module, "seeding", types.SimpleNamespace(
-        np_random=lambda seed=None: real.np_random(SAFE_SPACE_SEED if seed is None else seed)))
-    probe = spaces.Discrete(14)
-    drawn = [int(probe.sample()) for _ in range(4)]
-    assert all(a >= 4 for a in drawn), drawn  # no move: nobody can fall into a ditch or finish
+# PettingZoo's max_cycles_test steps max_cycles=4 cycles of unseeded random actions and expects the
+# episode to last all 4 (and most agents to act in each). In this env a robot that enters a ditch
+# ends its episode, and when no robot is left every agent's episode ends (informants have nobody
+# to talk to), so the test can only pass on every run on maps where no robot can die (or finish)
+# within 4 cycles. The paper map is not one: its start (4, 1) is beside the ditch (5, 1), and a
+# random first move goes down with probability 1/14 per cycle.
+SAFE_FOR_MAX_CYCLES = [generate(rows, cols, seed=seed, **extra) for rows, cols, seed, extra in (
+    (10, 10, 4, {}), (14, 14, 11, {}), (16, 16, 3, {}), (9, 13, 7, dict(ditch_density=0.0)),
+    (24, 24, 4, dict(n_robots=2, n_victims=3, ditch_density=0.0)), (32, 32, 5, dict(n_informants=6, ditch_density=0.0)))]
 
 
-@pytest.mark.usefixtures("deterministic_spaces")
-def test_max_cycles_test_module():
-    """The module itself: sar_v0.env / sar_v0.parallel_env on the paper world."""
-    max_cycles_test(sar_v0)
+def test_max_cycles_test_cannot_pass_on_every_run_on_the_paper_map():
+    assert can_end_within(load("paper"), 4)
+    env = sar_v0.parallel_env(max_cycles=4)
+    env.reset(seed=0)
+    actions = {a: (1 if a == "robot_0" else "") for a in env.agents}  # down, into the ditch at (5, 1)
+    _, _, terminations, truncations, _ = env.step(actions)
+    assert terminations == dict.fromkeys(env.possible_agents, True) and not any(truncations.values())
+    assert not env.agents  # everyone's episode is over after 1 cycle, not max_cycles = 4
 
 
-@pytest.mark.usefixtures("deterministic_spaces")
 @pytest.mark.parametrize("kind", KINDS)
-@pytest.mark.parametrize("name", SCENARIO_NAMES)
-def test_max_cycles_test_namespace(name, kind):
-    aec, par = factories(name, kind)
-    max_cycles_test(types.SimpleNamespace(env=aec, parallel_env=par))
-
-
-@pytest.mark.parametrize("kind", KINDS)
-@pytest.mark.parametrize("size", [(9, 13), (24, 24)])
-def test_max_cycles_test_random_actions_without_ditches(size, kind):
-    """Unseeded random actions, on ditch-free maps where nobody can die or finish in 4 cycles."""
-    sc = generate(*size, seed=7, ditch_density=0.0)
+@pytest.mark.parametrize("sc", SAFE_FOR_MAX_CYCLES, ids=lambda sc: sc.name)
+def test_max_cycles_test_on_maps_where_no_robot_can_die_in_4_cycles(sc, kind):
+    """PettingZoo's own test, unseeded random actions, repeated: on these maps it passes every time."""
+    assert not can_end_within(sc, 4)
     aec, par = KINDS[kind]
     for _ in range(3):
         max_cycles_test(types.SimpleNamespace(env=functools.partial(aec, scenario=sc),

@@ -458,6 +458,27 @@ def test_liar_on_the_paper_seat():
     assert not [f for f in no_decoy.said if f["category"] == "victim"]
 
 
+@pytest.mark.parametrize("share, lies", [(0.0, 0), (0.25, 2), (0.5, 5), (0.75, 7), (1.0, 9)])
+def test_liar_lies_about_its_share_of_facts_and_keeps_its_story(share, lies):
+    truth = {(tuple(k.cell), k.category) for k in PAPER.informants[2].knows}
+    liar = make("liar", seed=3, share=share)
+    liar.act(obs(True))
+    told = {key(f) for f in liar.said}
+    kept = [k for k in truth if k in told]
+    assert len(truth) - len(kept) == lies  # the others are told truthfully
+    wrong = [f for f in liar.said if key(f) not in truth]
+    assert all(contradicts(PAPER, f) for f in wrong)
+    liar.act(obs(True))
+    assert {key(f) for f in liar.said} == told  # the same story all episode
+    if share == 0.0:
+        assert liar.act(obs(True)) == PAPER_TEXT  # a liar with nothing to lie about is a witness
+
+
+def test_liar_share_is_validated():
+    with pytest.raises(ValueError, match="share"):
+        informants.create("liar", share=1.5)
+
+
 # -- late --------------------------------------------------------------------------------------
 
 def test_late_answers_from_the_kth_question_on():

@@ -192,12 +192,70 @@ def test_a_wrong_fact_cannot_mislead_potential_shaping():
     assert trust.greedy.success and trust.trust.reliability("informant_0") < 0.5
 
 
-def test_batched_trainer_refuses_trust_attention():
+TRUST_CASES = [  # (map, condition, arm, attention, trust)
+    ("paper", "liar", "hrl-att", AttentionSpace(use_reliability=True), True),
+    ("paper", "unreliable", "hrl-att", AttentionSpace(mode="potential"), False),
+    ("paper", "mix", "flat-att", AttentionSpace(use_reliability=True), True),
+    ("generated", "mix", "hrl-att", AttentionSpace(use_reliability=True), True),
+    ("generated", "unreliable", "hrl-att", AttentionSpace(), False),
+    ("generated", "liar", "hrl-att", AttentionSpace(mode="potential", use_reliability=True), True),
+]
+
+
+@pytest.mark.parametrize("map_name, condition, arm, attention, trust", TRUST_CASES)
+def test_batched_trainer_with_trust_agrees_with_the_env_trainer(map_name, condition, arm, attention, trust):
+    """Same seed: same curves, Q-tables, greedy episodes and trust values, through the env (its
+    informants speaking, sensing from its observations) and through the batched trainer."""
+    from benchmarks.trust import base_map, condition_scenario
     from sar_pz.robot.batched import RunSpec, train_batched
 
-    with pytest.raises(ValueError, match="env trainer"):
-        train_batched(scenarios.load("paper"), [RunSpec("hrl-att", "dense")], hp=Hyperparameters(episodes=2),
-                      attention=AttentionSpace(mode="potential"))
+    sc = scenarios.Scenario.from_dict(condition_scenario(base_map(map_name), condition)[0])
+    hp = Hyperparameters(episodes=150)
+    env = train_in_env(sc, arm, "dense", hp=hp, seed=4, language="oracle", attention=attention, trust=trust)
+    batch = train_batched(sc, [RunSpec(arm, "dense", attention=attention, trust=trust)], hp=hp, seed=4, voices=True)
+    np.testing.assert_array_equal(env.curve, batch.curves[0])
+    np.testing.assert_array_equal(env.learner.q, batch.learner.q)
+    g = env.greedy
+    assert (g.steps, g.collisions, g.success, g.hazard_entries) == (
+        batch.greedy_steps[0], batch.greedy_collisions[0], batch.greedy_success[0], batch.greedy_hazard_entries[0])
+    hearing = batch.hearing.hearings[0]
+    assert hearing.context.entries == env.context.entries
+    if trust:
+        assert hearing.trust.summary() == env.trust.summary() and hearing.trust.view() == env.trust.view()
+        rel = batch.hearing.reliability[0]
+        assert rel.keys() == env.reliability.keys()
+        for src in rel:
+            np.testing.assert_array_equal(rel[src], env.reliability[src])
+
+
+def test_runs_of_a_batch_hear_their_own_scripts_and_trust_on_their_own():
+    from benchmarks.trust import base_map, condition_scenario
+    from sar_pz.robot.batched import RunSpec, train_batched
+
+    sc = scenarios.Scenario.from_dict(condition_scenario(base_map("paper"), "unreliable")[0])
+    specs = [RunSpec("hrl-att", "dense", attention=AttentionSpace(use_reliability=True), trust=True)] * 3
+    res = train_batched(sc, specs, hp=Hyperparameters(episodes=80), seed=2, voices=True)
+    trusts = [h.trust for h in res.hearing.hearings]
+    assert len({id(t) for t in trusts}) == 3
+    assert len({tuple(t.summary()["informant_2"].values()) for t in trusts}) > 1  # different draws, own evidence
+
+
+def test_fixed_facts_cannot_be_heard_with_trust():
+    from sar_pz.robot.batched import RunSpec, train_batched
+
+    with pytest.raises(ValueError, match="fixed facts"):
+        train_batched(scenarios.load("paper"), [RunSpec("hrl-att", "dense", trust=True)], hp=Hyperparameters(episodes=2),
+                      facts=[[], [], []])
+
+
+def test_the_batched_trainer_refuses_informants_that_speak_between_questions():
+    from sar_pz.robot.batched import RunSpec, train_batched
+
+    d = scenarios.load("paper").to_dict()
+    d["informants"][2]["kind"] = "late"
+    with pytest.raises(ValueError, match="env_trainer"):
+        train_batched(scenarios.Scenario.from_dict(d), [RunSpec("hrl-att", "dense")], hp=Hyperparameters(episodes=2),
+                      voices=True)
 
 
 # -- the trust bench -----------------------------------------------------------------------------
@@ -215,12 +273,25 @@ def test_liar_trust_collapses_in_the_mix_condition():
 
 
 def test_trust_bench_rows(tmp_path):
-    from benchmarks.trust import run
+    from benchmarks.trust import LIAR_SHARES, P_WRONGS, run
 
-    doc = run(arms=["hrl-att-trust"], conditions=["none", "liar"], maps=["paper"], runs=1, episodes=40,
-              workers=1, progress=False, out=str(tmp_path), json_path=str(tmp_path / "t.json"))
+    doc = run(arms=["hrl-att", "hrl-att-trust"], conditions=["none", "liar"], maps=["paper"], runs=2, episodes=40,
+              workers=1, progress=False, out=str(tmp_path), json_path=str(tmp_path / "t.json"), sweep=True)
     need = {"arm", "condition", "runs", "success_rate", "collisions", "greedy_steps", "curve_mean"}
-    assert len(doc["rows"]) == 2 and all(need <= set(r) for r in doc["rows"])
+    assert len(doc["rows"]) == 4 and all(need <= set(r) for r in doc["rows"])
     assert (tmp_path / "trust.md").exists() and (tmp_path / "t.json").exists()
-    liar = next(r for r in doc["rows"] if r["condition"] == "liar")
+    assert (tmp_path / "trust_curve.png").exists() and (tmp_path / "trust_sweep.png").exists()
+    liar = next(r for r in doc["rows"] if r["condition"] == "liar" and r["arm"] == "hrl-att-trust")
     assert "trust_in_liar" in liar and "episodes_to_distrust" in liar
+    points = {(r["arm"], r["sweep"], r["value"]) for r in doc["sweep"]}
+    assert points == {(a, k, v) for a in ("hrl-att", "hrl-att-trust")
+                      for k, vs in (("liar_share", LIAR_SHARES), ("p_wrong", P_WRONGS)) for v in vs}
+
+
+def test_sweep_conditions_set_the_share_and_p_wrong():
+    from benchmarks.trust import base_map, condition_scenario
+
+    d, liars = condition_scenario(base_map("paper"), "liar", share=0.25)
+    assert liars == ["informant_2"] and d["informants"][2]["params"] == {"share": 0.25}
+    d, _ = condition_scenario(base_map("generated"), "unreliable", p_wrong=0.75)
+    assert {s["params"]["p_wrong"] for s in d["informants"] if s["kind"] == "unreliable"} == {0.75}

@@ -54,7 +54,8 @@ class Hearing:
 
     def __init__(self, learner: Any, attention: AttentionSpace | None = None, trust: TrustModel | bool | None = None,
                  run: int = 0, copy: int = 0, reshape_delta: float = 0.05,
-                 ground: Callable[[int, str], list[dict]] | None = None, phi: np.ndarray | None = None) -> None:
+                 ground: Callable[[int, str], list[dict]] | None = None, phi: np.ndarray | None = None,
+                 shapes: bool | None = None) -> None:
         self.learner, self.world, self.run, self.copy = learner, learner.world, run, copy
         self.attention = attention or AttentionSpace.preset("paper")
         self.trust = TrustModel() if trust is True else (trust or None)
@@ -62,7 +63,7 @@ class Hearing:
         self.ground = ground
         self.context = Context()
         self.log: list[HeardUtterance] = []
-        self.shapes = bool(learner.att[run])
+        self.shapes = bool(learner.att[run]) if shapes is None else bool(shapes)  # default: the arm's attention
         self.potential = self.attention.mode == "potential"
         self.tracked = self.trust is not None or self.potential  # re-shape as the belief changes
         self.phi = None
@@ -78,6 +79,19 @@ class Hearing:
         self._shaped_version = -1  # of the context, without trust
         self._last: tuple[list[dict], str, int] | None = None  # the last facts heard, their source, the version after
         self._version, self._view, self._trusted = -1, None, False  # of the belief, tracked
+
+    def use(self, learner: Any) -> None:
+        """Hand the hearing to a new one-run learner (a re-planned robot) and shape it at once
+        from what has been heard."""
+        self.learner, self.world, self.run = learner, learner.world, 0
+        self._runs = np.ones(1, bool)
+        if self.shaper is not None:
+            self.shaper = Shaper(self.attention, self.world, 0, lift=self._lift)
+        self._version, self._view, self._shaped_version = -1, None, -1
+        if self.tracked:
+            self.settle()
+        elif self.shapes and len(self.context):
+            self.apply_context()
 
     @property
     def belief(self) -> Any:
