@@ -215,8 +215,12 @@ def _one_cell(job: tuple, report: Any = None) -> list[dict]:
 
 # -- the benchmark -------------------------------------------------------------------------------
 
-def _cell_seed(seed: int, k: int) -> int:
-    return seed * 100_003 + k * 7_919 + 17
+def _cell_seed(seed: int, name: str) -> int:
+    """A cell's seed: from `seed` and the cell's scenario name, so it does not depend on which
+    other cells run (a sweep, fewer conditions)."""
+    import zlib
+
+    return seed * 100_003 + zlib.crc32(name.encode()) % 1_000_003 + 17
 
 
 def run(arms: Sequence[str] = ARMS, conditions: Sequence[str] = CONDITIONS, maps: Sequence[str] = MAPS,
@@ -239,7 +243,7 @@ def run(arms: Sequence[str] = ARMS, conditions: Sequence[str] = CONDITIONS, maps
         for cond, share, p_wrong in points:
             scen, liars = condition_scenario(base, cond, share=share, p_wrong=p_wrong)
             cells.append((m, cond, share, p_wrong, liars))
-            jobs.append((scen, liars, tuple(arms), runs, _cell_seed(seed, len(jobs)), episodes, language))
+            jobs.append((scen, liars, tuple(arms), runs, _cell_seed(seed, scen["name"]), episodes, language))
     bar = progress_bar(len(jobs) * len(arms) * runs * episodes, "trust") if progress else None
     try:
         results = map_jobs(_one_cell, jobs, workers=workers, bar=bar)

@@ -6,8 +6,8 @@
 >>> w = informants.create("witness", verbatim=False, proactive_radius=2)
 
 Built-in kinds, one module each: `witness` (truthful), `unreliable` (wrong with probability
-``p_wrong``), `liar` (systematically misleading), `late` (answers after ``k`` questions or from
-cycle ``t``), `silent`, `replay` (a transcript file), `human` (a callback or standard input) and
+``p_wrong``), `liar` (systematically misleading), `late` (answers after ``k`` questions or ``t``
+cycles after the first, whichever comes first), `silent`, `replay` (a transcript file), `human` (a callback or standard input) and
 `llm` (an Ollama model). Shared wording lives in `informants.phrasing`.
 
 Write your own by subclassing `Informant` and decorating it with ``@informants.register("name")``,

@@ -29,6 +29,14 @@ Informant spaces
 Infos
     Robots: ``event`` (move, collect, wrong, ditch, save), ``collisions`` and ``hazard_entries``
     (episode totals), ``action_mask``. Informants: ``{}``.
+
+PettingZoo's ``max_cycles_test``
+    It plays ``max_cycles=4`` cycles of unseeded random actions and expects the episode to last
+    all 4. Here a robot entering a ditch ends its episode and, once no robot is left, everyone's
+    (informants have nobody to talk to), so the test passes on every run only on maps where no
+    robot can die or finish within 4 cycles. The paper map is not one: its start (4, 1) is beside
+    the ditch (5, 1): 23 of 60 unseeded runs failed there when measured. The suite runs it on
+    maps where no robot can die in 4 cycles (`tests/test_env_api.py`).
 """
 
 from __future__ import annotations

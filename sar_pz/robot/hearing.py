@@ -336,7 +336,8 @@ class BatchedHearing:
     def start(self, runs: np.ndarray, episode: np.ndarray, states: np.ndarray, new_episode: bool = True) -> None:
         """Episodes begin for the runs in `runs` (bool), at world states `states` (the greedy
         episode: ``new_episode=False``, the trust clock stays)."""
-        for r in np.flatnonzero(runs):
+        # Only trust runs, and runs greedy since they heard, can change here (see Hearing.start_episode).
+        for r in np.flatnonzero(runs & (self.has_trust | self.greedy)):
             h = self.hearings[r]
             if new_episode:
                 h.start_episode(int(episode[r]))

@@ -181,13 +181,20 @@ class TrustModel:
         """The trusted map: cell -> (category, weight, source), contradictions resolved; cells
         whose winning claim is a ``clear`` (or with no claim of weight > 0) are absent."""
         best: dict[tuple[int, int], tuple[tuple, Report, float]] = {}
+        checked, now, decay = self.checked, self.now, self.decay
+        reliable = {s: r for s in self.counts if (r := self.reliability(s)) >= self.min_reliability}
         for rep in list(self.known.values()) + list(self.reports.values()):
-            w = self.weight(rep)
+            ok = checked.get((rep.source, rep.cell, rep.category))
+            if ok is None:  # the weight (see `weight`), inlined: this runs on every change of belief
+                if rep.source not in reliable or (self.expiry is not None and now - rep.step > self.expiry):
+                    continue
+                w = reliable[rep.source] * rep.confidence
+            else:
+                w = 1.0 if ok else 0.0
             if w <= 0:
                 continue
             # Sensed (verified) claims outrank any hearsay; then reliability x recency.
-            verified = self.checked.get((rep.source, rep.cell, rep.category)) is True
-            score = (verified, w * self.decay ** max(0, self.now - rep.step), rep.step, -rep.order)
+            score = (ok is True, w * decay ** max(0, now - rep.step), rep.step, -rep.order)
             cur = best.get(rep.cell)
             if cur is None or score > cur[0]:
                 best[rep.cell] = (score, rep, w)
