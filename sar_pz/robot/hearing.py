@@ -341,7 +341,7 @@ class BatchedHearing:
             h = self.hearings[r]
             if new_episode:
                 h.start_episode(int(episode[r]))
-            if self.sensing and h.trust is not None:
+            if self.sensing and h.trust is not None and self._near_pending(r, int(states[r])):
                 self._sense(r, int(states[r]))
             self.greedy[r] = h.settle()
 
@@ -386,6 +386,11 @@ class BatchedHearing:
         return r + (gamma * np.where(terminated, 0.0, self.phi[rows, x2]) - self.phi[rows, x])
 
     # -- sensing ------------------------------------------------------------------------------------
+    def _near_pending(self, r: int, state: int) -> bool:
+        """Whether run `r` senses, from `state`, a cell with an unchecked claim (else sensing
+        changes nothing)."""
+        return bool(self._pending[r, self._near[(state % self.n_states) // self._n_held]].any())
+
     def _sense(self, r: int, state: int) -> None:
         h = self.hearings[r]
         cell = (state % self.n_states) // self._n_held

@@ -81,7 +81,8 @@ class Report:
 
 class TrustModel:
     """Beta reliability per source, claims verified by sensing, and the trusted view (see the
-    module docstring). `version` grows with every change that can alter the view."""
+    module docstring). `version` grows with every change that can alter the view (a claim told
+    again, only more recently, changes it only where claims compete or expire)."""
 
     def __init__(self, prior: tuple[float, float] = (1.0, 1.0), decay: float = 0.9, min_reliability: float = 0.5,
                  expiry: int | None = None) -> None:
@@ -100,6 +101,7 @@ class TrustModel:
         self.now = 0
         self.version = 0
         self._order: dict[str, int] = {}
+        self._sources_at: dict[tuple[int, int], set[str]] = {}  # cell -> the sources with a claim there
 
     # -- evidence ---------------------------------------------------------------------------
     def hear(self, facts: Iterable[dict], source: str, step: int | None = None) -> int:
@@ -118,10 +120,20 @@ class TrustModel:
             rep = Report(source, cell, category, float(f.get("confidence", 1.0)), step, self._order[source])
             old = self.reports.get((source, cell))
             if old != rep:
-                changed += old is None or (old.category, old.confidence) != (rep.category, rep.confidence)
+                new_claim = old is None or (old.category, old.confidence) != (rep.category, rep.confidence)
+                changed += new_claim
                 self.reports[(source, cell)] = rep
-                self.version += 1
+                self._sources_at.setdefault(cell, set()).add(source)
+                # A claim told again (only its step newer) can alter the view only through recency:
+                # on a cell where claims compete, or when claims expire.
+                if new_claim or self.expiry is not None or self._competing(cell, rep):
+                    self.version += 1
         return changed
+
+    def _competing(self, cell: tuple[int, int], rep: Report) -> bool:
+        known = self.known.get(cell)
+        return len(self._sources_at[cell]) > 1 or (known is not None and (known.source, known.category)
+                                                    != (rep.source, rep.category))
 
     def observe(self, sensed: np.ndarray, step: int | None = None) -> int:
         """Check the claims on the cells sensed in `sensed` (a ``(rows, cols)`` grid of
