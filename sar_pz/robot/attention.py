@@ -22,6 +22,7 @@ change which policy is optimal: a wrong fact can only slow learning down, not mi
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 from typing import Any, Iterable
 
@@ -68,42 +69,48 @@ class AttentionSpace:
     def entries(self, world: World, context: Context | Iterable[dict]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The shaping as arrays (learner state, action, value); learner states are
         ``saved_mask * world.n_states + world state``."""
-        facts = _facts(context)
-        sc = world.scenario
-        ditches = sc.ditches
-        K = world.n_held - 1
-        helds = [K] if self.held == "all" else list(range(world.n_held))
-        masks = range(1 << world.n_victims)
-        victims = {tuple(v): i for i, v in enumerate(sc.victims)}
         out: dict[tuple[int, int], float] = {}
-        for cell, category, confidence, trust in facts:
-            if confidence < self.min_confidence:
-                continue
-            weight = confidence if self.use_confidence else 1.0
-            if self.use_reliability:
-                weight *= trust
-            if category == "victim" and self.victim_is_poi:
-                category_moves = "poi"
-            else:
-                category_moves = category
-            if category_moves in ("hazard", "poi"):
-                value = (self.hazard_move if category_moves == "hazard" else self.poi_move) * weight
-                r, c = cell
-                for a, (dr, dc) in enumerate(MOVE_DELTAS):
-                    nr, nc = r - dr, c - dc  # the neighbour from which action `a` enters `cell`
-                    if 0 <= nr < world.rows and 0 <= nc < world.cols and (nr, nc) not in ditches:
-                        for k in helds:
-                            for m in masks:
-                                out[(m * world.n_states + world.encode(nr, nc, k), a)] = value
-            if category == "victim" and cell in victims:
-                bit = 1 << victims[cell]
-                for m in masks:  # a save is only right with every type held
-                    if not m & bit:
-                        out[(m * world.n_states + world.encode(*cell, K), SAVE)] = self.victim_save * weight
+        cache = _ENTRIES.setdefault(world, {})  # the entries of one fact, computed once per world
+        for fact in _facts(context):
+            part = cache.get((self, fact))
+            if part is None:
+                part = cache[(self, fact)] = self._fact_entries(world, *fact)
+            out.update(part)  # a later fact overrides an earlier one, entry by entry
         if not out:
             return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
         keys = np.array(list(out.keys()), np.int64)
         return keys[:, 0], keys[:, 1], np.array(list(out.values()), np.float64)
+
+    def _fact_entries(self, world: World, cell: tuple[int, int], category: str, confidence: float,
+                      trust: float) -> dict[tuple[int, int], float]:
+        """The shaping of one fact: (learner state, action) -> value."""
+        out: dict[tuple[int, int], float] = {}
+        if confidence < self.min_confidence:
+            return out
+        sc = world.scenario
+        K = world.n_held - 1
+        helds = [K] if self.held == "all" else list(range(world.n_held))
+        masks = range(1 << world.n_victims)
+        weight = confidence if self.use_confidence else 1.0
+        if self.use_reliability:
+            weight *= trust
+        category_moves = "poi" if category == "victim" and self.victim_is_poi else category
+        if category_moves in ("hazard", "poi"):
+            value = (self.hazard_move if category_moves == "hazard" else self.poi_move) * weight
+            r, c = cell
+            for a, (dr, dc) in enumerate(MOVE_DELTAS):
+                nr, nc = r - dr, c - dc  # the neighbour from which action `a` enters `cell`
+                if 0 <= nr < world.rows and 0 <= nc < world.cols and (nr, nc) not in sc.ditches:
+                    for k in helds:
+                        for m in masks:
+                            out[(m * world.n_states + world.encode(nr, nc, k), a)] = value
+        victims = {tuple(v): i for i, v in enumerate(sc.victims)}
+        if category == "victim" and cell in victims:
+            bit = 1 << victims[cell]
+            for m in masks:  # a save is only right with every type held
+                if not m & bit:
+                    out[(m * world.n_states + world.encode(*cell, K), SAVE)] = self.victim_save * weight
+        return out
 
     def potential(self, world: World, context: Any, n_states: int | None = None) -> np.ndarray:
         """Phi over learner states (``saved_mask * world.n_states + world state``; `n_states`
@@ -138,6 +145,9 @@ class AttentionSpace:
             q[idx[:, None], xs[None, :], acts[None, :]] = values[None, :]
         else:
             q[idx[:, None], xs[None, :], acts[None, :]] += values[None, :]
+
+
+_ENTRIES: "weakref.WeakKeyDictionary[World, dict]" = weakref.WeakKeyDictionary()
 
 
 def potential_shaping(phi: np.ndarray, x: Any, x2: Any, terminated: Any, gamma: float) -> Any:

@@ -320,7 +320,9 @@ class BatchedHearing:
         self.has_trust = np.array([h.trust is not None for h in self.hearings])
         self.n_states = world.n_states
         self.episodes = episodes
-        self.reliability: list[dict[str, np.ndarray]] = [{} for _ in range(runs)]
+        n_seats = voices.env.n_informants
+        self._rel = np.full((runs, n_seats), np.nan)  # every trust run's reliability of each seat, now
+        self._rel_history = np.full((runs, n_seats, episodes), np.nan) if self.has_trust.any() else None
         self.sensing = world.sensing_radius is not None and bool(self.has_trust.any())
         if self.sensing:
             cells = [world.sensed(c) for c in range(world.n_cells)]
@@ -343,13 +345,13 @@ class BatchedHearing:
                 h.start_episode(int(episode[r]))
             if self.sensing and h.trust is not None and self._near_pending(r, int(states[r])):
                 self._sense(r, int(states[r]))
+                self._note_reliability(r)
             self.greedy[r] = h.settle()
 
     def step(self, asked: np.ndarray, states: np.ndarray, alive: np.ndarray, episode: np.ndarray | int,
              cycle: np.ndarray) -> None:
         """After a step: runs in `alive` that asked seat ``asked - 1`` hear its answer, then every
         trust run senses from its new world state (only runs near an unchecked claim are visited)."""
-        ep = np.broadcast_to(episode, alive.shape)
         asked = np.where(self.voices.mute[asked], 0, asked)
         hearers = np.flatnonzero(alive & (asked > 0))
         touched = set(hearers.tolist())
@@ -357,25 +359,40 @@ class BatchedHearing:
             cells = (states % self.n_states) // self._n_held
             near = self._pending[np.arange(len(cells))[:, None], self._near[cells]].any(axis=1)
             touched.update(np.flatnonzero(near & alive & self.has_trust).tolist())
+        scalar = np.ndim(episode) == 0
         for r in sorted(touched):
             h = self.hearings[r]
+            ep = int(episode) if scalar else int(episode[r])
             if asked[r] > 0 and alive[r]:
-                said = self.voices.answer(r, int(asked[r]) - 1, int(ep[r]), int(cycle[r]))
+                said = self.voices.answer(r, int(asked[r]) - 1, ep, int(cycle[r]))
                 if said is not None:
-                    h.hear(said[1], f"informant_{int(asked[r]) - 1}", int(ep[r]))
-            if self.sensing and h.trust is not None:
-                self._sense(r, int(states[r]))
+                    h.hear(said[1], f"informant_{int(asked[r]) - 1}", ep)
+            if h.trust is not None:
+                if self.sensing:
+                    self._sense(r, int(states[r]))
+                self._note_reliability(r)
             self.greedy[r] = h.settle()
 
     def record(self, done: np.ndarray, episode: np.ndarray) -> None:
         """Episodes ended for the runs in `done`: note every trust run's reliabilities."""
-        for r in np.flatnonzero(done & self.has_trust):
-            trust = self.hearings[r].trust
-            rel = self.reliability[r]
-            for src in trust.sources():
-                if src not in rel:
-                    rel[src] = np.full(self.episodes, np.nan)
-                rel[src][int(episode[r])] = trust.reliability(src)
+        if self._rel_history is not None:
+            idx = np.flatnonzero(done & self.has_trust)
+            self._rel_history[idx, :, episode[idx]] = self._rel[idx]
+
+    @property
+    def reliability(self) -> list[dict[str, np.ndarray]]:
+        """Per run: source -> its reliability at the end of every episode (NaN before it first
+        spoke), for the sources the run's trust model has heard (as `EnvTrainingResult.reliability`)."""
+        out = []
+        for r, h in enumerate(self.hearings):
+            out.append({} if h.trust is None else
+                       {src: self._rel_history[r, int(src.rsplit("_", 1)[1])].copy() for src in h.trust.sources()})
+        return out
+
+    def _note_reliability(self, r: int) -> None:
+        trust = self.hearings[r].trust
+        for src in trust.counts:
+            self._rel[r, int(src.rsplit("_", 1)[1])] = trust.reliability(src)
 
     def shaped_rewards(self, r: np.ndarray, x: np.ndarray, x2: np.ndarray, terminated: np.ndarray) -> np.ndarray:
         """Learning rewards: `r` plus the potential-based term of the potential runs."""
