@@ -1,8 +1,9 @@
 """The robot's brain, in reading order: information space (`information`), context
-(`context`), attention space (`attention`), the strategic decision engine (`manager`), the
-tabular learners (`learner`: workers per option and flat agents), and the two trainers
-(`batched`: many runs at once for benchmarks; `env_trainer`: one robot through the PettingZoo
-env with informants speaking and the extractor grounding)."""
+(`context`), attention space (`attention`), trust (`trust`), what the robot does when it hears
+(`hearing`: utterance -> facts -> context -> trust -> shaped Q), the strategic decision engine
+(`manager`), the tabular learners (`learner`: workers per option and flat agents), and the two
+trainers (`batched`: many runs at once for benchmarks; `env_trainer`: one robot through the
+PettingZoo env with informants speaking and the extractor grounding)."""
 
 from sar_pz.robot.attention import AttentionSpace
 from sar_pz.robot.context import Context
