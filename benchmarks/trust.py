@@ -83,6 +83,7 @@ P_WRONGS = (0.0, 0.25, 0.5, 0.75, 1.0)
 QUICK_ARMS = ("hrl-att", "hrl-att-trust")
 QUICK_CONDITIONS = ("none", "truthful", "liar")
 CURVE_STRIDE = 10
+COST = {"none": 1.0, "truthful": 2.0, "liar": 2.5, "unreliable": 3.0, "mix": 3.0}  # relative cost of a cell, rough
 
 
 # -- arms and conditions -----------------------------------------------------------------------
@@ -245,11 +246,17 @@ def run(arms: Sequence[str] = ARMS, conditions: Sequence[str] = CONDITIONS, maps
             cells.append((m, cond, share, p_wrong, liars))
             jobs.append((scen, liars, tuple(arms), runs, _cell_seed(seed, scen["name"]), episodes, language))
     bar = progress_bar(len(jobs) * len(arms) * runs * episodes, "trust") if progress else None
+    # The costliest cells first (informants that vary what they say make the most work), so the
+    # workers finish together; the results come back in the cells' order.
+    order = sorted(range(len(jobs)), key=lambda k: -COST.get(cells[k][1], 1.0) * (1.5 if cells[k][0] != "paper" else 1))
     try:
-        results = map_jobs(_one_cell, jobs, workers=workers, bar=bar)
+        done = map_jobs(_one_cell, [jobs[k] for k in order], workers=workers, bar=bar)
     finally:
         if bar is not None:
             bar.close()
+    results = [None] * len(jobs)
+    for k, res in zip(order, done):
+        results[k] = res
     rows, trust_rows, sweep_rows = [], [], []
     for (m, cond, share, p_wrong, liars), per_arm in zip(cells, results):
         for a, res in zip(arms, per_arm):
