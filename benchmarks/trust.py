@@ -52,7 +52,9 @@ at whose end the liar's reliability is below 0.5; ``distrusted_runs`` how many r
 first) and ``episodes_heard_to_distrust`` (mean episodes from first hearing the liar to
 distrusting it). ``sweep`` rows: ``{"map", "arm", "sweep": "liar_share"|"p_wrong", "value",
 "success_rate", "collisions", "runs"}``. ``goals`` checks, per map and arm: liar (and mix)
-collisions and success no worse than ``none``; truthful strictly fewer collisions than ``none``.
+collisions and success no worse than ``none``; truthful strictly fewer collisions than ``none``;
+each with the differences from ``none`` and their standard errors (``collisions_se``,
+``success_se`` in the rows).
 ``--out`` gets ``trust.md`` (the tables), ``trust_curve.png`` (trust in the liar vs episode) and,
 with ``--sweep``, ``trust_sweep.png``.
 """
@@ -299,6 +301,8 @@ def _row(m: str, cond: str, a: str, liars: list[str], res: list[dict], runs: int
         "arm": a, "condition": cond, "runs": runs,
         "success_rate": float(np.mean([r["success"] for r in res])),
         "collisions": float(np.mean([r["collisions"] for r in res])),
+        "collisions_se": _se([r["collisions"] for r in res]),
+        "success_se": _se([float(r["success"]) for r in res]),
         "greedy_steps": float(np.mean([r["steps"] for r in res])),
         "curve_mean": float(curves.mean()),
         "map": m, "episodes": episodes,
@@ -322,9 +326,15 @@ def _row(m: str, cond: str, a: str, liars: list[str], res: list[dict], runs: int
     return row, {"map": m, "condition": cond, "arm": a, "liars": liars, "curve": [float(v) for v in mean_curve]}
 
 
+def _se(values: list[float]) -> float:
+    """The standard error of the mean of `values` (0 for a single value)."""
+    return float(np.std(values, ddof=1) / math.sqrt(len(values))) if len(values) > 1 else 0.0
+
+
 def check_goals(rows: list[dict]) -> list[dict]:
     """Per (map, arm): liar and mix no worse than none (collisions, success); truthful strictly
-    fewer collisions than none."""
+    fewer collisions than none. Each goal also reports the differences from ``none`` and their
+    standard errors (runs independent), so a miss within noise can be told from a real one."""
     by = {(r["map"], r["arm"], r["condition"]): r for r in rows}
     out = []
     for (m, a, c), r in by.items():
@@ -339,7 +349,11 @@ def check_goals(rows: list[dict]) -> list[dict]:
             goal = "strictly fewer collisions than none"
         else:
             continue
-        out.append({"map": m, "arm": a, "condition": c, "goal": goal, "met": bool(ok)})
+        out.append({"map": m, "arm": a, "condition": c, "goal": goal, "met": bool(ok),
+                    "collisions_diff": r["collisions"] - none["collisions"],
+                    "collisions_diff_se": math.hypot(r.get("collisions_se", 0.0), none.get("collisions_se", 0.0)),
+                    "success_diff": r["success_rate"] - none["success_rate"],
+                    "success_diff_se": math.hypot(r.get("success_se", 0.0), none.get("success_se", 0.0))})
     return out
 
 
@@ -364,9 +378,15 @@ def markdown(doc: dict) -> str:
         lines.append("")
     goals = doc.get("goals", [])
     if goals:
-        lines += ["### goals", "", "| map | arm | condition | goal | met |", "|---|---|---|---|---|"]
+        lines += ["### goals", "", "| map | arm | condition | goal | met | collisions vs none (SE) | success vs none (SE) |",
+                  "|---|---|---|---|---|---|---|"]
         for g in goals:
-            lines.append(f"| {g['map']} | {g['arm']} | {g['condition']} | {g['goal']} | {'yes' if g['met'] else 'NO'} |")
+            diffs = ""
+            if "collisions_diff" in g:
+                diffs = (f" {g['collisions_diff']:+.2f} ({g['collisions_diff_se']:.2f}) |"
+                         f" {g['success_diff']:+.0%} ({g['success_diff_se']:.0%}) |")
+            lines.append(f"| {g['map']} | {g['arm']} | {g['condition']} | {g['goal']} | {'yes' if g['met'] else 'NO'} |"
+                         + (diffs or " | |"))
     return "\n".join(lines)
 
 
