@@ -114,11 +114,32 @@ CUES: list[tuple[str, str, str]] = [
     (r"please help|help us|help me|help them|help him|help her|help please|help needed|sos|mayday|"
      r"(?:calling|crying|screaming|shouting|yelling|begging|asking) (?:for|out for) (?:help|rescue)|"
      r"we need help|cry for help|call for help", "victim", "request"),
+    # needs as real people write them: nothing received, forgotten, waiting, asking
+    (r"(?:we|i|they|people|the population|nobody|no one|everyone|everybody)(?: still| really| yet| have| has| had| did| do| does)*"
+     r" (?:not|never|didnt|dont|doesnt|havent|hasnt|hadnt|cant|cannot|couldnt|can not)(?: yet| even| still| ever)?"
+     r" (?:get|got|gotten|receive|received|find|found|see|seen|had|have|reach|reached)(?: [a-z]+){0,2}?"
+     r" (?:anything|any (?:aid|help|food|water|assistance|tents?|support|form of aid|supplies|response)|nothing|aid|help|food|water|tents?|"
+     r"coupons?|cards?|a thing|any thing)|"
+     r"(?:have|has|had|get|got|getting|received?|find|found|see|seen) (?:nothing|no (?:aid|help|food|water|response|assistance|tents?))|"
+     r"(?:we|i) (?:dont|do not) (?:have )?anything|never (?:got|get|received|receive|found|find|had|reached) (?:any|anything|aid|help)|"
+     r"(?:aid|help|food|water|distribution|assistance)s? (?:has |have |did |does |do |is |are )?(?:not|never|didnt|doesnt|dont|hasnt|havent|isnt|arent)"
+     r" (?:yet )?(?:reach|reached|reaching|come|came|arrive|arrived|get|got|been)|no (?:aid|response|assistance|food|water)(?: [a-z]+){0,3} (?:reach|reached|reaching|arrived|given)|"
+     r"(?:have|has) (?:forgotten|forgot|abandoned) (?:us|them|me)|(?:do not|dont|please dont|please do not) forget (?:us|them|me)|"
+     r"remember (?:us|the people)|think (?:about|of) us|do something for (?:us|them|me)|(?:come|please come) (?:to )?(?:see|save|help|get|rescue) (?:us|me|them)|"
+     r"(?:waiting|wait|waits) for (?:you|your help|help|aid|assistance|an answer|a response)|come (?:to )?our rescue|in need|are suffering|suffering|"
+     r"provide (?:us|them|me)(?: with)?|(?:we|they) (?:are )?(?:asking|begging|crying|calling) (?:for|4)|cry (?:for|4) ?help|"
+     r"(?:health|medical|water|food) (?:issues?|problems?)|(?:real |big )?problem (?:for|of) (?:food|water)|"
+     r"how (?:can|could|do|should|will|to) (?:we|i|they|people)? ?(?:find|get|receive|have)(?: some| any| the)? (?:food|water|help|aid|tents?|medicine|medical (?:care|help)|shelter|assistance|treated water)|"
+     r"(?:sleep|sleeping|sleeps|slept|living|live) (?:outside|in the open|in the streets?|on the streets?|under the rain|in the rain)|"
+     r"(?:lost|lose) (?:our|my|their|are|his|her) (?:house|houses|home|homes)|"
+     r"(?:is|are) (?:an )?emergency|(?:they|we|people) (?:are )?(?:dying|starving)|die (?:of|from) (?:hunger|thirst)|hunger|thirst|"
+     r"no (?:shelter|tents?|food|water) (?:available|left)|shelterless|without (?:shelter|a shelter|tents?|houses?|homes?)", "victim", "request"),
     (r"(?:no one|nobody|noone) (?:has |have )?(?:come|came|arrived|helped|is helping|helps|to help)(?: us| them| yet)?|"
      r"no help|help (?:has not|hasnt|didnt|did not|never) (?:come|arrived)", "victim", "request"),
     (r"(?:cant|cannot|can not|couldnt|unable to) (?:get out|move|breathe|walk|escape|leave|reach|stand|find)|"
      r"no way out|not breathing|not moving|not responding|unresponsive", "victim", "strong"),
-    (r"under (?:the )?(?:rubble|debris|ruins|collapsed|wreckage|concrete|building|house|roof)", "victim", "strong"),
+    (r"(?:" + _PEOPLE + r" (?:is |are |still |is still |are still |was |were |lying |trapped |buried |stuck )*)?"
+     r"under (?:the )?(?:rubble|rubbles|debris|ruins|collapsed|wreckage|concrete|building|house|houses|roof|a wall|the walls?)", "victim", "strong"),
     (r"victims?|casualt(?:y|ies)|survivors?|trapped|traps?|stuck|buried|pinned|crushed", "victim", "strong"),
     (r"injur(?:ed|ies|y)|wounded|wounds?|hurt|hurting|bleeding|blood|"
      r"(?:broke|broken|fractured|twisted|sprained) (?:his |her |my |their |our |a |an |the |both )?(?:legs?|arms?|bones?|back|neck|hips?|ankles?|wrists?|ribs?|skull)|"
@@ -164,6 +185,13 @@ CUES: list[tuple[str, str, str]] = [
      r"generators?|room|space|blankets|tents|medical)|(?:food|water|medicine|doctors|help|aid|supplies|beds|room|space) "
      r"(?:is |are )?(?:available|here|there|provided|on site)|available|we have (?:food|water|room|space|doctors|medicine)",
      "poi", "strong"),
+    (r"ready to (?:receive|welcome|take in|take|accept|treat|help|care for|house)(?: (?:the )?(?:injured|wounded|patients|sick|victims|"
+     r"survivors|refugees|displaced|families|people|everyone))?|(?:can|could|will|may) (?:help|treat|receive|care for|assist)"
+     r" (?:you|people|them|the injured|patients|victims|families|anyone)|(?:receives?|receiving|accepts?|takes? in|taking in|treats?) (?:the )?"
+     r"(?:injured|wounded|patients|sick|victims|survivors|refugees|displaced|families)|only [a-z ]{0,40}(?:is|are) (?:functioning|working|open|operating)|"
+     r"(?:we|i) (?:can|could|will|would like to) (?:deliver|provide|bring|donate|offer|give|cook|serve|distribute|drop off)|"
+     r"soup kitchen|food pantry|(?:making|cooking|serving) (?:food|meals|chili|hot meals)|hot meals|"
+     r"(?:sufficient|enough|plenty of) (?:food|water|accommodation|medical|medicine|supplies|beds|room|space)", "poi", "strong"),
     (r"field hospital|medical (?:tent|post|station|centre|center|team|camp|point)|first aid(?: post| station| tent)?|"
      r"aid (?:station|post|tent)|clinic (?:is )?open|open clinic|mobile clinic|doctors (?:are )?(?:there|on site|working)|"
      r"red cross|msf|doctors without borders|un base|relief workers|help desk", "poi", "strong"),
@@ -181,7 +209,7 @@ CUES: list[tuple[str, str, str]] = [
     (r"(?:not|isnt|arent|wasnt|no longer|never) (?:safe|secure|passable|accessible|usable|stable|sound)|unsafe|"
      r"impassable|inaccessible|unstable|unsound", "hazard", "strong"),
     (r"on fire|fires?|burning|burned|burnt|burns down|burned down|burning down|flames?|flaming|blaze|blazing|ablaze|"
-     r"inferno|wildfire|smoke|smoky|smoking|smouldering|smoldering|heat|hot spots?|very hot|too hot|embers", "hazard", "strong"),
+     r"burns|inferno|wildfire|smoke|smoky|smoking|smouldering|smoldering|heat|hot spots?|very hot|too hot|embers", "hazard", "strong"),
     (r"explo(?:sion|sions|ded|ding|sive|sives)|blasts?|blew up|bomb|bombs|detonat\w*", "hazard", "strong"),
     (r"collaps(?:e|ed|es|ing)|caved in|cave in|fell down|falling down|fallen|crumbl(?:ed|ing|e)|rubble|debris|wreckage|"
      r"ruins|cracked|cracks|damaged|damage|destroyed|destruction|leaning|about to fall|could fall|might fall|going to fall|"
@@ -196,6 +224,12 @@ CUES: list[tuple[str, str, str]] = [
     (r"washed (?:out|away)|(?:cant|cannot|can not|nobody can|no one can|impossible to|unable to) (?:cross|pass|drive through|get through|use)|"
      r"cut off by (?:the )?(?:water|flood|floods|flooding|river|landslides?|debris|rubble|fire)", "hazard", "strong"),
     (r"land ?slides?|mud ?slides?|rock ?slides?|rockfall|sink ?holes?|aftershocks?|tsunami|avalanche|earthquake damage", "hazard", "strong"),
+    (r"(?:no|not enough|lack of|without) (?:security|safety|police)|insecurity|thieves|thief|bandits?|robbery|robberies|pillag\w*|"
+     r"(?:escaped|escaping) (?:prisoners|convicts|inmates)|(?:prisoners|convicts|inmates) (?:have |has )?escaped|"
+     r"(?:a |an )?(?:big |great |serious |real |huge )?risk(?! for another)|tear down|pull down|knock down|demolish\w*|"
+     r"(?:largely|completely|totally|partly|partially|badly|heavily|severely) (?:destroyed|damaged|flattened|collapsed)|flattened|"
+     r"(?:surrounded|cut off|hit|struck|affected) by (?:the )?(?:flood|floods|flood water|floodwaters?|water|landslides?|mudslides?|fire|storm)|"
+     r"(?:came|come|has come|have come) under (?:the )?(?:water|flood|floods)|(?:is|are) flooding|flooded out|flood water", "hazard", "strong"),
     (r"loot(?:ing|ers)|armed (?:men|gangs?|people)|gunfire|gun ?shots?|shooting|gunmen|snipers?|riots?|rioting|violence|"
      r"violent|gangs?|robbers|attacks?|attacked|kidnapp\w*", "hazard", "strong"),
     (r"dangerous|danger|dangers|hazards?|risky|perilous|deadly|treacherous|closed (?:off|down)|cordoned(?: off)?|"

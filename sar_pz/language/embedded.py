@@ -213,6 +213,7 @@ class EmbeddedExtractor(Extractor):
         s = normalize(text if isinstance(text, str) else "")
         mentions = self.matcher.find(s)
         protected = [(m.start, m.end) for m in mentions]
+        origins = {id(m) for m in mentions if _ORIGIN.search(s[max(0, m.start - 40):m.start])}
         doc = _Doc(s, [], [])
         for si, (a, b) in enumerate(split_sentences(s, protected)):
             sent = s[a:b]
@@ -226,8 +227,8 @@ class EmbeddedExtractor(Extractor):
             doc.sentences.append(st)
             negate_all = SENTENCE_NEGATION.search(masked_sent) is not None
             for ca, cb, _conn in split_clauses(s, a, b, protected):
-                ms = [m for m in mentions if ca <= m.start < cb]
-                masked = _mask(s, ca, cb, ms)
+                masked = _mask(s, ca, cb, [m for m in mentions if ca <= m.start < cb])
+                ms = [m for m in mentions if ca <= m.start < cb and id(m) not in origins]
                 cues = self._cues(masked, ca, negate_all)
                 if any(c.category == "info" for c in cues):
                     info = True
@@ -360,9 +361,13 @@ class EmbeddedExtractor(Extractor):
                     if not c.cues:
                         break
                 fwd = None
-                if k + 1 < len(clauses) and clauses[k + 1].sentence == cl.sentence and clauses[k + 1].mentions \
-                        and not clauses[k + 1].cues and not clauses[k + 1].injection:
-                    fwd = clauses[k + 1]
+                for j in range(k + 1, len(clauses)):  # "emergency, | food, | water at X": past cue-less, place-less clauses
+                    c = clauses[j]
+                    if c.sentence != cl.sentence or c.cues or c.injection:
+                        break
+                    if c.mentions:
+                        fwd = c
+                        break
                 if cl.pronoun and last_place is not None:
                     targets = [last_place]
                 elif back is not None:
@@ -370,10 +375,8 @@ class EmbeddedExtractor(Extractor):
                 elif fwd is not None:  # "we need water and food | at the school", "my mother is missing, she was at X"
                     targets = list(fwd.mentions)
                     fwd.assigned.append((fwd.mentions[0], "_linked", "none", 0.0))
-                elif k > 0 and clauses[k - 1].sentence != cl.sentence and clauses[k - 1].mentions \
-                        and not any(c.assigned for c in clauses if c.sentence == clauses[k - 1].sentence) \
-                        and not doc.sentences[clauses[k - 1].sentence].question:
-                    targets = [m for m in clauses[k - 1].mentions]
+                else:  # "We are at X. We have no food, no water." / "Two people are under the rubble. We live in X."
+                    targets = _discourse_targets(clauses, k)
                 cues = cl.cues
                 if any(c.category == "hazard" and c.kind != "weak" for c in cues):
                     cues = [c for c in cues if c.category != "poi"]
@@ -498,6 +501,32 @@ class EmbeddedExtractor(Extractor):
             if f is not None:
                 facts.append(f)
         return dedupe(facts)
+
+
+_ORIGIN = re.compile(r"(?<![a-z0-9])(?:(?:i|we|they|he|she|im|people|who|families|victims|many|everyone)"
+                     r"(?:\s+(?:have|has|had|just|all|also|recently|already|were|are|was|who|that|did|then|finally|been))*\s+"
+                     r"(?:left|leave|leaves|leaving|fled|flee|flees|fleeing|escaped from|came from|come from|comes from|coming from|"
+                     r"returned from|moved from|am from|are from|originally from|not from)|after leaving|(?:i|we|im|i m)(?: am| are)?"
+                     r"(?: originally)? from)\s+(?:the\s+)?(?:(?:city|town|commune|area|zone) of\s+)?$")
+
+
+def _discourse_targets(clauses: list[_Clause], k: int) -> list[Mention]:
+    """The places a cue with no place of its own is about, across sentences: the undecided places
+    of the nearest earlier sentence that names one, else of the nearest later one. Places named
+    as an origin ("I came from X") were left out of the clauses already."""
+    sent = clauses[k].sentence
+    decided = {id(m) for c in clauses for m, *_ in c.assigned}
+    for side in (range(k - 1, -1, -1), range(k + 1, len(clauses))):
+        for j in side:
+            c = clauses[j]
+            if c.sentence == sent or c.injection or not c.mentions:
+                continue
+            open_ms = [m for x in clauses if x.sentence == c.sentence and not x.injection for m in x.mentions
+                       if id(m) not in decided]
+            if open_ms:
+                return open_ms
+            break  # the nearest place-naming sentence on this side is decided already
+    return []
 
 
 def _mask(s: str, a: int, b: int, mentions: list[Mention]) -> str:

@@ -80,8 +80,9 @@ _DIR_RE = re.compile(
     r"(?:to the\s+|on the\s+)?(?P<d>north ?east|north ?west|south ?east|south ?west|north|south|east|west|above|below|"
     r"left|right)(?:ern)?\s+(?:side\s+)?(?:of|from)\s+(?:the\s+)?$")
 _NEAR_RE = re.compile(
-    r"(?P<w>right next to|next to|close to|near to|nearby|near|beside|besides|by|adjacent to|opposite|across from|"
-    r"across the street from|behind|around|outside|just outside|in front of|close by|not far from|alongside)\s+(?:the\s+)?$")
+    r"(?P<w>right next to|next to|close to|near to|near of|nearby|near|beside|besides|by|adjacent to|opposite|opposite of|"
+    r"right across from|across from|across the street from|across the road from|right across|across|facing|in front of|"
+    r"right in front of|behind|around|outside|just outside|close by|not far from|alongside|corner of|at the corner of)\s+(?:the\s+)?$")
 _NEAR_FACTOR = {"around": 0.9, "outside": 0.9, "just outside": 0.9, "in front of": 0.9}
 
 _COORD_PATTERNS = [
