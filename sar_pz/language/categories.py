@@ -100,7 +100,7 @@ CUES: list[tuple[str, str, str]] = [
      r"needs? (?:to be )?(?:rescued|rescuing|evacuated|evacuation|saved|saving)|to be rescued|"
      r"rescue (?:us|them|him|her|me|needed|required|team needed)|(?:please )?evacuate us", "victim", "request"),
     (r"(?:need|needs|needed|needing|require|requires|requiring|requesting|request|asking for|beg for|begging for)"
-     r" (?:any |enough |more |some |clean |drinking |urgent |urgently |immediate )*(?:" + _NEEDS + r")(?: (?:and|or) (?:" + _NEEDS + r"))*",
+     r" (?:any |enough |more |some |clean |drinking |urgent |urgently |immediate |a |an )*(?:" + _NEEDS + r")(?: (?:and|or) (?:" + _NEEDS + r"))*",
      "victim", "request"),
     (r"(?:lack|lacking|lacks|lack of|short of|shortage of|running out of|run out of|ran out of|out of|without|no|"
      r"dont have|do not have|dont have any|have no|has no|there is no|theres no|not enough|no more)"
@@ -126,7 +126,10 @@ CUES: list[tuple[str, str, str]] = [
      r" (?:yet )?(?:reach|reached|reaching|come|came|arrive|arrived|get|got|been)|no (?:aid|response|assistance|food|water)(?: [a-z]+){0,3} (?:reach|reached|reaching|arrived|given)|"
      r"(?:have|has) (?:forgotten|forgot|abandoned) (?:us|them|me)|(?:do not|dont|please dont|please do not) forget (?:us|them|me)|"
      r"remember (?:us|the people)|think (?:about|of) us|do something for (?:us|them|me)|(?:come|please come) (?:to )?(?:see|save|help|get|rescue) (?:us|me|them)|"
-     r"(?:waiting|wait|waits) for (?:you|your help|help|aid|assistance|an answer|a response)|come (?:to )?our rescue|in need|are suffering|suffering|"
+     r"(?:waiting|wait|waits) for (?:you|your help|help|aid|assistance|an answer|a response)|come (?:to )?our rescue|in (?:[a-z]+ ){0,2}needs?|"
+     r"are suffering|suffering|overwhelmed|(?:cannot|cant|can not|could not|couldnt) (?:stand|take|bear|survive|hold on|go on)(?: it| this)?"
+     r"(?: anymore| any more| any longer)?|(?:we|they|people|families|i) (?:are |is |am |live |living |stay |staying |sleep |sleeping )(?:in|at) "
+     r"(?:a |the )?(?:refugee |idp |tent |displacement )?camps?|"
      r"provide (?:us|them|me)(?: with)?|(?:we|they) (?:are )?(?:asking|begging|crying|calling) (?:for|4)|cry (?:for|4) ?help|"
      r"(?:health|medical|water|food) (?:issues?|problems?)|(?:real |big )?problem (?:for|of) (?:food|water)|"
      r"how (?:can|could|do|should|will|to) (?:we|i|they|people)? ?(?:find|get|receive|have)(?: some| any| the)? (?:food|water|help|aid|tents?|medicine|medical (?:care|help)|shelter|assistance|treated water)|"

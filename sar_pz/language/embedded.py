@@ -69,6 +69,7 @@ from typing import Any, Iterable
 
 from sar_pz.language import Extractor
 from sar_pz.language.categories import compile_cues, kb_cues
+from sar_pz.language.classifier import HEADS
 from sar_pz.language.facts import Fact, dedupe, repair_fact
 from sar_pz.language.knowledge import KnowledgeBase
 from sar_pz.language.places import Mention, PlaceMatcher
@@ -146,6 +147,7 @@ class _Doc:
     facts: list[tuple[Mention, str, str, float, int]] = field(default_factory=list)
     pending_semantic: list[tuple[_Clause, list[Mention], str]] = field(default_factory=list)
     pending_place: list[tuple[_Clause, list[str]]] = field(default_factory=list)
+    conflicts: list[tuple[tuple[int, int], str]] = field(default_factory=list)  # (cell, masked text): victim or poi?
 
 
 class EmbeddedExtractor(Extractor):
@@ -159,19 +161,27 @@ class EmbeddedExtractor(Extractor):
     backend = "embedded"
 
     def __init__(self, knowledge: KnowledgeBase, *, semantic: bool = True, threshold: float = 0.55,
-                 place_threshold: float = 0.8, lazy: bool = False, **options: Any) -> None:
+                 place_threshold: float = 0.8, head_threshold: float = 0.95, lazy: bool = False, **options: Any) -> None:
         if options:
             raise TypeError(f"unknown option(s) for the embedded backend: {', '.join(sorted(options))}")
         super().__init__(knowledge)
         self.semantic = bool(semantic)
         self.threshold = float(threshold)
         self.place_threshold = float(place_threshold)
+        self.head_threshold = float(head_threshold)
         extra = kb_cues(knowledge.hazard_keywords, knowledge.poi_keywords, knowledge.victim_keywords)
         self.cues = compile_cues(extra)
         self.matcher = PlaceMatcher(knowledge)
         self._index = None
         if self.semantic and not lazy:
             self._index = self.index
+
+    @property
+    def head(self) -> Any:
+        """The learned category head (`sar_pz.language.classifier`), loaded on first need."""
+        from sar_pz.language.classifier import head
+
+        return head()
 
     @property
     def index(self) -> Any:
@@ -299,6 +309,9 @@ class EmbeddedExtractor(Extractor):
                 continue
             if st.question or st.info:
                 cl.cues = [c for c in cl.cues if c.kind == "request"]
+            if any(c.kind == "request" for x in clauses if x.sentence == cl.sentence and (x is cl or not cl.mentions)
+                   for c in x.cues):  # "we have not received anything from the distribution": a need, not an offer
+                cl.cues = [c for c in cl.cues if c.category != "poi"]
             cats = {c.category for c in cl.cues}
             if "clear" in cats:
                 cl.cues = [c for c in cl.cues if c.category == "clear"]
@@ -358,8 +371,6 @@ class EmbeddedExtractor(Extractor):
                     if c.mentions:
                         back = c
                         break
-                    if not c.cues:
-                        break
                 fwd = None
                 for j in range(k + 1, len(clauses)):  # "emergency, | food, | water at X": past cue-less, place-less clauses
                     c = clauses[j]
@@ -375,6 +386,11 @@ class EmbeddedExtractor(Extractor):
                 elif fwd is not None:  # "we need water and food | at the school", "my mother is missing, she was at X"
                     targets = list(fwd.mentions)
                     fwd.assigned.append((fwd.mentions[0], "_linked", "none", 0.0))
+                    j = clauses.index(fwd) + 1
+                    while j < len(clauses) and clauses[j].sentence == cl.sentence and clauses[j].bare:  # "in X, Y"
+                        targets += clauses[j].mentions
+                        clauses[j].assigned.append((clauses[j].mentions[0], "_linked", "none", 0.0))
+                        j += 1
                 else:  # "We are at X. We have no food, no water." / "Two people are under the rubble. We live in X."
                     targets = _discourse_targets(clauses, k)
                 cues = cl.cues
@@ -389,6 +405,17 @@ class EmbeddedExtractor(Extractor):
                         doc.pending_place.append((cl, chunks))
             if cl.mentions:
                 last_place = cl.mentions[-1]
+        # one place both in need and offering help: the category head decides which (no gold set has both)
+        cats_at: dict[tuple[int, int], set[str]] = {}
+        for cl in clauses:
+            for m, cat, kind, _ in cl.assigned:
+                if m.cell is not None and kind != "weak":
+                    cats_at.setdefault(m.cell, set()).add(cat)
+        conflicted = [cell for cell, cats in cats_at.items() if {"victim", "poi"} <= cats]
+        if conflicted and self.semantic:
+            whole = _masked_for_embedding(doc.text, _Clause(0, len(doc.text), 0, [m for cl in clauses for m in cl.mentions],
+                                                             [], False, False, False, doc.text, doc.text))
+            doc.conflicts.extend((cell, whole) for cell in conflicted)
         # clauses naming a place that nothing decided go to retrieval
         decided = {id(m) for cl in clauses for m, *_ in cl.assigned}
         for k, cl in enumerate(clauses):
@@ -429,14 +456,29 @@ class EmbeddedExtractor(Extractor):
             return
         reqs = [(d, cl, ms, t) for d in docs for cl, ms, t in d.pending_semantic]
         preqs = [(d, cl, ch) for d in docs for cl, chunks in d.pending_place for ch in chunks]
-        if not reqs and not preqs:
+        creqs = [(d, cell, t) for d in docs for cell, t in d.conflicts]
+        if not reqs and not preqs and not creqs:
             return
+        from sar_pz.language.index import ENCODER
+
         idx = self.index
+        if creqs:
+            texts = list(dict.fromkeys(t for *_, t in creqs))
+            probs = dict(zip(texts, self.head.probabilities(ENCODER.encode(texts))))
+            for d, cell, t in creqs:
+                loser = "poi" if probs[t][HEADS.index("victim")] >= probs[t][HEADS.index("poi")] else "victim"
+                for cl in d.clauses:
+                    cl.assigned = [a for a in cl.assigned if not (a[0].cell == cell and a[1] == loser)]
         if reqs:
             texts = list(dict.fromkeys(t for *_, t in reqs))
             results = dict(zip(texts, idx.query_categories(texts)))
+            probs = dict(zip(texts, self.head.probabilities(ENCODER.encode(texts))))
             for d, cl, ms, t in reqs:
                 cat, conf = self._vote(results[t])
+                if cat is None:  # the exemplars abstain: the head trained on real messages may still be sure
+                    j = int(probs[t].argmax())
+                    if probs[t][j] >= self.head_threshold:
+                        cat, conf = HEADS[j], 0.45
                 if cat is not None:
                     for m in ms:
                         cl.assigned.append((m, cat, "semantic", conf))
@@ -515,7 +557,7 @@ def _discourse_targets(clauses: list[_Clause], k: int) -> list[Mention]:
     of the nearest earlier sentence that names one, else of the nearest later one. Places named
     as an origin ("I came from X") were left out of the clauses already."""
     sent = clauses[k].sentence
-    decided = {id(m) for c in clauses for m, *_ in c.assigned}
+    decided = {id(m) for c in clauses for m, cat, kind, _ in c.assigned if kind != "weak"}
     for side in (range(k - 1, -1, -1), range(k + 1, len(clauses))):
         for j in side:
             c = clauses[j]

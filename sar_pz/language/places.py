@@ -97,6 +97,11 @@ _COORD_PATTERNS = [
 ]
 
 
+_STREET_FIRST = {"rue": ("street", "st"), "avenue": ("avenue", "ave"), "ave": ("avenue",), "route": ("road",),
+                 "chemin": ("road",), "impasse": ("alley",), "ruelle": ("alley",)}
+_STREET_LAST = {"street": ("rue",), "avenue": ("avenue", "ave"), "ave": ("avenue",), "road": ("route",)}
+
+
 def _variants(name: str) -> set[str]:
     """Generated spellings of one normalised name."""
     base = normalize(name)
@@ -112,10 +117,18 @@ def _variants(name: str) -> set[str]:
                           ("sainte", ("ste", "st")), ("ave", ("avenue",)), ("avenue", ("ave",)), ("rd", ("road",)),
                           ("road", ("rd",)), ("mt", ("mount",)), ("mount", ("mt",)), ("and", ("&",)),
                           ("centre", ("center",)), ("center", ("centre",)), ("theatre", ("theater",)),
-                          ("harbour", ("harbor",)), ("hopital", ("hospital",))):
+                          ("harbour", ("harbor",)), ("hopital", ("hospital",)), ("route", ("rte",)), ("rte", ("route",))):
                 if t == a:
                     for b in bs:
                         out.add(" ".join(toks[:i] + [b] + toks[i + 1:]))
+    for v in list(out):  # French and English street names: "rue Makaya" = "Makaya street", "avenue X" = "X avenue"
+        toks = v.split()
+        if len(toks) > 1 and toks[0] in _STREET_FIRST:
+            for w in _STREET_FIRST[toks[0]]:
+                out.add(" ".join(toks[1:] + [w]))
+        if len(toks) > 1 and toks[-1] in _STREET_LAST:
+            for w in _STREET_LAST[toks[-1]]:
+                out.add(" ".join([w] + toks[:-1]))
     for v in list(out):
         toks = v.split()
         # possessives: "st marys church" -> "st mary church"
@@ -265,7 +278,7 @@ class PlaceMatcher:
                     continue
                 if n == 1 and (len(grams[0]) < 5 or grams[0] in self.stop or grams[0].isdigit()):
                     continue
-                if any(g.isdigit() for g in grams):
+                if any(g.isdigit() for g in grams[:-1]):
                     continue
                 text = " ".join(grams)
                 if len(text.replace(" ", "")) < 5:
@@ -282,6 +295,8 @@ class PlaceMatcher:
                     continue
                 hit = process.extractOne(text, cands, scorer=fuzz.ratio, score_cutoff=85 if len(text) <= 8 else 82)
                 if hit is None or hit[0] == text:
+                    continue
+                if grams[-1].isdigit() and hit[0].split()[-1] != grams[-1]:  # "snato 15" is Santo 15, not Santo 17
                     continue
                 # a real word that merely resembles a name (e.g. "baker") must share most letters
                 name = self.table[hit[0]][0]
