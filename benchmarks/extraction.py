@@ -1,6 +1,7 @@
 """Quality and speed of the context extractor (the ``embedded`` backend by default).
 
-    python benchmarks/extraction.py [--quick] [--json FILE] [--backend embedded]
+    python benchmarks/extraction.py [--quick] [--json FILE] [--backend embedded|ollama] [--set all|synthetic|real|...]
+    python benchmarks/extraction.py --backend ollama --set real [--model mistral] [--host URL]
 
 or ``from benchmarks.extraction import run; run(quick=True)`` (returns a dict).
 
@@ -8,7 +9,13 @@ Quality, on ``tests/data/extraction_dev.jsonl`` (the development set: maps ``pap
 ``town``) and separately on ``tests/data/extraction_ood.jsonl`` (out of domain: disaster-style
 messages on ``tests/data/haiti_knowledge.json``, real Haitian place names) and
 ``tests/data/extraction_heldout.jsonl`` (held out: 30 utterances on ``town`` and ``paper`` written
-after the extractor was finished, scored once and never used to change it): precision, recall and
+after the extractor was finished, scored once and never used to change it),
+``tests/data/extraction_synth_heldout.jsonl`` (``synthetic``: 80 utterances on ``paper`` and ``town``
+written before the real-text work changed the extractor: typos, negation, several facts, hedges,
+keyword-only cues, discourse, place forms) and ``tests/data/real/messages.jsonl`` (``real``: 163
+direct messages of the Disaster Response validation split, R. Munro, CC BY 4.0, on maps of the
+places they name; its ``test`` part is held out and reported apart from the ``train``+``dev``
+parts it was tuned on; see ``tests/data/real/README.md``): precision, recall and
 F1 over (cell, category) pairs, micro-averaged (summed over utterances), overall, per map and
 per phenomenon, plus the share of utterances whose facts are exactly right (``exact``; the only
 meaningful number for phenomena whose gold is mostly "no fact", e.g. ``injection``). A
@@ -46,7 +53,12 @@ DATA = ROOT / "tests" / "data"
 DEV = DATA / "extraction_dev.jsonl"
 OOD = DATA / "extraction_ood.jsonl"
 HELDOUT = DATA / "extraction_heldout.jsonl"  # written after the extractor, scored once, never tuned on
-MAPS = {"paper": "paper", "town": str(DATA / "town.json"), "haiti": str(DATA / "haiti_knowledge.json")}
+SYNTHETIC = DATA / "extraction_synth_heldout.jsonl"  # written before the real-text changes, scored before and after
+REAL = DATA / "real" / "messages.jsonl"  # real messages; the "test" part is held out
+MAPS = {"paper": "paper", "town": str(DATA / "town.json"), "haiti": str(DATA / "haiti_knowledge.json"),
+        "real_haiti": str(DATA / "real" / "haiti.json"), "real_pakistan": str(DATA / "real" / "pakistan.json"),
+        "real_sandy": str(DATA / "real" / "sandy.json")}
+SETS = ("dev", "ood", "heldout", "synthetic", "real")
 PAPER_HAZARDS = {(5, 6), (6, 5), (3, 6), (2, 5)}
 PAPER_POIS = {(0, 3), (4, 1), (3, 0), (2, 0), (1, 2)}
 PAPER_VICTIM = (0, 3)
@@ -112,10 +124,29 @@ def paper_exact(extractor: Any) -> dict[str, Any]:
             "clear": sorted(cl), "n_facts": len(facts)}
 
 
-def extractors(backend: str = "embedded") -> dict[str, Any]:
+def load_sets(which: tuple[str, ...] = SETS) -> dict[str, list[dict]]:
+    """The evaluation sets by name; ``real`` comes as ``real_test`` (held out) and ``real_tuned``
+    (its train and dev parts, tuned on)."""
+    out: dict[str, list[dict]] = {}
+    for name in which:
+        if name == "real":
+            items = load_set(REAL)
+            out["real_test"] = [it for it in items if it["split"] == "test"]
+            out["real_tuned"] = [it for it in items if it["split"] != "test"]
+        else:
+            out[name] = load_set({"dev": DEV, "ood": OOD, "heldout": HELDOUT, "synthetic": SYNTHETIC}[name])
+    return out
+
+
+def extractors(backend: str = "embedded", maps: set[str] | None = None, **options: Any) -> dict[str, Any]:
+    """One extractor per map; the ``ollama`` backend without fallback, so a figure is never the
+    embedded backend's in disguise (a server that cannot answer raises `OllamaUnavailable`)."""
     from sar_pz.language import make_extractor
 
-    return {name: make_extractor(backend, knowledge=spec) for name, spec in MAPS.items()}
+    if backend == "ollama":
+        options.setdefault("fallback", False)
+    return {name: make_extractor(backend, knowledge=spec, **options) for name, spec in MAPS.items()
+            if maps is None or name in maps}
 
 
 def evaluate(exs: dict[str, Any], items: list[dict]) -> tuple[dict[str, Any], list[list[dict]]]:
@@ -188,42 +219,48 @@ def cold_start(backend: str = "embedded", text: str = "There is a fire at the ba
             "text": text, "facts": data["facts"]}
 
 
-def run(quick: bool = False, backend: str = "embedded") -> dict[str, Any]:
+def run(quick: bool = False, backend: str = "embedded", sets: tuple[str, ...] = SETS, **options: Any) -> dict[str, Any]:
+    """Quality on `sets` (and, with every set, speed and the paper check) of `backend`."""
+    data = load_sets(sets)
+    maps = {it["map"] for items in data.values() for it in items} | {"paper"}
     t = time.perf_counter()
-    exs = extractors(backend)
+    exs = extractors(backend, maps, **options)
     build_s = time.perf_counter() - t
-    dev, ood, heldout = load_set(DEV), load_set(OOD), load_set(HELDOUT)
-    dev_scores, dev_preds = evaluate(exs, dev)
-    ood_scores, ood_preds = evaluate(exs, ood)
-    heldout_scores, heldout_preds = evaluate(exs, heldout)
-    result: dict[str, Any] = {
-        "backend": backend,
-        "dev": dev_scores, "ood": ood_scores, "heldout": heldout_scores,
-        "paper_exact": paper_exact(exs["paper"]),
-        "latency": latency(exs, dev[:60] if quick else dev, repeats=1 if quick else 3),
-        "throughput": throughput(exs, dev),
-        "build_s_three_maps_in_process": round(build_s, 3),
-        "errors": {"dev": errors(dev, dev_preds), "ood": errors(ood, ood_preds),
-                   "heldout": errors(heldout, heldout_preds)},
-    }
-    if not quick:
-        result["cold_start"] = cold_start(backend)
-        result["cold_start_retrieval"] = cold_start(backend, "The walls of the shop are coming down.")
+    result: dict[str, Any] = {"backend": backend, "sets": list(data), "errors": {}}
+    if "real_test" in data:
+        result["real_sizes"] = {k: len(data[k]) for k in ("real_test", "real_tuned")}
+    for name, items in data.items():
+        result[name], preds = evaluate(exs, items)
+        result["errors"][name] = [] if name == "real_test" else errors(items, preds)  # held out: scored, never read
+    result["paper_exact"] = paper_exact(exs["paper"])
+    if "dev" in data:
+        dev = data["dev"]
+        result["latency"] = latency(exs, dev[:60] if quick else dev, repeats=1 if quick else 3)
+        result["throughput"] = throughput(exs, dev)
+        result["build_s_in_process"] = round(build_s, 3)
+        if not quick:
+            result["cold_start"] = cold_start(backend)
+            result["cold_start_retrieval"] = cold_start(backend, "The walls of the shop are coming down.")
     return result
 
 
 def _table(res: dict[str, Any]) -> str:
-    lines = [f"{'set / group':28s} {'n':>4s} {'P':>6s} {'R':>6s} {'F1':>6s} {'exact':>6s}"]
-    for set_name in ("dev", "ood", "heldout"):
+    lines = [f"backend: {res.get('backend', 'embedded')}",
+             f"{'set / group':34s} {'n':>4s} {'P':>6s} {'R':>6s} {'F1':>6s} {'exact':>6s}"]
+    labels = {"real_test": "real test (held out)", "real_tuned": "real train+dev (TUNED)"}
+    for set_name in res.get("sets", ("dev", "ood", "heldout")):
         for name, s in sorted(res[set_name].items(), key=lambda kv: (kv[0] != "overall", not kv[0].startswith("map:"), kv[0])):
-            lines.append(f"{set_name + ' ' + name:28s} {s['n']:4d} {s['precision']:6.3f} {s['recall']:6.3f} "
-                         f"{s['f1']:6.3f} {s['exact']:6.3f}")
+            if set_name.startswith("real") and name == "real":
+                continue  # the same as overall
+            lines.append(f"{labels.get(set_name, set_name) + ' ' + name:34s} {s['n']:4d} {s['precision']:6.3f} "
+                         f"{s['recall']:6.3f} {s['f1']:6.3f} {s['exact']:6.3f}")
     pe = res["paper_exact"]
     lines.append(f"paper exact: {'OK' if pe['ok'] else 'FAILED'} ({pe['n_facts']} facts)")
-    la, th = res["latency"], res["throughput"]
-    lines.append(f"warm latency: p50 {la['p50_ms']:.2f} ms, p95 {la['p95_ms']:.2f} ms, max {la['max_ms']:.1f} ms "
-                 f"({la['n']} calls)")
-    lines.append(f"batch throughput: {th['per_second']:.0f} utterances/s ({th['utterances']} in {th['seconds']:.2f} s)")
+    if "latency" in res:
+        la, th = res["latency"], res["throughput"]
+        lines.append(f"warm latency: p50 {la['p50_ms']:.2f} ms, p95 {la['p95_ms']:.2f} ms, max {la['max_ms']:.1f} ms "
+                     f"({la['n']} calls)")
+        lines.append(f"batch throughput: {th['per_second']:.0f} utterances/s ({th['utterances']} in {th['seconds']:.2f} s)")
     for key in ("cold_start", "cold_start_retrieval"):
         if key in res:
             c = res[key]
@@ -236,10 +273,26 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer latency calls, no cold start")
     ap.add_argument("--json", help="write the full result (with the errors) to this file")
-    ap.add_argument("--backend", default="embedded")
-    ap.add_argument("--errors", action="store_true", help="print the utterances the extractor gets wrong")
+    ap.add_argument("--backend", default="embedded", choices=("embedded", "ollama"))
+    ap.add_argument("--set", dest="sets", default="all", choices=("all",) + SETS,
+                    help="which evaluation set (default all; speed is measured with dev)")
+    ap.add_argument("--model", help="ollama backend: the chat model (default mistral)")
+    ap.add_argument("--embed-model", help="ollama backend: the embedding model (default nomic-embed-text)")
+    ap.add_argument("--host", help="ollama backend: the server (default $OLLAMA_HOST or http://127.0.0.1:11434)")
+    ap.add_argument("--errors", action="store_true",
+                    help="print the utterances the extractor gets wrong (never those of the real test part)")
     args = ap.parse_args(argv)
-    res = run(quick=args.quick, backend=args.backend)
+    options = {k: v for k, v in (("model", args.model), ("embed_model", args.embed_model), ("host", args.host)) if v}
+    if options and args.backend != "ollama":
+        ap.error("--model, --embed-model and --host are options of --backend ollama")
+    from sar_pz.language.ollama import OllamaUnavailable
+
+    try:
+        res = run(quick=args.quick, backend=args.backend, sets=SETS if args.sets == "all" else (args.sets,), **options)
+    except OllamaUnavailable as err:
+        print(f"sar-pz: error: the ollama backend cannot answer ({err.kind}): {str(err).splitlines()[0]}; "
+              f"no figure was measured", file=sys.stderr)
+        return 1
     print(_table(res))
     if args.errors:
         for set_name, errs in res["errors"].items():

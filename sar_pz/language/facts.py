@@ -16,6 +16,30 @@ from typing import Any, TypedDict
 from sar_pz.language.knowledge import KnowledgeBase
 
 CATEGORIES = ("hazard", "victim", "poi", "clear")
+CATEGORY_DEFINITIONS = {
+    "hazard": "a danger to avoid at that place: fire, smoke, collapsed, destroyed or unstable structures, flood, "
+              "landslide, gas leak, a restricted or blocked area, a big risk, no security (armed people, bandits, "
+              "looting, escaped prisoners)",
+    "victim": "people there who need help: trapped, injured, sick, dead, missing, stranded, homeless or sleeping "
+              "outside, calling for rescue, asking for or never having received food, water, medicine, tents or aid "
+              "(\"we are at X. We have no food\" makes X a victim place)",
+    "poi": "help on offer at that place: a safe area, a working shelter, camp or hospital that receives people, "
+           "food, water or care available or being given out, an access route, water source or high ground",
+    "clear": "a retraction of an earlier report (\"the fire at the bank is out\", \"nobody is left in the school\", "
+             "\"false alarm\") or a negation (\"there is no fire at the bank\")",
+}
+"""What each category means: one source for the extractors' documentation, the Ollama prompt and
+the labels of the real-text evaluation set (``tests/data/real/README.md``)."""
+GROUNDING_RULES = (
+    "A need or a danger stated in one sentence belongs to the place named in the sentence next to it "
+    "(\"We are in Kenscoff. We need tents.\" -> victim at Kenscoff).",
+    "A place named only as where people came from, left or fled (\"we left Port-au-Prince\"), or only as a reference "
+    "point of another place's location, gives no fact of its own; \"near / across from / in front of X\" with no "
+    "other place is X.",
+    "A place both in need and offering help is the one the message means: a hospital \"ready to receive the "
+    "injured\" is a poi, not a victim.",
+    "Two names for one place (one in parentheses, an alias) are one fact.",
+)
 CATEGORY_SYNONYMS = {
     "hazard": "hazard", "danger": "hazard", "dangerous": "hazard", "fire": "hazard", "obstacle": "hazard",
     "victim": "victim", "victims": "victim", "person": "victim", "people": "victim", "casualty": "victim",
