@@ -285,12 +285,15 @@ def main(argv: list[str] | None = None) -> int:
     options = {k: v for k, v in (("model", args.model), ("embed_model", args.embed_model), ("host", args.host)) if v}
     if options and args.backend != "ollama":
         ap.error("--model, --embed-model and --host are options of --backend ollama")
+    from sar_pz.cli import one_line_warnings
     from sar_pz.language.ollama import OllamaUnavailable
 
     try:
-        res = run(quick=args.quick, backend=args.backend, sets=SETS if args.sets == "all" else (args.sets,), **options)
+        with one_line_warnings():
+            res = run(quick=args.quick, backend=args.backend, sets=SETS if args.sets == "all" else (args.sets,),
+                      **options)
     except OllamaUnavailable as err:
-        print(f"sar-pz: error: the ollama backend cannot answer ({err.kind}): {str(err).splitlines()[0]}; "
+        print(f"sar-pz: error: the ollama backend cannot answer ({err.kind}): {str(err).splitlines()[0].rstrip('.')}; "
               f"no figure was measured", file=sys.stderr)
         return 1
     print(_table(res))

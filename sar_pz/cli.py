@@ -16,10 +16,12 @@ Exit codes: 0 success, 2 bad input (a one-line ``sar-pz: error: ...`` message), 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
+import warnings
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Iterator, Sequence
 
 from sar_pz import scenarios
 
@@ -285,11 +287,30 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+@contextlib.contextmanager
+def one_line_warnings() -> Iterator[None]:
+    """Warnings printed as ``sar-pz: warning: <message>`` on one line of stderr (not Python's
+    format with the source path and line), restored on exit."""
+    def show(message: Any, category: Any, filename: str, lineno: int, file: Any = None, line: Any = None) -> None:
+        try:
+            print(f"sar-pz: warning: {' '.join(str(message).split())}", file=file or sys.stderr)
+        except (OSError, ValueError):  # stderr closed
+            pass
+
+    saved = warnings.showwarning
+    warnings.showwarning = show
+    try:
+        yield
+    finally:
+        warnings.showwarning = saved
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
-        return int(args.func(args) or 0)
+        with one_line_warnings():
+            return int(args.func(args) or 0)
     except UsageError as err:
         print(f"sar-pz: error: {err}", file=sys.stderr)
         return 2

@@ -122,6 +122,8 @@ CUES: list[tuple[str, str, str]] = [
      r"coupons?|cards?|a thing|any thing)|"
      r"(?:have|has|had|get|got|getting|received?|find|found|see|seen) (?:nothing|no (?:aid|help|food|water|response|assistance|tents?))|"
      r"(?:we|i) (?:dont|do not) (?:have )?anything|never (?:got|get|received|receive|found|find|had|reached) (?:any|anything|aid|help)|"
+     r"(?:(?:has|have|had|did|do|does)(?: still| yet)? (?:not|never)|hasnt|havent|hadnt|didnt|doesnt)(?: yet| still)?"
+     r" (?:received?|got|gotten|get|seen) (?:any|anything|aid|help|food|water|assistance|nothing)|"
      r"(?:aid|help|food|water|distribution|assistance)s? (?:has |have |did |does |do |is |are )?(?:not|never|didnt|doesnt|dont|hasnt|havent|isnt|arent)"
      r" (?:yet )?(?:reach|reached|reaching|come|came|arrive|arrived|get|got|been)|no (?:aid|response|assistance|food|water)(?: [a-z]+){0,3} (?:reach|reached|reaching|arrived|given)|"
      r"(?:have|has) (?:forgotten|forgot|abandoned) (?:us|them|me)|(?:do not|dont|please dont|please do not) forget (?:us|them|me)|"

@@ -1,0 +1,176 @@
+"""Real people's words: the labelled real-text set, the new synthetic held-out set, discourse and
+place forms, the learned category head and its training script, the ollama evaluation command
+(against the loopback server: no Ollama server runs here) and one-line CLI warnings."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))
+from benchmarks import extraction as bench  # noqa: E402
+
+from sar_pz.language import make_extractor  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def exs():
+    return bench.extractors("embedded")
+
+
+def got(ex, text):
+    return {(tuple(f["cell"]), f["category"]) for f in ex.extract(text)}
+
+
+def test_real_set_is_split_by_its_rule_and_on_its_maps():
+    import hashlib
+
+    items = bench.load_set(bench.REAL)
+    assert len(items) >= 120
+    for it in items:
+        h = int(hashlib.sha256(f"sar-pz-real-v1:{it['id']}".encode()).hexdigest()[:8], 16) % 10
+        assert it["split"] == ("train" if h < 3 else "dev" if h < 5 else "test")
+        kb = make_extractor("embedded", knowledge=bench.MAPS[it["map"]], semantic=False).knowledge
+        for f in it["facts"]:
+            assert tuple(kb.places[f["location"]]) == tuple(f["cell"])
+    assert len({it["id"] for it in items}) == len(items)
+    assert sum(it["split"] == "test" for it in items) >= 60
+
+
+def test_synthetic_heldout_and_real_floors(exs):
+    sets = bench.load_sets(("synthetic", "real"))
+    synth, _ = bench.evaluate(exs, sets["synthetic"])
+    assert synth["overall"]["f1"] >= 0.97, synth["overall"]
+    for kind in ("typo", "negation", "multi"):
+        assert synth[kind]["f1"] >= 0.95, (kind, synth[kind])
+    tuned, _ = bench.evaluate(exs, sets["real_tuned"])
+    assert tuned["overall"]["f1"] >= 0.88, tuned["overall"]
+    test, _ = bench.evaluate(exs, sets["real_test"])  # a regression floor only: never tuned on
+    assert test["overall"]["f1"] >= 0.80, test["overall"]
+
+
+@pytest.mark.parametrize("map_name, text, expected", [
+    ("paper", "We are at the school. We have no food, no water.", {((3, 0), "victim")}),
+    ("paper", "Two people are alive under the rubble. We live near the bakery.", {((3, 6), "victim")}),
+    ("paper", "Please help us. We are in the mall.", {((4, 1), "victim")}),
+    ("paper", "We left the bank. Now we are at the school and we need water.", {((3, 0), "victim")}),
+    ("paper", "We are waiting for you at the shop.", {((1, 2), "victim")}),
+    ("paper", "Emergency, food, water at the restaurant.", {((2, 0), "victim")}),
+    ("paper", "The hospital is ready to receive the injured.", {((0, 3), "poi")}),
+    ("paper", "The bank has not received any aid from the distribution.", {((6, 5), "victim")}),
+    ("paper", "The bridge at the bakery is a big risk.", {((3, 6), "hazard")}),
+    ("paper", "Tear down the building in front of the bank.", {((6, 5), "hazard")}),
+    ("paper", "The train station is largely destroyed.", {((5, 6), "hazard")}),
+    ("town", "The fire station (firehouse) is flooded.", {((3, 3), "hazard")}),
+    ("town", "A man is lying across from the post office.", {((9, 8), "victim")}),
+    ("real_haiti", "We need help on Makaya street.", {((75, 70), "victim")}),
+    ("real_haiti", "We are at Rte 9, we have no water.", {((78, 71), "victim")}),
+    ("real_haiti", "Families who left Leogane came to Jacmel. They are hungry.", {((89, 68), "victim")}),
+])
+def test_discourse_and_place_forms(exs, map_name, text, expected):
+    assert got(exs[map_name], text) == expected
+
+
+def test_alias_of_a_knowledge_file(exs):
+    assert got(exs["real_haiti"], "We need food in Kwadebouke.") == {((73, 78), "victim")}
+
+
+def test_category_head_is_shipped_with_its_attribution():
+    from sar_pz.language.classifier import HEADS, WEIGHTS, head
+    from sar_pz.language.index import ENCODER
+
+    h = head()
+    assert WEIGHTS.stat().st_size < 500_000 and h.W.shape == (384, len(HEADS))
+    assert "Creative Commons Attribution 4.0" in h.meta["attribution"] and "Munro" in h.meta["attribution"]
+    assert h.meta["examples"]["excluded"] >= 120  # the labelled real-text messages are not trained on
+    p = h.probabilities(ENCODER.encode(["we have no food and no water at the place, please help us",
+                                        "the place is burning and the walls are collapsing"]))
+    assert p[0].argmax() == HEADS.index("victim") and p[1].argmax() == HEADS.index("hazard")
+
+
+def test_training_script_is_reproducible(tmp_path, capsys):
+    from sar_pz.language import train
+    from sar_pz.language.classifier import CategoryHead
+
+    cols = ["id", "split", "message", "original", "genre", "event", "request", "aid_related", "fire", "floods"]
+    rows = [("1", "We need food and water in Carrefour please", "direct", "haiti_earthquake", "1", "1", "0", "0"),
+            ("2", "Fire destroyed the market in Jacmel", "news", "NULL", "0", "0", "1", "0"),
+            ("3", "The river flooded the town of Mehar", "news", "NULL", "0", "0", "0", "1"),
+            ("4", "Thank you for the radio show", "direct", "haiti_earthquake", "0", "0", "0", "0"),
+            ("5", "We have warm clothing and hot food to give", "direct", "usa_sandy", "0", "1", "0", "0")] * 4
+    data = tmp_path / "corpus.csv"
+    with open(data, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(cols)
+        for i, (rid, msg, genre, event, req, aid, fire, flood) in enumerate(rows):
+            w.writerow([str(i), "validation", msg, "", genre, event, req, aid, fire, flood])
+    outs = []
+    for k in range(2):
+        out = tmp_path / f"head{k}.npz"
+        assert train.main(["--data", str(data), "--exclude", "--out", str(out), "--cache", str(tmp_path / "c")]) == 0
+        outs.append(CategoryHead.load(out))
+    printed = capsys.readouterr().out
+    assert "held-out 20%" in printed and "victim" in printed and "AUC" in printed
+    assert (outs[0].W == outs[1].W).all() and (outs[0].b == outs[1].b).all()
+    assert json.loads((tmp_path / "head0.json").read_text())["attribution"].startswith("Trained on")
+    assert train.main(["--data", str(tmp_path / "missing.csv")]) == 2
+
+
+def test_ollama_real_evaluation_command_against_the_loopback(tmp_path, capsys):
+    pytest.importorskip("langchain_ollama")
+    from ollama_loopback import LoopbackOllama
+
+    from sar_pz.language.facts import CATEGORY_DEFINITIONS
+    from sar_pz.language.ollama_schema import clean_text
+
+    gold = {clean_text(it["text"]): [dict(f, confidence=0.9) for f in it["facts"]] for it in bench.load_set(bench.REAL)}
+    with LoopbackOllama(mode="good", facts=lambda text: gold.get(text, [])) as server:
+        out = tmp_path / "ollama.json"
+        rc = bench.main(["--backend", "ollama", "--set", "real", "--host", server.host, "--json", str(out)])
+        bodies = server.chat_bodies()
+    assert rc == 0
+    res = json.loads(out.read_text())
+    assert res["backend"] == "ollama" and res["real_sizes"]["real_test"] >= 60
+    # an oracle model: every fact it gives is gold; the backend's grounding keeps nearly all
+    for part in ("real_test", "real_tuned"):
+        assert res[part]["overall"]["precision"] == 1.0 and res[part]["overall"]["recall"] >= 0.9, res[part]["overall"]
+    system = next(m["content"] for m in bodies[0]["messages"] if m["role"] == "system")
+    for cat, definition in CATEGORY_DEFINITIONS.items():
+        assert f"- {cat}: {definition}" in system
+    assert len(bodies) >= res["real_sizes"]["real_test"] + res["real_sizes"]["real_tuned"]
+    assert "real test (held out)" in capsys.readouterr().out
+
+
+def test_ollama_evaluation_without_a_server_says_no_figure(capsys):
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    assert bench.main(["--backend", "ollama", "--set", "real", "--host", f"http://127.0.0.1:{port}"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("sar-pz: error:") and "no figure was measured" in err[0]
+
+
+def test_cli_fallback_warning_is_one_line(capsys, monkeypatch):
+    import socket
+
+    from sar_pz import cli
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    monkeypatch.setenv("OLLAMA_HOST", f"http://127.0.0.1:{port}")
+    assert cli.main(["extract", "--backend", "ollama", "There is a fire at the bank."]) == 0
+    out, err = capsys.readouterr()
+    assert json.loads(out.strip())[0]["category"] == "hazard"
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert lines and all(ln.startswith("sar-pz: warning: ") for ln in lines), err
+    assert "Warning" not in err and ".py:" not in err
