@@ -110,7 +110,7 @@ CUES: list[tuple[str, str, str]] = [
     (r"send (?:us |them |over |in )?(?:a |an |some |more |any |urgent )?(?:help|water|food|aid|medicine|supplies|rescue|rescuers|doctors?|someone|somebody|people|an ambulance|"
      r"ambulances|tents|a team|a rescue team|us|the rescue|assistance|a boat|a helicopter|trucks?)", "victim", "request"),
     (r"send(?: [a-z0-9]+){1,3}", "victim", "request"),
-    (r"(?:bring|deliver|give|get) (?:us |them )?(?:water|food|medicine|aid|supplies|help|tents)", "victim", "request"),
+    (r"(?:bring|deliver|give|get) (?:us |them )?(?:the |some |any )?(?:water|food|medicine|aid|supplies|help|tents)", "victim", "request"),
     (r"please help|help us|help me|help them|help him|help her|help please|help needed|sos|mayday|"
      r"(?:calling|crying|screaming|shouting|yelling|begging|asking) (?:for|out for) (?:help|rescue)|"
      r"we need help|cry for help|call for help", "victim", "request"),
@@ -126,7 +126,10 @@ CUES: list[tuple[str, str, str]] = [
      r" (?:received?|got|gotten|get|seen) (?:any|anything|aid|help|food|water|assistance|nothing)|"
      r"(?:aid|help|food|water|distribution|assistance)s? (?:has |have |did |does |do |is |are )?(?:not|never|didnt|doesnt|dont|hasnt|havent|isnt|arent)"
      r" (?:yet )?(?:reach|reached|reaching|come|came|arrive|arrived|get|got|been)|no (?:aid|response|assistance|food|water)(?: [a-z]+){0,3} (?:reach|reached|reaching|arrived|given)|"
-     r"(?:have|has) (?:forgotten|forgot|abandoned) (?:us|them|me)|(?:do not|dont|please dont|please do not) forget (?:us|them|me)|"
+     r"(?:(?:have|has) )?(?:forgotten|forgot|abandoned|neglected) (?:us|them|me)|take care of (?:us|them|me|the people|people)|"
+     r"(?:living|live|lives) in (?:an? )?(?:impossible|terrible|horrible|bad|difficult|inhuman|miserable) (?:conditions?|situation)|"
+     r"no (?:food |water |aid |relief )?distributions?(?: of (?:food|water|aid)(?: (?:and|or) (?:food|water|aid))?)?|"
+     r"(?:is|are|was|were|has|have) (?:not|never) (?:been )?(?:distributed|delivered|given out)|(?:do not|dont|please dont|please do not) forget (?:us|them|me)|"
      r"remember (?:us|the people)|think (?:about|of) us|do something for (?:us|them|me)|(?:come|please come) (?:to )?(?:see|save|help|get|rescue) (?:us|me|them)|"
      r"(?:waiting|wait|waits) for (?:you|your help|help|aid|assistance|an answer|a response)|come (?:to )?our rescue|in (?:[a-z]+ ){0,2}needs?|"
      r"are suffering|suffering|overwhelmed|(?:cannot|cant|can not|could not|couldnt) (?:stand|take|bear|survive|hold on|go on)(?: it| this)?"

@@ -93,7 +93,8 @@ _NEG_SKIP = {"is", "are", "was", "were", "be", "been", "a", "an", "the", "any", 
              "signs", "real", "actual", "big", "more"}
 _PRONOUN = re.compile(r"(?<![a-z0-9])(?:it|its|itself|there|here|that place|this place|that spot|this spot|the spot|"
                       r"the place|that building|this building|the building|that area|this area|the area|inside|"
-                      r"in there|same place|the same place|over there|that one|this one)(?![a-z0-9])")
+                      r"in there|same place|the same place|over there|that one|this one|this city|this town|this village|our village|"
+                      r"this zone|our zone|our area|this neighbou?rhood|our neighbou?rhood|this region|this locality)(?![a-z0-9])")
 _EXISTENTIAL = re.compile(r"(?:there|theres)(?=\s+(?:is|are|was|were|s|seems?|appears?|might|may|could|must|will|would|"
                           r"should|has|have|had|used|remains?|exists?|still|also|isnt|arent|wasnt|werent|been|being|"
                           r"no|were|a|an|lots|many|some|several)\b)|theres")
@@ -546,8 +547,11 @@ class EmbeddedExtractor(Extractor):
 
 
 _ORIGIN = re.compile(r"(?<![a-z0-9])(?:(?:i|we|they|he|she|im|people|who|families|victims|many|everyone)"
-                     r"(?:\s+(?:have|has|had|just|all|also|recently|already|were|are|was|who|that|did|then|finally|been))*\s+"
+                     r"(?:\s+(?:have|has|had|just|all|also|recently|already|were|are|was|who|that|did|then|finally|been|am|"
+                     r"want to|wants to|wanted to|trying to|try to|tried to|had to|have to|need to|decided to|will|would|"
+                     r"going to|are going to|could|can))*\s+"
                      r"(?:left|leave|leaves|leaving|fled|flee|flees|fleeing|escaped from|came from|come from|comes from|coming from|"
+                     r"(?:came|come|comes|coming) out of|"
                      r"returned from|moved from|am from|are from|originally from|not from)|after leaving|(?:i|we|im|i m)(?: am| are)?"
                      r"(?: originally)? from)\s+(?:the\s+)?(?:(?:city|town|commune|area|zone) of\s+)?$")
 
