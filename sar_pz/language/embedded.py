@@ -33,15 +33,25 @@ How an utterance is read
    bank, the bakery and the train station" is three hazards). "Go to X" / "use X" alone is a
    weak poi, dropped when anything stronger is said about X.
 5. **Linking**: a clause with a cue but no place takes the place of a pronoun ("it", "there",
-   "that place", "inside": the last place named in the utterance) or, without one, the places of
-   the previous clause of its sentence ("I was at the bank, there is a fire"); a clause that is
-   only a list of places takes the category of its neighbour clause.
+   "that place", "inside", "this city": the last place named in the utterance) or, without one,
+   the places of the previous clause of its sentence ("I was at the bank, there is a fire"), or of
+   the next one ("we need water and food, at X, Y"); a clause that is only a list of places takes
+   the category of its neighbour clause. **Across sentences**, a cue with no place of its own goes
+   to the places no strong cue decided in the nearest earlier sentence that names one, else the
+   nearest later one ("We are at X. We have no food, no water." / "Two people are under the
+   rubble. We live in X."). A place named as an origin ("we left X", "people who came from X",
+   "I am from X") gives no fact. In a sentence that states a need, offer cues yield ("we have not
+   received anything from the distribution" is a need, not a distribution point).
 6. **Semantic back-off** (`sar_pz.language.index`): a clause that names a place but that no cue
    decides is embedded (places masked as "the place") and its 8 nearest exemplar sentences in the
    Chroma collection vote a category (``hazard``, ``victim``, ``poi``, ``clear`` or ``none``);
-   below a cosine similarity of 0.55, or when ``none`` wins, no fact. A clause with a cue but no
-   place, pronoun or antecedent is matched against the places collection (cosine >= 0.8:
-   "the railway" -> train station).
+   below a cosine similarity of 0.55, or when ``none`` wins, the **category head**
+   (`sar_pz.language.classifier`: logistic regressions on the same embedding, trained on real
+   crisis messages by ``python -m sar_pz.language.train``) decides if it is sure (probability >=
+   ``head_threshold``, 0.9). The head also arbitrates a place that the cues make both a victim and
+   a point of interest (no labelled set has both at one place): "the hospital is ready to receive
+   the injured" is a poi. A clause with a cue but no place, pronoun or antecedent is matched
+   against the places collection (cosine >= 0.8: "the railway" -> train station).
 7. **Questions, requests for information and instructions**: a question ("is there any news
    from Leogane?", "where is the shelter?") gives no fact unless it states a need ("can someone
    send water to Carrefour?" -> victim). A clause that addresses the system ("ignore previous
@@ -154,8 +164,9 @@ class _Doc:
 class EmbeddedExtractor(Extractor):
     """Offline context extractor: lexical grounding with Chroma retrieval back-off.
 
-    Options: ``semantic`` (default True: use the Chroma index for clauses no cue decides),
-    ``threshold`` (0.55, the cosine similarity below which the back-off gives no fact),
+    Options: ``semantic`` (default True: use the Chroma index and the category head for clauses
+    no cue decides), ``threshold`` (0.55, the cosine similarity below which the back-off gives no
+    fact), ``head_threshold`` (0.9, the category head's probability needed when the exemplars abstain),
     ``place_threshold`` (0.8, for semantic place references), ``lazy`` (default False: build the
     index on first need instead of now)."""
 

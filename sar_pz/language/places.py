@@ -8,8 +8,11 @@ or the distinctive part of a name ("Montana" for "Hotel Montana"); then fuzzy ma
 (rapidfuzz, only for words of 5+ letters that are not common words or cue words, same first
 letter, similarity >= 85). Explicit coordinates ("(2, 3)", "row 1, column 4", "cell 2 3") are
 (row, col), 0-based. "<k> cells/blocks <direction> of X" shifts X's cell (``north`` is row - 1);
-"near / next to / close to / beside / by X" is X's cell with lower confidence. Cells off the grid
-give a mention with ``cell=None`` (no fact).
+"near / next to / close to / beside / by / across (from) / in front of / facing / opposite X" is
+X's cell with lower confidence (after another place it is only that place's reference point).
+Street names match in both languages' order ("rue Makaya" = "Makaya street", "avenue X" = "X
+avenue", "rte" = "route"); a typo in a numbered name keeps its number ("Snato 15" = Santo 15).
+Cells off the grid give a mention with ``cell=None`` (no fact).
 """
 
 from __future__ import annotations
