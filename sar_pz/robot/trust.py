@@ -81,7 +81,8 @@ class Report:
 
 class TrustModel:
     """Beta reliability per source, claims verified by sensing, and the trusted view (see the
-    module docstring). `version` grows with every change that can alter the view."""
+    module docstring). `version` grows with every change that can alter the view (a claim told
+    again, only more recently, changes it only where claims compete or expire)."""
 
     def __init__(self, prior: tuple[float, float] = (1.0, 1.0), decay: float = 0.9, min_reliability: float = 0.5,
                  expiry: int | None = None) -> None:
@@ -100,6 +101,7 @@ class TrustModel:
         self.now = 0
         self.version = 0
         self._order: dict[str, int] = {}
+        self._sources_at: dict[tuple[int, int], set[str]] = {}  # cell -> the sources with a claim there
 
     # -- evidence ---------------------------------------------------------------------------
     def hear(self, facts: Iterable[dict], source: str, step: int | None = None) -> int:
@@ -118,10 +120,20 @@ class TrustModel:
             rep = Report(source, cell, category, float(f.get("confidence", 1.0)), step, self._order[source])
             old = self.reports.get((source, cell))
             if old != rep:
-                changed += old is None or (old.category, old.confidence) != (rep.category, rep.confidence)
+                new_claim = old is None or (old.category, old.confidence) != (rep.category, rep.confidence)
+                changed += new_claim
                 self.reports[(source, cell)] = rep
-                self.version += 1
+                self._sources_at.setdefault(cell, set()).add(source)
+                # A claim told again (only its step newer) can alter the view only through recency:
+                # on a cell where claims compete, or when claims expire.
+                if new_claim or self.expiry is not None or self._competing(cell, rep):
+                    self.version += 1
         return changed
+
+    def _competing(self, cell: tuple[int, int], rep: Report) -> bool:
+        known = self.known.get(cell)
+        return len(self._sources_at[cell]) > 1 or (known is not None and (known.source, known.category)
+                                                    != (rep.source, rep.category))
 
     def observe(self, sensed: np.ndarray, step: int | None = None) -> int:
         """Check the claims on the cells sensed in `sensed` (a ``(rows, cols)`` grid of
@@ -181,13 +193,20 @@ class TrustModel:
         """The trusted map: cell -> (category, weight, source), contradictions resolved; cells
         whose winning claim is a ``clear`` (or with no claim of weight > 0) are absent."""
         best: dict[tuple[int, int], tuple[tuple, Report, float]] = {}
+        checked, now, decay = self.checked, self.now, self.decay
+        reliable = {s: r for s in self.counts if (r := self.reliability(s)) >= self.min_reliability}
         for rep in list(self.known.values()) + list(self.reports.values()):
-            w = self.weight(rep)
+            ok = checked.get((rep.source, rep.cell, rep.category))
+            if ok is None:  # the weight (see `weight`), inlined: this runs on every change of belief
+                if rep.source not in reliable or (self.expiry is not None and now - rep.step > self.expiry):
+                    continue
+                w = reliable[rep.source] * rep.confidence
+            else:
+                w = 1.0 if ok else 0.0
             if w <= 0:
                 continue
             # Sensed (verified) claims outrank any hearsay; then reliability x recency.
-            verified = self.checked.get((rep.source, rep.cell, rep.category)) is True
-            score = (verified, w * self.decay ** max(0, self.now - rep.step), rep.step, -rep.order)
+            score = (ok is True, w * decay ** max(0, now - rep.step), rep.step, -rep.order)
             cur = best.get(rep.cell)
             if cur is None or score > cur[0]:
                 best[rep.cell] = (score, rep, w)
@@ -225,16 +244,20 @@ def view_changed(old: dict | None, new: dict, delta: float = 0.05) -> bool:
 class Shaper:
     """Keeps run `run` of a Q-table shaped by an attention space's entries for the current
     view, re-applied on demand: entries that appear are set (``combine="set"``) or added, and an
-    entry whose fact is gone gets back the value it had just before it was first shaped."""
+    entry whose fact is gone gets back the value it had just before it was first shaped.
+    `lift` maps the entries' single-world learner states to the Q-table's (a learner over
+    stacked reward copies: `TabularLearner.lift`)."""
 
-    def __init__(self, attention: Any, world: Any, run: int = 0) -> None:
-        self.attention, self.world, self.run = attention, world, run
+    def __init__(self, attention: Any, world: Any, run: int = 0, lift: Any = None) -> None:
+        self.attention, self.world, self.run, self.lift = attention, world, run, lift
         self.base: dict[tuple[int, int], float] = {}
         self.applied: dict[tuple[int, int], float] = {}
         self.applications = 0
 
     def update(self, q: np.ndarray, belief: Any) -> None:
         xs, acts, vals = self.attention.entries(self.world, belief)
+        if self.lift is not None:
+            xs = self.lift(xs)
         new = dict(zip(zip(xs.tolist(), acts.tolist()), vals.tolist()))
         qr = q[self.run]
         for key in [k for k in self.applied if k not in new]:
