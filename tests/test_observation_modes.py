@@ -58,6 +58,7 @@ def factories(name: str, kind: str, mode: str, **kw):
 @pytest.mark.filterwarnings("ignore:Agents have different:UserWarning")
 @pytest.mark.filterwarnings("ignore:Action space for each agent probably should be:UserWarning")
 @pytest.mark.filterwarnings("ignore:Observation space for each agent probably should be:UserWarning")
+@pytest.mark.filterwarnings("ignore:The class of observation spaces is different:UserWarning")
 @pytest.mark.parametrize("mode", MODES)
 @pytest.mark.parametrize("kind", KINDS)
 @pytest.mark.parametrize("name", SCENARIOS)
@@ -205,6 +206,8 @@ def test_sar_v0_is_a_view_of_the_box_form():
         pobs, pinfo = par.reset(seed=seed)
         dobs, _ = dict_env.reset(seed=seed)
         assert single.observation_space == par.observation_space("robot_0")
+        assert single.layout.blocks == par.unwrapped.layout.blocks == {
+            "cell": (0, 117), "held": (117, 120), "saved": (120, 121), "told": (121, 472)}
         while True:
             assert np.array_equal(obs, pobs["robot_0"])
             a = planner.act(dobs["robot_0"]) if rng.random() < 0.8 else int(rng.integers(14))
