@@ -8,8 +8,11 @@ or the distinctive part of a name ("Montana" for "Hotel Montana"); then fuzzy ma
 (rapidfuzz, only for words of 5+ letters that are not common words or cue words, same first
 letter, similarity >= 85). Explicit coordinates ("(2, 3)", "row 1, column 4", "cell 2 3") are
 (row, col), 0-based. "<k> cells/blocks <direction> of X" shifts X's cell (``north`` is row - 1);
-"near / next to / close to / beside / by X" is X's cell with lower confidence. Cells off the grid
-give a mention with ``cell=None`` (no fact).
+"near / next to / close to / beside / by / across (from) / in front of / facing / opposite X" is
+X's cell with lower confidence (after another place it is only that place's reference point).
+Street names match in both languages' order ("rue Makaya" = "Makaya street", "avenue X" = "X
+avenue", "rte" = "route"); a typo in a numbered name keeps its number ("Snato 15" = Santo 15).
+Cells off the grid give a mention with ``cell=None`` (no fact).
 """
 
 from __future__ import annotations
@@ -80,8 +83,9 @@ _DIR_RE = re.compile(
     r"(?:to the\s+|on the\s+)?(?P<d>north ?east|north ?west|south ?east|south ?west|north|south|east|west|above|below|"
     r"left|right)(?:ern)?\s+(?:side\s+)?(?:of|from)\s+(?:the\s+)?$")
 _NEAR_RE = re.compile(
-    r"(?P<w>right next to|next to|close to|near to|nearby|near|beside|besides|by|adjacent to|opposite|across from|"
-    r"across the street from|behind|around|outside|just outside|in front of|close by|not far from|alongside)\s+(?:the\s+)?$")
+    r"(?P<w>right next to|next to|close to|near to|near of|nearby|near|beside|besides|by|adjacent to|opposite|opposite of|"
+    r"right across from|across from|across the street from|across the road from|right across|across|facing|in front of|"
+    r"right in front of|behind|around|outside|just outside|close by|not far from|alongside|corner of|at the corner of)\s+(?:the\s+)?$")
 _NEAR_FACTOR = {"around": 0.9, "outside": 0.9, "just outside": 0.9, "in front of": 0.9}
 
 _COORD_PATTERNS = [
@@ -94,6 +98,11 @@ _COORD_PATTERNS = [
                 r"(\d{1,6})\s*[, x/]\s*(\d{1,6})(?![0-9])"), False),
     (re.compile(r"(?<![a-z0-9])(?:at|to|on|in|near)\s+(\d{1,6})\s*,\s*(\d{1,6})(?![0-9]|\.\d)"), False),
 ]
+
+
+_STREET_FIRST = {"rue": ("street", "st"), "avenue": ("avenue", "ave"), "ave": ("avenue",), "route": ("road",),
+                 "chemin": ("road",), "impasse": ("alley",), "ruelle": ("alley",)}
+_STREET_LAST = {"street": ("rue",), "avenue": ("avenue", "ave"), "ave": ("avenue",), "road": ("route",)}
 
 
 def _variants(name: str) -> set[str]:
@@ -111,10 +120,18 @@ def _variants(name: str) -> set[str]:
                           ("sainte", ("ste", "st")), ("ave", ("avenue",)), ("avenue", ("ave",)), ("rd", ("road",)),
                           ("road", ("rd",)), ("mt", ("mount",)), ("mount", ("mt",)), ("and", ("&",)),
                           ("centre", ("center",)), ("center", ("centre",)), ("theatre", ("theater",)),
-                          ("harbour", ("harbor",)), ("hopital", ("hospital",))):
+                          ("harbour", ("harbor",)), ("hopital", ("hospital",)), ("route", ("rte",)), ("rte", ("route",))):
                 if t == a:
                     for b in bs:
                         out.add(" ".join(toks[:i] + [b] + toks[i + 1:]))
+    for v in list(out):  # French and English street names: "rue Makaya" = "Makaya street", "avenue X" = "X avenue"
+        toks = v.split()
+        if len(toks) > 1 and toks[0] in _STREET_FIRST:
+            for w in _STREET_FIRST[toks[0]]:
+                out.add(" ".join(toks[1:] + [w]))
+        if len(toks) > 1 and toks[-1] in _STREET_LAST:
+            for w in _STREET_LAST[toks[-1]]:
+                out.add(" ".join([w] + toks[:-1]))
     for v in list(out):
         toks = v.split()
         # possessives: "st marys church" -> "st mary church"
@@ -264,7 +281,7 @@ class PlaceMatcher:
                     continue
                 if n == 1 and (len(grams[0]) < 5 or grams[0] in self.stop or grams[0].isdigit()):
                     continue
-                if any(g.isdigit() for g in grams):
+                if any(g.isdigit() for g in grams[:-1]):
                     continue
                 text = " ".join(grams)
                 if len(text.replace(" ", "")) < 5:
@@ -281,6 +298,8 @@ class PlaceMatcher:
                     continue
                 hit = process.extractOne(text, cands, scorer=fuzz.ratio, score_cutoff=85 if len(text) <= 8 else 82)
                 if hit is None or hit[0] == text:
+                    continue
+                if grams[-1].isdigit() and hit[0].split()[-1] != grams[-1]:  # "snato 15" is Santo 15, not Santo 17
                     continue
                 # a real word that merely resembles a name (e.g. "baker") must share most letters
                 name = self.table[hit[0]][0]
