@@ -337,15 +337,18 @@ def run(sizes: Sequence[int] = SIZES, maps_per_size: int = 3, map_seed: int = 0,
                    "world_rule": "victims = ceil(cells / 400); informants = 3 + cells // 1600",
                    "episodes": {n: Rung.of(n, 0, episodes).episodes for n in sizes}},
     }
+    doc["wall_s"] = time.perf_counter() - t0
+    if json_path:  # the rows first: nothing after the training may lose them
+        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
+        Path(json_path).write_text(json.dumps(_json_safe(doc), indent=2))
     if out:
         out_dir = Path(out)
         out_dir.mkdir(parents=True, exist_ok=True)
         (out_dir / "table.md").write_text(table)
         doc["files"] = [str(out_dir / "table.md")] + [str(p) for p in plot(rows, out_dir)]
-    doc["wall_s"] = time.perf_counter() - t0
-    if json_path:
-        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
-        Path(json_path).write_text(json.dumps(_json_safe(doc), indent=2))
+        doc["wall_s"] = time.perf_counter() - t0
+        if json_path:
+            Path(json_path).write_text(json.dumps(_json_safe(doc), indent=2))
     log("\n" + table)
     if checked:
         failed = [c for c in checked if not c["holds"]]
@@ -442,8 +445,8 @@ def plot(rows: Sequence[dict], out: Path) -> list[Path]:
                 continue
             x = np.array([p["size"] for p in ps], float) * (1 + 0.012 * (k - len(arms) / 2))  # dodge
             y = np.array([p["success_rate"] for p in ps])
-            lo = y - np.array([p["success_wilson95"][0] for p in ps])
-            hi = np.array([p["success_wilson95"][1] for p in ps]) - y
+            lo = np.clip(y - np.array([p["success_wilson95"][0] for p in ps]), 0, None)  # rounding: never < 0
+            hi = np.clip(np.array([p["success_wilson95"][1] for p in ps]) - y, 0, None)
             ax.errorbar(x, 100 * y, yerr=100 * np.vstack([lo, hi]), marker="o", ms=4, capsize=2, lw=1.4,
                         color=COLORS.get(arm), label=arm)
         ax.set_xscale("log")
