@@ -159,6 +159,16 @@ def test_claims_compare_the_arms_map_by_map():
     assert c["hrl >= flat"] is False and not c["holds"] and c["tuned"]
 
 
+def test_plots_draw_rows_that_all_succeed(tmp_path):
+    # Regression: the Wilson upper bound of 10/10 rounds to just below 1 (a negative error bar).
+    rung = ladder.Rung.of(7, 0, episodes=10)
+    rows = [ladder.make_row(arm, rung, "dense", np.ones(10, bool), np.zeros(10), np.zeros(10), np.zeros((10, 2)),
+                            [{"env_steps": 3.0, "success_rate": 0.5}, {"env_steps": 6.0, "success_rate": 1.0}])
+            for arm in ("flat", "hrl-att")]
+    files = ladder.plot(rows, tmp_path)
+    assert [f.name for f in files] == ["ladder_success.png", "ladder_steps.png"] and all(f.stat().st_size for f in files)
+
+
 def test_bad_input_is_a_one_line_error(capsys):
     assert main(["bench", "ladder", "--arms", "flat,sac", "--no-progress"]) == 2
     assert "unknown arm 'sac'" in capsys.readouterr().err
