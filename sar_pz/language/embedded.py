@@ -328,7 +328,9 @@ class EmbeddedExtractor(Extractor):
             if "clear" in cats:
                 cl.cues = [c for c in cl.cues if c.category == "clear"]
             live = [m for m in cl.mentions]
-            if len(live) > 1:  # "a fire at the bank near the school": the school is a reference point
+            if len(live) > 1 and not any(c.kind == "request" for c in cl.cues):
+                # "a fire at the bank near the school": the school is a reference point; but people asking for
+                # help "at X, across from Y" are at both cells' doorstep
                 live = [m for i, m in enumerate(live) if not (m.how == "near" and i > 0)]
             if not live or not cl.cues:
                 continue
