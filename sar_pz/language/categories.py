@@ -126,7 +126,7 @@ CUES: list[tuple[str, str, str]] = [
      r" (?:received?|got|gotten|get|seen) (?:any|anything|aid|help|food|water|assistance|nothing)|"
      r"(?:aid|help|food|water|distribution|assistance)s? (?:has |have |did |does |do |is |are )?(?:not|never|didnt|doesnt|dont|hasnt|havent|isnt|arent)"
      r" (?:yet )?(?:reach|reached|reaching|come|came|arrive|arrived|get|got|been)|no (?:aid|response|assistance|food|water)(?: [a-z]+){0,3} (?:reach|reached|reaching|arrived|given)|"
-     r"(?:(?:have|has) )?(?:forgotten|forgot|abandoned|neglected) (?:us|them|me)|take care of (?:us|them|me|the people|people)|"
+     r"(?:(?:have|has) )?(?:forgotten|forgot|abandoned|neglected) (?:us|them|me)|full of (?:people|refugees|victims|displaced|families|homeless|children)|take care of (?:us|them|me|the people|people)|"
      r"(?:living|live|lives) in (?:an? )?(?:impossible|terrible|horrible|bad|difficult|inhuman|miserable) (?:conditions?|situation)|"
      r"no (?:food |water |aid |relief )?distributions?(?: of (?:food|water|aid)(?: (?:and|or) (?:food|water|aid))?)?|"
      r"(?:is|are|was|were|has|have) (?:not|never) (?:been )?(?:distributed|delivered|given out)|(?:do not|dont|please dont|please do not) forget (?:us|them|me)|"

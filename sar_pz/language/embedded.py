@@ -110,7 +110,8 @@ _EXISTENTIAL = re.compile(r"(?:there|theres)(?=\s+(?:is|are|was|were|s|seems?|ap
                           r"no|were|a|an|lots|many|some|several)\b)|theres")
 _FILLER = {"the", "a", "an", "and", "or", "also", "both", "too", "as", "well", "plus", "then", "at", "in", "on",
            "of", "to", "near", "by", "s", "one", "another", "other", "same", "for", "with", "from", "inside",
-           "outside", "around", "behind", "just", "oh", "uh", "um", "so", "again", "even"}
+           "outside", "around", "behind", "just", "oh", "uh", "um", "so", "again", "even", "right", "across", "front",
+           "next", "close", "opposite", "facing", "beside", "besides", "adjacent", "alongside", "corner"}
 _CONTENT = re.compile(r"[^\W_]+")
 _ELLIPSIS = re.compile(r"(?:and |but |while )?(?:so |then )?(?:is|are|was|were|does|do|did|has|have)?\s*"
                        r"(?P<neg>not|isnt|arent|wasnt|werent|doesnt|dont|didnt|hasnt|havent|neither|nor)?\s*"
