@@ -110,7 +110,8 @@ _EXISTENTIAL = re.compile(r"(?:there|theres)(?=\s+(?:is|are|was|were|s|seems?|ap
                           r"no|were|a|an|lots|many|some|several)\b)|theres")
 _FILLER = {"the", "a", "an", "and", "or", "also", "both", "too", "as", "well", "plus", "then", "at", "in", "on",
            "of", "to", "near", "by", "s", "one", "another", "other", "same", "for", "with", "from", "inside",
-           "outside", "around", "behind", "just", "oh", "uh", "um", "so", "again", "even"}
+           "outside", "around", "behind", "just", "oh", "uh", "um", "so", "again", "even", "right", "across", "front",
+           "next", "close", "opposite", "facing", "beside", "besides", "adjacent", "alongside", "corner"}
 _CONTENT = re.compile(r"[^\W_]+")
 _ELLIPSIS = re.compile(r"(?:and |but |while )?(?:so |then )?(?:is|are|was|were|does|do|did|has|have)?\s*"
                        r"(?P<neg>not|isnt|arent|wasnt|werent|doesnt|dont|didnt|hasnt|havent|neither|nor)?\s*"
@@ -328,7 +329,9 @@ class EmbeddedExtractor(Extractor):
             if "clear" in cats:
                 cl.cues = [c for c in cl.cues if c.category == "clear"]
             live = [m for m in cl.mentions]
-            if len(live) > 1:  # "a fire at the bank near the school": the school is a reference point
+            if len(live) > 1 and not any(c.kind == "request" for c in cl.cues):
+                # "a fire at the bank near the school": the school is a reference point; but people asking for
+                # help "at X, across from Y" are at both cells' doorstep
                 live = [m for i, m in enumerate(live) if not (m.how == "near" and i > 0)]
             if not live or not cl.cues:
                 continue
