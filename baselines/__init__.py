@@ -1,32 +1,47 @@
-"""Stable-Baselines3 baselines on ``sar_pz/SAR-v0``.
+"""Deep-RL arms on ``sar_pz/SAR-v0``, each a factory ``make(env, seed)`` that returns an agent with
+Stable-Baselines3's interface (``learn(total_timesteps)``, ``predict(observation,
+deterministic=True, action_masks=None) -> (action, state)``).
 
-`make_env` builds the single-agent env the way SB3 expects it (wrapped in `Monitor`, so episode
-returns are logged). `SB3_ARMS` (``ppo``, ``a2c``, ``dqn``, ``maskable-ppo``) are the flat
-deep-RL arms of ``sar-pz bench paper``, trained by `run_sb3_arms` (see `baselines.sb3`).
-stable-baselines3, sb3-contrib and torch are imported only when an arm trains or `make_env` is
-called.
+* ``ppo``, ``a2c``, ``dqn``, ``maskable-ppo``: SB3 / sb3-contrib with the settings of
+  ``baselines/hyperparams.yml`` (`baselines.sb3`);
+* ``ppo-att``: PPO with the grounded facts as potential-based shaping and masked moves into
+  known hazards (`baselines.attention`);
+* ``hrl-ppo``: the paper's rule-based manager over one PPO worker per option (`baselines.hrl`).
+
+`make_env` builds the env they train on (`baselines.envs`). A user's own agent plugs in the same
+way, by a factory of the same signature (``--arms package.module:make`` of ``sar-pz bench``).
+This package imports nothing of ``benchmarks``; stable-baselines3, sb3-contrib and torch are
+imported only when an arm is built.
 """
 
 from __future__ import annotations
 
-from typing import Any
+import functools
+from typing import Any, Callable
 
-from baselines.sb3 import SB3_ARMS, is_sb3_arm, measure_budget, parse_arm, run_sb3_arms, run_seed, train_sb3_run
+from baselines.envs import make_env, sar_env
 
-__all__ = ["SB3_ARMS", "is_sb3_arm", "make_env", "measure_budget", "parse_arm", "run_sb3_arms", "run_seed",
-           "train_sb3_run"]
+__all__ = ["DEEP_ARMS", "SB3_ARMS", "factory", "make_agent", "make_env", "sar_env"]
+
+SB3_ARMS = ("ppo", "a2c", "dqn", "maskable-ppo")
+DEEP_ARMS = SB3_ARMS + ("ppo-att", "hrl-ppo")
 
 
-def make_env(scenario: Any = "paper", reward: str = "dense", language: str = "none", seed: int | None = None,
-             **kwargs: Any):
-    """``sar_pz/SAR-v0`` in SB3's `Monitor`, reset with `seed` when given."""
-    import gymnasium as gym
-    from stable_baselines3.common.monitor import Monitor
+def factory(arm: str) -> Callable[[Any, int], Any]:
+    """The ``make(env, seed)`` of built-in arm `arm`."""
+    if arm in SB3_ARMS:
+        from baselines.sb3 import factory as sb3_factory
 
-    import sar_pz  # noqa: F401  (registers the env id)
+        return sb3_factory(arm)
+    if arm == "ppo-att":
+        from baselines.attention import make
+    elif arm == "hrl-ppo":
+        from baselines.hrl import make
+    else:
+        raise ValueError(f"unknown deep arm {arm!r}; known: {', '.join(DEEP_ARMS)}")
+    return functools.partial(make)
 
-    env = Monitor(gym.make("sar_pz/SAR-v0", scenario=scenario, reward=reward, language=language, **kwargs))
-    if seed is not None:
-        env.reset(seed=seed)
-        env.action_space.seed(seed)
-    return env
+
+def make_agent(arm: str, env: Any, seed: int, overrides: dict | None = None) -> Any:
+    """Built-in arm `arm` on `env`, untrained (`overrides` change its shipped settings)."""
+    return factory(arm)(env, seed, overrides) if overrides else factory(arm)(env, seed)

@@ -71,7 +71,8 @@ def _train_shard(job: tuple, report: Callable[[int], None] | None = None) -> dic
                                 seed=seed, facts=facts, progress=report)
     steps = res.env_steps
     return {"curves": res.curves, "steps": res.greedy_steps, "collisions": res.greedy_collisions,
-            "success": res.greedy_success, "greedy_return": res.greedy_return, "env_steps": np.asarray(steps)}
+            "success": res.greedy_success, "greedy_return": res.greedy_return, "env_steps": np.asarray(steps),
+            "episode_steps": res.episode_steps, "episode_success": res.episode_success}
 
 
 def run_tabular(scenario: Any, arms: Sequence[str], rewards: Sequence[str], runs: int, episodes: int, seed: int = 0,
@@ -246,6 +247,59 @@ def plot_curves(curves: dict[tuple[str, str], np.ndarray], out: Path, window: in
     return written
 
 
+def _add_steps_curves(rows: list[dict], data: dict) -> None:
+    """Each row's ``success_vs_steps`` (`benchmarks.deep.steps_curve`), on one step axis per
+    reward: up to the largest training run of any arm, so tabular and deep arms line up."""
+    from benchmarks.deep import steps_curve
+
+    for reward in {r["reward"] for r in rows}:
+        mine = [r for r in rows if r["reward"] == reward and "episode_steps" in data[(r["arm"], reward)]]
+        if not mine:
+            continue
+        top = max(int(np.max([np.sum(n) for n in data[(r["arm"], reward)]["episode_steps"]])) for r in mine)
+        for r in mine:
+            r["success_vs_steps"] = steps_curve(data[(r["arm"], reward)], max(top, 1))
+
+
+def plot_success_steps(rows: list[dict], out: Path) -> list[Path]:
+    """``success_steps_<reward>.png``: training-episode success against environment steps
+    (log scale), every arm on one axis; deep arms also show their greedy checkpoints (mean over
+    runs, dashed). Returns the files written."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    for reward in dict.fromkeys(r["reward"] for r in rows if "success_vs_steps" in r):
+        fig, ax = plt.subplots(figsize=(8.4, 4.2), dpi=110)
+        for r in [r for r in rows if r["reward"] == reward and "success_vs_steps" in r]:
+            c = r["success_vs_steps"]
+            y = np.array([np.nan if v is None else v for v in c["training_success"]], float)
+            line, = ax.plot(c["steps"], y, lw=1.4, label=f"{r['arm']} (training episodes)")
+            if c.get("greedy"):
+                pts: dict[int, list[bool]] = {}
+                for run in c["greedy"]:
+                    for k, (st, ok) in enumerate(zip(run["steps"], run["success"])):
+                        pts.setdefault(k, []).append((st, ok))
+                xs = [np.mean([p[0] for p in v]) for v in pts.values()]
+                ys = [np.mean([p[1] for p in v]) for v in pts.values()]
+                ax.plot(xs, ys, ls="--", marker="o", ms=3, color=line.get_color(), lw=1, label=f"{r['arm']} (greedy)")
+        ax.set_xscale("log")
+        ax.set_ylim(-0.03, 1.03)
+        ax.set_xlabel("environment steps (log scale)")
+        ax.set_ylabel("success rate")
+        ax.set_title(f"Success against environment steps, {reward} reward")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=7)
+        fig.tight_layout()
+        path = out / f"success_steps_{reward}.png"
+        fig.savefig(path)
+        plt.close(fig)
+        written.append(path)
+    return written
+
+
 def _smooth(x: np.ndarray, window: int) -> np.ndarray:
     if window <= 1 or x.size < window:
         return x
@@ -296,11 +350,17 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
         raise ValueError(f"--backend must be local or ray, got {backend!r}")
     tabular = [a for a in arms if a in ARMS]
     others = [a for a in arms if a not in ARMS]
-    unknown = [a for a in others if not _is_sb3_arm(a)]
+    unknown = [a for a in others if not _is_deep_arm(a)]
     if unknown:
-        known = list(ARMS) + _sb3_arm_names()
+        known = list(ARMS) + _deep_arm_names()
         raise ValueError(f"unknown arm(s) {', '.join(unknown)}; known: {', '.join(known)} "
-                         "(an SB3 arm may end in :none or :oracle, its observation mode)")
+                         "(a deep arm may end in :none or :oracle, its observation mode), or your own agent "
+                         "as package.module:make")
+    if others:
+        from benchmarks.deep import resolve
+
+        for a in others:  # a plug-in that cannot be imported fails here, before any training
+            resolve(a, language)
     if backend == "ray":
         from benchmarks.backend import init_ray
 
@@ -327,7 +387,7 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
             budget = {r: int(round(float(data[("flat", r)]["env_steps"].mean()))) for r in rewards}
             budget_source = f"mean training steps of this benchmark's flat runs ({episodes} episodes)"
         else:
-            from baselines import measure_budget
+            from benchmarks.deep import measure_budget
 
             budget = measure_budget(sc, rewards, episodes, seed=seed)
             budget_source = f"mean training steps of 4 flat runs of {episodes} episodes (measured)"
@@ -340,6 +400,7 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
                              workers=workers, backend=backend, address=address))
         sb3_s = time.perf_counter() - t_sb3
     rows = [summarize(a, r, data[(a, r)], episodes) for a in arms for r in rewards if (a, r) in data]
+    _add_steps_curves(rows, data)
     reference = sc.name == "paper"  # the paper's and the authors' numbers are of the paper scenario only
     if not reference:
         for row in rows:
@@ -358,6 +419,7 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
         out_dir.mkdir(parents=True, exist_ok=True)
         (out_dir / "table.md").write_text(table)
         pngs = plot_curves({k: v["curves"] for k, v in data.items()}, out_dir)
+        pngs += plot_success_steps(rows, out_dir)
         pngs.append(save_map(sc, out_dir))
         doc["files"] = [str(p) for p in [out_dir / "table.md", *pngs]]
     doc["wall_s"] = time.perf_counter() - t0
@@ -369,27 +431,27 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
     return doc
 
 
-def _sb3_arm_names() -> list[str]:
+def _deep_arm_names() -> list[str]:
     try:
-        from baselines import SB3_ARMS
+        from baselines import DEEP_ARMS
     except ImportError:
         return []
-    return list(SB3_ARMS)
+    return list(DEEP_ARMS)
 
 
-def _is_sb3_arm(name: str) -> bool:
+def _is_deep_arm(name: str) -> bool:
     try:
-        from baselines import is_sb3_arm
+        from benchmarks.deep import is_deep_arm
     except ImportError:
         return False
-    return is_sb3_arm(name)
+    return is_deep_arm(name)
 
 
 def _run_sb3(scenario, arms, rewards, runs, episodes, seed, language, progress, **kwargs):
-    from baselines import run_sb3_arms
+    from benchmarks.deep import run_deep_arms
 
-    return run_sb3_arms(scenario, arms, rewards, runs, episodes, seed=seed, language=language, progress=progress,
-                        **kwargs)
+    return run_deep_arms(scenario, arms, rewards, runs, episodes, seed=seed, language=language, progress=progress,
+                         **kwargs)
 
 
 def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:

@@ -44,6 +44,8 @@ class BatchResult:
     learner: TabularLearner = field(repr=False)
     env_steps: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     copies: dict[str, int] = field(default_factory=dict)
+    episode_steps: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int32))  # runs x episodes
+    episode_success: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), bool))  # runs x episodes
 
 
 def heard_facts(scenario: Scenario, language: str = "oracle", extractor: Any = None, seed: int = 0) -> list[list[dict]]:
@@ -114,6 +116,8 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
     heard = np.zeros(runs, bool)
     shaped = np.zeros((runs, len(facts)), bool)
     curves = np.zeros((runs, hp.episodes))
+    lengths = np.zeros((runs, hp.episodes), np.int32)
+    succeeded = np.zeros((runs, hp.episodes), bool)
     env_steps = np.zeros(runs, np.int64)  # training steps per run (e.g. the SB3 arms' budget)
     done_episodes = 0
     active = np.ones(runs, bool)
@@ -142,6 +146,8 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
         if done.any():
             idx = np.flatnonzero(done)
             curves[idx, ep[idx]] = ret[idx]
+            lengths[idx, ep[idx]] = t[idx]
+            succeeded[idx, ep[idx]] = terminated[idx] & (m2[idx] == tables.all_saved)
             learner.end_episodes(done, heard)
             ep += done
             active = ep < hp.episodes
@@ -162,7 +168,8 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
     steps, collisions, success, greedy_ret = _evaluate(learner, tables, start, timeout, shaping, speaking,
                                                         shaped, copy_of, len(modes), attention)
     return BatchResult(list(specs), curves, steps, collisions, success, greedy_ret, learner,
-                       copies={mode: i for i, mode in enumerate(modes)}, env_steps=env_steps)
+                       copies={mode: i for i, mode in enumerate(modes)}, env_steps=env_steps,
+                       episode_steps=lengths, episode_success=succeeded)
 
 
 def _evaluate(learner, tables, start, timeout, shaping, speaking, shaped, copy_of, n_copies, attention):
