@@ -7,6 +7,7 @@
     sar-pz validate PATH
     sar-pz bench paper [...] | bench scale [...] | bench trust [...] | bench fuzz [--n N]
     sar-pz bench all --out DIR [--quick] [--backend local|ray]
+    sar-pz bench tune --arm ppo|a2c|dqn|maskable-ppo [--world paper|generated] [--write]
     sar-pz extract [--scenario NAME|PATH | --knowledge FILE.json [--grid ROWS COLS]] [--backend embedded|ollama]
                    [--json] [TEXT]
 
@@ -268,6 +269,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     bf = fuzz_parser(bsub.add_parser("fuzz", help="random and hostile utterances through the extractor"))
     bf.set_defaults(func=cmd_bench)
+    from benchmarks.tune import build_parser as tune_parser
+
+    bu = tune_parser(bsub.add_parser("tune", help="tune a deep arm with Optuna (RL Baselines3 Zoo style)"))
+    bu.set_defaults(func=cmd_bench)
 
     v = sub.add_parser("validate", help="check a scenario file (exit 0 valid, 2 not)")
     v.add_argument("path")

@@ -28,8 +28,18 @@ def _same(a: dict, b: dict, skip=("train_s",)) -> None:
     assert a.keys() == b.keys()
     for g in a:
         for key in a[g]:
-            if key not in skip:
-                np.testing.assert_array_equal(np.asarray(a[g][key]), np.asarray(b[g][key]), err_msg=f"{g} {key}")
+            if key in skip:
+                continue
+            x, y = a[g][key], b[g][key]
+            if isinstance(x, list):  # per-run ragged results (episode logs, checkpoints)
+                assert len(x) == len(y), f"{g} {key}"
+                for u, v in zip(x, y):
+                    if isinstance(u, dict):
+                        assert u == v, f"{g} {key}"
+                    else:
+                        np.testing.assert_array_equal(np.asarray(u), np.asarray(v), err_msg=f"{g} {key}")
+            else:
+                np.testing.assert_array_equal(np.asarray(x), np.asarray(y), err_msg=f"{g} {key}")
 
 
 def test_tabular_shards_are_identical(ray_local) -> None:
@@ -39,12 +49,12 @@ def test_tabular_shards_are_identical(ray_local) -> None:
     _same(run_tabular(sc, workers=1, **kw), run_tabular(sc, workers=2, backend="ray", **kw))
 
 
-def test_an_sb3_run_is_identical(ray_local) -> None:
+def test_deep_runs_are_identical_and_spread_over_tasks(ray_local) -> None:
     pytest.importorskip("stable_baselines3")
-    from baselines import run_sb3_arms
+    from benchmarks.deep import run_deep_arms
 
-    kw = dict(arms=["ppo"], rewards=["dense"], runs=1, episodes=10, seed=4, budget=128, progress=False)
-    _same(run_sb3_arms("paper", **kw), run_sb3_arms("paper", backend="ray", workers=2, **kw))
+    kw = dict(arms=["ppo"], rewards=["dense"], runs=2, episodes=10, seed=4, budget=128, progress=False, evals=2)
+    _same(run_deep_arms("paper", **kw), run_deep_arms("paper", backend="ray", workers=2, **kw))
 
 
 def test_unknown_backend() -> None:
