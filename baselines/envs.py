@@ -52,7 +52,8 @@ class UsefulMasks(gym.Wrapper):
 
 class EpisodeLog:
     """Every episode a training run finished, in order (over all copies of its env): return,
-    length, success and the run's environment steps when it ended; `on_step` / `on_episode` are
+    length, success, information types held at its end, and the run's environment steps when it
+    ended; `on_step` / `on_episode` are
     hooks a benchmark sets (progress, evaluations during training)."""
 
     def __init__(self) -> None:
@@ -60,6 +61,7 @@ class EpisodeLog:
         self.lengths: list[int] = []
         self.success: list[bool] = []
         self.ends: list[int] = []
+        self.held: list[int] = []  # information types held at the episode's end (how far it got)
         self.steps = 0
         self.on_step: Any = None
         self.on_episode: Any = None
@@ -93,6 +95,8 @@ class Recorder(gym.Wrapper):
             log.lengths.append(self._len)
             log.success.append(bool(info.get("is_success", False)))
             log.ends.append(log.steps)
+            world_env = self.env.unwrapped.world_env
+            log.held.append(int(world_env.states[0]) % world_env.world.n_held)
             if log.on_episode is not None:
                 log.on_episode(log)
         return obs, reward, terminated, truncated, info

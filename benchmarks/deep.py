@@ -201,7 +201,8 @@ def train_run(job: tuple, report: Callable[[int], None] | None = None) -> dict:
     return {"curves": curve, "steps": final["steps"], "collisions": final["collisions"], "success": final["success"],
             "greedy_return": final["return"], "env_steps": int(log.steps), "episodes_done": int(returns.size),
             "train_s": train_s, "episode_steps": np.asarray(log.lengths, np.int32),
-            "episode_success": np.asarray(log.success, bool), "checkpoints": checkpoints}
+            "episode_success": np.asarray(log.success, bool), "episode_held": np.asarray(log.held, np.int8),
+            "checkpoints": checkpoints}
 
 
 def success_by_steps(lengths: Sequence[np.ndarray], success: Sequence[np.ndarray], grid: np.ndarray) -> np.ndarray:
@@ -239,6 +240,11 @@ def steps_curve(data: dict, max_steps: int) -> dict:
     reach = np.flatnonzero(np.nan_to_num(mean, nan=0.0) >= 0.5)
     out = {"steps": grid.round().astype(int).tolist(), "training_success": [None if np.isnan(v) else float(v) for v in mean],
            "steps_to_half": int(grid[reach[0]]) if reach.size else None}
+    if "episode_held" in data:  # how far the training episodes got: the share holding >= k types
+        held = [np.asarray(h) for h in data["episode_held"]]
+        every = np.concatenate(held) if held else np.zeros(0)
+        if every.size:
+            out["held_at_least"] = [float((every >= k).mean()) for k in range(1, int(every.max(initial=0)) + 2)]
     if "checkpoints" in data:
         cps = data["checkpoints"]
         out["greedy"] = [{"steps": [int(s) for s in c["steps"]], "success": [bool(v) for v in c["success"]]} for c in cps]
@@ -278,7 +284,7 @@ def run_deep_arms(scenario: Any, arms: Sequence[str], rewards: Sequence[str], ru
     finally:
         if bar is not None:
             bar.close()
-    ragged = ("episode_steps", "episode_success", "checkpoints")
+    ragged = ("episode_steps", "episode_success", "episode_held", "checkpoints")
     out: dict[tuple[str, str], dict] = {}
     for key in dict.fromkeys(keys):
         mine = [res for k, res in zip(keys, results) if k == key]

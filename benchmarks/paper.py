@@ -72,7 +72,8 @@ def _train_shard(job: tuple, report: Callable[[int], None] | None = None) -> dic
     steps = res.env_steps
     return {"curves": res.curves, "steps": res.greedy_steps, "collisions": res.greedy_collisions,
             "success": res.greedy_success, "greedy_return": res.greedy_return, "env_steps": np.asarray(steps),
-            "episode_steps": res.episode_steps, "episode_success": res.episode_success}
+            "episode_steps": res.episode_steps, "episode_success": res.episode_success,
+            "episode_held": res.episode_held}
 
 
 def run_tabular(scenario: Any, arms: Sequence[str], rewards: Sequence[str], runs: int, episodes: int, seed: int = 0,

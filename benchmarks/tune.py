@@ -206,8 +206,18 @@ def write_settings(arm: str, key: str, settings: dict, steps: int, note: str, pa
     entry = {"policy": "MlpPolicy", "n_timesteps": float(steps), **settings}
     doc.setdefault(arm, {})[key] = entry
     notes[(arm, key)] = note
+    if arm == "ppo":  # ppo-att takes PPO's settings (it is not searched itself)
+        for own, derived in derived_from_ppo(entry).items():
+            doc.setdefault(own, {})[key] = derived
+            notes[(own, key)] = f"ppo's settings, from {note}"
     path.write_text(dump_hyperparams(doc, notes))
     _load.cache_clear()
+
+
+def derived_from_ppo(entry: dict) -> dict[str, dict]:
+    """``ppo-att``: PPO's settings with hazard masks on (the same learner on the same task, plus
+    the shaping). ``hrl-ppo`` keeps its own: its workers face three different, shorter tasks."""
+    return {"ppo-att": {**entry, "mask_hazards": True}}
 
 
 HEADER = """\

@@ -72,7 +72,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     """``sar-pz bench paper | scale | trust | fuzz | all``: the module's `main_args`; bad input exits 2."""
     import importlib
 
-    main_args = importlib.import_module(f"benchmarks.{args.bench}").main_args
+    module = {"explore": "exploration"}.get(args.bench, args.bench)
+    main_args = importlib.import_module(f"benchmarks.{module}").main_args
     _check_outputs(getattr(args, "out", None), getattr(args, "json_path", None) or getattr(args, "json", None))
     try:
         result = main_args(args)
@@ -273,6 +274,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     bu = tune_parser(bsub.add_parser("tune", help="tune a deep arm with Optuna (RL Baselines3 Zoo style)"))
     bu.set_defaults(func=cmd_bench)
+    from benchmarks.exploration import build_parser as explore_parser
+
+    be = explore_parser(bsub.add_parser("explore", help="how far random exploration gets on the paper map"))
+    be.set_defaults(func=cmd_bench)
 
     v = sub.add_parser("validate", help="check a scenario file (exit 0 valid, 2 not)")
     v.add_argument("path")

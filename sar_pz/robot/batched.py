@@ -46,6 +46,7 @@ class BatchResult:
     copies: dict[str, int] = field(default_factory=dict)
     episode_steps: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int32))  # runs x episodes
     episode_success: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), bool))  # runs x episodes
+    episode_held: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int8))  # types held at the end
 
 
 def heard_facts(scenario: Scenario, language: str = "oracle", extractor: Any = None, seed: int = 0) -> list[list[dict]]:
@@ -118,6 +119,7 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
     curves = np.zeros((runs, hp.episodes))
     lengths = np.zeros((runs, hp.episodes), np.int32)
     succeeded = np.zeros((runs, hp.episodes), bool)
+    held_end = np.zeros((runs, hp.episodes), np.int8)
     env_steps = np.zeros(runs, np.int64)  # training steps per run (e.g. the SB3 arms' budget)
     done_episodes = 0
     active = np.ones(runs, bool)
@@ -148,6 +150,7 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
             curves[idx, ep[idx]] = ret[idx]
             lengths[idx, ep[idx]] = t[idx]
             succeeded[idx, ep[idx]] = terminated[idx] & (m2[idx] == tables.all_saved)
+            held_end[idx, ep[idx]] = (s2[idx] - offsets[copy_of[idx]]) % worlds[0].n_held
             learner.end_episodes(done, heard)
             ep += done
             active = ep < hp.episodes
@@ -169,7 +172,7 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
                                                         shaped, copy_of, len(modes), attention)
     return BatchResult(list(specs), curves, steps, collisions, success, greedy_ret, learner,
                        copies={mode: i for i, mode in enumerate(modes)}, env_steps=env_steps,
-                       episode_steps=lengths, episode_success=succeeded)
+                       episode_steps=lengths, episode_success=succeeded, episode_held=held_end)
 
 
 def _evaluate(learner, tables, start, timeout, shaping, speaking, shaped, copy_of, n_copies, attention):
