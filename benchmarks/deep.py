@@ -305,3 +305,36 @@ def measure_budget(scenario: Any, rewards: Sequence[str], episodes: int, seed: i
     res = train_batched(sc, specs, Hyperparameters(episodes=episodes), seed=seed * 1009, facts=heard_facts(sc, seed=seed))
     steps = np.asarray(res.env_steps, float).reshape(len(rewards), runs)
     return {r: int(round(float(steps[j].mean()))) for j, r in enumerate(rewards)}
+
+
+def run_ladder_job(job: Any, report: Callable[[int], None] | None = None) -> list[dict]:
+    """The deep family of ``sar-pz bench ladder`` (`benchmarks.ladder.register_family`): every deep
+    arm and reward mode of `job` on its rung, ``job.runs`` runs each, through `train_run`; the
+    budget is ``job.options["sb3_steps"]`` or the tabular ``flat`` learner's steps over the rung's
+    episodes (`measure_budget`). Rows are `benchmarks.ladder.make_row`'s, with the greedy
+    checkpoints as ``evals``."""
+    from benchmarks.ladder import make_row
+
+    rung = job.rung
+    sc = rung.scenario()
+    opts = dict(job.options or {})
+    rows = []
+    for label in job.arms:
+        arm = resolve(label, opts.get("language", "oracle"))
+        for reward in job.rewards:
+            budget = int(opts.get("sb3_steps") or measure_budget(sc, [reward], rung.episodes, seed=job.seed)[reward])
+            t0 = time.perf_counter()
+            res = [train_run((sc, arm, reward, budget, rung.episodes, run_seed(job.seed, label, reward, i),
+                              job.checkpoints), report) for i in range(job.runs)]
+            n = min(len(r["checkpoints"]["steps"]) for r in res)
+            evals = [{"env_steps": float(np.mean([r["checkpoints"]["steps"][k] for r in res])),
+                      "success_rate": float(np.mean([r["checkpoints"]["success"][k] for r in res]))}
+                     for k in range(n - 1)]
+            evals.append({"env_steps": float(np.mean([r["env_steps"] for r in res])),
+                          "success_rate": float(np.mean([r["success"] for r in res]))})
+            rows.append(make_row(label, rung, reward, np.array([r["success"] for r in res]),
+                                 np.array([r["collisions"] for r in res]), np.array([r["steps"] for r in res]),
+                                 np.stack([r["curves"] for r in res]), evals, budget_steps=budget,
+                                 env_steps=float(np.mean([r["env_steps"] for r in res])),
+                                 max_cycles=int(sc.max_cycles), train_s=time.perf_counter() - t0))
+    return rows
