@@ -1,6 +1,7 @@
 """The paper benchmark: Table I and the learning curves of Fig. 2, reproduced.
 
-    sar-pz bench paper [--arms flat,flat-att,hrl,hrl-att,ppo,a2c,dqn,maskable-ppo] [--reward dense|sparse|both]
+    sar-pz bench paper [--arms flat,flat-att,hrl,hrl-att,ppo,a2c,dqn,maskable-ppo,ppo-att,hrl-ppo,pkg.mod:make]
+                       [--reward dense|sparse|both]
                        [--runs 50] [--episodes 1500] [--scenario paper] [--json FILE] [--out DIR]
                        [--workers N] [--seed S] [--language oracle|embedded|none] [--quick]
                        [--sb3-steps N] [--sb3-runs N] [--backend local|ray] [--address ADDR]
@@ -12,11 +13,15 @@ then each run's greedy policy plays one episode. Runs are split into a fixed num
 shards, never on how many workers run them nor on the backend (``--backend ray``: every shard is
 a Ray task; ``--address`` joins a cluster, else a local Ray is started).
 
-The SB3 arms (``ppo``, ``a2c``, ``dqn``, ``maskable-ppo``; `baselines`) are arms of the same
-command: each run trains for the environment steps the tabular ``flat`` arm took over the same
-number of episodes (``--sb3-steps`` overrides), logs its episode returns as the learning curve
-(the first ``--episodes`` of them), and plays one greedy episode; every run is one unit (a
-process or a Ray task) with its own seed. They land in the same rows, table and plots.
+The deep arms (``ppo``, ``a2c``, ``dqn``, ``maskable-ppo``, ``ppo-att``, ``hrl-ppo``; `baselines`)
+and plug-in agents (``--arms package.module:make``: any factory ``make(env, seed)`` returning an
+object with SB3's ``learn`` / ``predict``) are arms of the same command, run by the protocol of
+`benchmarks.deep`: each run trains for the environment steps the tabular ``flat`` arm took over
+the same number of episodes (``--sb3-steps`` overrides), logs its episode returns as the learning
+curve (the first ``--episodes`` of them), plays greedy episodes during and after training; every
+run is one unit (a process or a Ray task) with its own seed. They land in the same rows, table
+and plots, and every row (tabular or deep) carries ``success_vs_steps``: success against
+environment steps (``success_steps_<reward>.png``).
 
 Output: JSON ``{"wall_s", "rows": [{"arm", "reward", "runs", "episodes", "success_rate",
 "greedy_steps", "collisions", "curve_mean", "curve_ci95", "last100_mean", ...}], ...}``; a
