@@ -462,7 +462,9 @@ def _run_sb3(scenario, arms, rewards, runs, episodes, seed, language, progress, 
 
 def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
     p = parser or argparse.ArgumentParser(prog="sar-pz bench paper", description=__doc__.split("\n\n")[0])
-    p.add_argument("--arms", default=",".join(DEFAULT_ARMS), help="comma-separated arms (default: %(default)s)")
+    p.add_argument("--arms", default=",".join(DEFAULT_ARMS),
+                   help="comma-separated arms: tabular, deep (ppo, a2c, dqn, maskable-ppo, ppo-att, hrl-ppo; "
+                        "optionally :none / :oracle) or your own agent as package.module:make (default: %(default)s)")
     p.add_argument("--reward", choices=("dense", "sparse", "both"), default="both")
     p.add_argument("--runs", type=int, default=50)
     p.add_argument("--episodes", type=int, default=1500)
