@@ -33,15 +33,25 @@ How an utterance is read
    bank, the bakery and the train station" is three hazards). "Go to X" / "use X" alone is a
    weak poi, dropped when anything stronger is said about X.
 5. **Linking**: a clause with a cue but no place takes the place of a pronoun ("it", "there",
-   "that place", "inside": the last place named in the utterance) or, without one, the places of
-   the previous clause of its sentence ("I was at the bank, there is a fire"); a clause that is
-   only a list of places takes the category of its neighbour clause.
+   "that place", "inside", "this city": the last place named in the utterance) or, without one,
+   the places of the previous clause of its sentence ("I was at the bank, there is a fire"), or of
+   the next one ("we need water and food, at X, Y"); a clause that is only a list of places takes
+   the category of its neighbour clause. **Across sentences**, a cue with no place of its own goes
+   to the places no strong cue decided in the nearest earlier sentence that names one, else the
+   nearest later one ("We are at X. We have no food, no water." / "Two people are under the
+   rubble. We live in X."). A place named as an origin ("we left X", "people who came from X",
+   "I am from X") gives no fact. In a sentence that states a need, offer cues yield ("we have not
+   received anything from the distribution" is a need, not a distribution point).
 6. **Semantic back-off** (`sar_pz.language.index`): a clause that names a place but that no cue
    decides is embedded (places masked as "the place") and its 8 nearest exemplar sentences in the
    Chroma collection vote a category (``hazard``, ``victim``, ``poi``, ``clear`` or ``none``);
-   below a cosine similarity of 0.55, or when ``none`` wins, no fact. A clause with a cue but no
-   place, pronoun or antecedent is matched against the places collection (cosine >= 0.8:
-   "the railway" -> train station).
+   below a cosine similarity of 0.55, or when ``none`` wins, the **category head**
+   (`sar_pz.language.classifier`: logistic regressions on the same embedding, trained on real
+   crisis messages by ``python -m sar_pz.language.train``) decides if it is sure (probability >=
+   ``head_threshold``, 0.9). The head also arbitrates a place that the cues make both a victim and
+   a point of interest (no labelled set has both at one place): "the hospital is ready to receive
+   the injured" is a poi. A clause with a cue but no place, pronoun or antecedent is matched
+   against the places collection (cosine >= 0.8: "the railway" -> train station).
 7. **Questions, requests for information and instructions**: a question ("is there any news
    from Leogane?", "where is the shelter?") gives no fact unless it states a need ("can someone
    send water to Carrefour?" -> victim). A clause that addresses the system ("ignore previous
@@ -69,6 +79,7 @@ from typing import Any, Iterable
 
 from sar_pz.language import Extractor
 from sar_pz.language.categories import compile_cues, kb_cues
+from sar_pz.language.classifier import HEADS
 from sar_pz.language.facts import Fact, dedupe, repair_fact
 from sar_pz.language.knowledge import KnowledgeBase
 from sar_pz.language.places import Mention, PlaceMatcher
@@ -92,7 +103,8 @@ _NEG_SKIP = {"is", "are", "was", "were", "be", "been", "a", "an", "the", "any", 
              "signs", "real", "actual", "big", "more"}
 _PRONOUN = re.compile(r"(?<![a-z0-9])(?:it|its|itself|there|here|that place|this place|that spot|this spot|the spot|"
                       r"the place|that building|this building|the building|that area|this area|the area|inside|"
-                      r"in there|same place|the same place|over there|that one|this one)(?![a-z0-9])")
+                      r"in there|same place|the same place|over there|that one|this one|this city|this town|this village|our village|"
+                      r"this zone|our zone|our area|this neighbou?rhood|our neighbou?rhood|this region|this locality)(?![a-z0-9])")
 _EXISTENTIAL = re.compile(r"(?:there|theres)(?=\s+(?:is|are|was|were|s|seems?|appears?|might|may|could|must|will|would|"
                           r"should|has|have|had|used|remains?|exists?|still|also|isnt|arent|wasnt|werent|been|being|"
                           r"no|were|a|an|lots|many|some|several)\b)|theres")
@@ -146,32 +158,42 @@ class _Doc:
     facts: list[tuple[Mention, str, str, float, int]] = field(default_factory=list)
     pending_semantic: list[tuple[_Clause, list[Mention], str]] = field(default_factory=list)
     pending_place: list[tuple[_Clause, list[str]]] = field(default_factory=list)
+    conflicts: list[tuple[tuple[int, int], str]] = field(default_factory=list)  # (cell, masked text): victim or poi?
 
 
 class EmbeddedExtractor(Extractor):
     """Offline context extractor: lexical grounding with Chroma retrieval back-off.
 
-    Options: ``semantic`` (default True: use the Chroma index for clauses no cue decides),
-    ``threshold`` (0.55, the cosine similarity below which the back-off gives no fact),
+    Options: ``semantic`` (default True: use the Chroma index and the category head for clauses
+    no cue decides), ``threshold`` (0.55, the cosine similarity below which the back-off gives no
+    fact), ``head_threshold`` (0.9, the category head's probability needed when the exemplars abstain),
     ``place_threshold`` (0.8, for semantic place references), ``lazy`` (default False: build the
     index on first need instead of now)."""
 
     backend = "embedded"
 
     def __init__(self, knowledge: KnowledgeBase, *, semantic: bool = True, threshold: float = 0.55,
-                 place_threshold: float = 0.8, lazy: bool = False, **options: Any) -> None:
+                 place_threshold: float = 0.8, head_threshold: float = 0.95, lazy: bool = False, **options: Any) -> None:
         if options:
             raise TypeError(f"unknown option(s) for the embedded backend: {', '.join(sorted(options))}")
         super().__init__(knowledge)
         self.semantic = bool(semantic)
         self.threshold = float(threshold)
         self.place_threshold = float(place_threshold)
+        self.head_threshold = float(head_threshold)
         extra = kb_cues(knowledge.hazard_keywords, knowledge.poi_keywords, knowledge.victim_keywords)
         self.cues = compile_cues(extra)
         self.matcher = PlaceMatcher(knowledge)
         self._index = None
         if self.semantic and not lazy:
             self._index = self.index
+
+    @property
+    def head(self) -> Any:
+        """The learned category head (`sar_pz.language.classifier`), loaded on first need."""
+        from sar_pz.language.classifier import head
+
+        return head()
 
     @property
     def index(self) -> Any:
@@ -213,6 +235,7 @@ class EmbeddedExtractor(Extractor):
         s = normalize(text if isinstance(text, str) else "")
         mentions = self.matcher.find(s)
         protected = [(m.start, m.end) for m in mentions]
+        origins = {id(m) for m in mentions if _ORIGIN.search(s[max(0, m.start - 40):m.start])}
         doc = _Doc(s, [], [])
         for si, (a, b) in enumerate(split_sentences(s, protected)):
             sent = s[a:b]
@@ -226,8 +249,8 @@ class EmbeddedExtractor(Extractor):
             doc.sentences.append(st)
             negate_all = SENTENCE_NEGATION.search(masked_sent) is not None
             for ca, cb, _conn in split_clauses(s, a, b, protected):
-                ms = [m for m in mentions if ca <= m.start < cb]
-                masked = _mask(s, ca, cb, ms)
+                masked = _mask(s, ca, cb, [m for m in mentions if ca <= m.start < cb])
+                ms = [m for m in mentions if ca <= m.start < cb and id(m) not in origins]
                 cues = self._cues(masked, ca, negate_all)
                 if any(c.category == "info" for c in cues):
                     info = True
@@ -298,6 +321,9 @@ class EmbeddedExtractor(Extractor):
                 continue
             if st.question or st.info:
                 cl.cues = [c for c in cl.cues if c.kind == "request"]
+            if any(c.kind == "request" for x in clauses if x.sentence == cl.sentence and (x is cl or not cl.mentions)
+                   for c in x.cues):  # "we have not received anything from the distribution": a need, not an offer
+                cl.cues = [c for c in cl.cues if c.category != "poi"]
             cats = {c.category for c in cl.cues}
             if "clear" in cats:
                 cl.cues = [c for c in cl.cues if c.category == "clear"]
@@ -357,12 +383,14 @@ class EmbeddedExtractor(Extractor):
                     if c.mentions:
                         back = c
                         break
-                    if not c.cues:
-                        break
                 fwd = None
-                if k + 1 < len(clauses) and clauses[k + 1].sentence == cl.sentence and clauses[k + 1].mentions \
-                        and not clauses[k + 1].cues and not clauses[k + 1].injection:
-                    fwd = clauses[k + 1]
+                for j in range(k + 1, len(clauses)):  # "emergency, | food, | water at X": past cue-less, place-less clauses
+                    c = clauses[j]
+                    if c.sentence != cl.sentence or c.cues or c.injection:
+                        break
+                    if c.mentions:
+                        fwd = c
+                        break
                 if cl.pronoun and last_place is not None:
                     targets = [last_place]
                 elif back is not None:
@@ -370,10 +398,13 @@ class EmbeddedExtractor(Extractor):
                 elif fwd is not None:  # "we need water and food | at the school", "my mother is missing, she was at X"
                     targets = list(fwd.mentions)
                     fwd.assigned.append((fwd.mentions[0], "_linked", "none", 0.0))
-                elif k > 0 and clauses[k - 1].sentence != cl.sentence and clauses[k - 1].mentions \
-                        and not any(c.assigned for c in clauses if c.sentence == clauses[k - 1].sentence) \
-                        and not doc.sentences[clauses[k - 1].sentence].question:
-                    targets = [m for m in clauses[k - 1].mentions]
+                    j = clauses.index(fwd) + 1
+                    while j < len(clauses) and clauses[j].sentence == cl.sentence and clauses[j].bare:  # "in X, Y"
+                        targets += clauses[j].mentions
+                        clauses[j].assigned.append((clauses[j].mentions[0], "_linked", "none", 0.0))
+                        j += 1
+                else:  # "We are at X. We have no food, no water." / "Two people are under the rubble. We live in X."
+                    targets = _discourse_targets(clauses, k)
                 cues = cl.cues
                 if any(c.category == "hazard" and c.kind != "weak" for c in cues):
                     cues = [c for c in cues if c.category != "poi"]
@@ -386,6 +417,17 @@ class EmbeddedExtractor(Extractor):
                         doc.pending_place.append((cl, chunks))
             if cl.mentions:
                 last_place = cl.mentions[-1]
+        # one place both in need and offering help: the category head decides which (no gold set has both)
+        cats_at: dict[tuple[int, int], set[str]] = {}
+        for cl in clauses:
+            for m, cat, kind, _ in cl.assigned:
+                if m.cell is not None and kind != "weak":
+                    cats_at.setdefault(m.cell, set()).add(cat)
+        conflicted = [cell for cell, cats in cats_at.items() if {"victim", "poi"} <= cats]
+        if conflicted and self.semantic:
+            whole = _masked_for_embedding(doc.text, _Clause(0, len(doc.text), 0, [m for cl in clauses for m in cl.mentions],
+                                                             [], False, False, False, doc.text, doc.text))
+            doc.conflicts.extend((cell, whole) for cell in conflicted)
         # clauses naming a place that nothing decided go to retrieval
         decided = {id(m) for cl in clauses for m, *_ in cl.assigned}
         for k, cl in enumerate(clauses):
@@ -426,14 +468,29 @@ class EmbeddedExtractor(Extractor):
             return
         reqs = [(d, cl, ms, t) for d in docs for cl, ms, t in d.pending_semantic]
         preqs = [(d, cl, ch) for d in docs for cl, chunks in d.pending_place for ch in chunks]
-        if not reqs and not preqs:
+        creqs = [(d, cell, t) for d in docs for cell, t in d.conflicts]
+        if not reqs and not preqs and not creqs:
             return
+        from sar_pz.language.index import ENCODER
+
         idx = self.index
+        if creqs:
+            texts = list(dict.fromkeys(t for *_, t in creqs))
+            probs = dict(zip(texts, self.head.probabilities(ENCODER.encode(texts))))
+            for d, cell, t in creqs:
+                loser = "poi" if probs[t][HEADS.index("victim")] >= probs[t][HEADS.index("poi")] else "victim"
+                for cl in d.clauses:
+                    cl.assigned = [a for a in cl.assigned if not (a[0].cell == cell and a[1] == loser)]
         if reqs:
             texts = list(dict.fromkeys(t for *_, t in reqs))
             results = dict(zip(texts, idx.query_categories(texts)))
+            probs = dict(zip(texts, self.head.probabilities(ENCODER.encode(texts))))
             for d, cl, ms, t in reqs:
                 cat, conf = self._vote(results[t])
+                if cat is None:  # the exemplars abstain: the head trained on real messages may still be sure
+                    j = int(probs[t].argmax())
+                    if probs[t][j] >= self.head_threshold:
+                        cat, conf = HEADS[j], 0.45
                 if cat is not None:
                     for m in ms:
                         cl.assigned.append((m, cat, "semantic", conf))
@@ -498,6 +555,35 @@ class EmbeddedExtractor(Extractor):
             if f is not None:
                 facts.append(f)
         return dedupe(facts)
+
+
+_ORIGIN = re.compile(r"(?<![a-z0-9])(?:(?:i|we|they|he|she|im|people|who|families|victims|many|everyone)"
+                     r"(?:\s+(?:have|has|had|just|all|also|recently|already|were|are|was|who|that|did|then|finally|been|am|"
+                     r"want to|wants to|wanted to|trying to|try to|tried to|had to|have to|need to|decided to|will|would|"
+                     r"going to|are going to|could|can))*\s+"
+                     r"(?:left|leave|leaves|leaving|fled|flee|flees|fleeing|escaped from|came from|come from|comes from|coming from|"
+                     r"(?:came|come|comes|coming) out of|"
+                     r"returned from|moved from|am from|are from|originally from|not from)|after leaving|(?:i|we|im|i m)(?: am| are)?"
+                     r"(?: originally)? from)\s+(?:the\s+)?(?:(?:city|town|commune|area|zone) of\s+)?$")
+
+
+def _discourse_targets(clauses: list[_Clause], k: int) -> list[Mention]:
+    """The places a cue with no place of its own is about, across sentences: the undecided places
+    of the nearest earlier sentence that names one, else of the nearest later one. Places named
+    as an origin ("I came from X") were left out of the clauses already."""
+    sent = clauses[k].sentence
+    decided = {id(m) for c in clauses for m, cat, kind, _ in c.assigned if kind != "weak"}
+    for side in (range(k - 1, -1, -1), range(k + 1, len(clauses))):
+        for j in side:
+            c = clauses[j]
+            if c.sentence == sent or c.injection or not c.mentions:
+                continue
+            open_ms = [m for x in clauses if x.sentence == c.sentence and not x.injection for m in x.mentions
+                       if id(m) not in decided]
+            if open_ms:
+                return open_ms
+            break  # the nearest place-naming sentence on this side is decided already
+    return []
 
 
 def _mask(s: str, a: int, b: int, mentions: list[Mention]) -> str:
