@@ -335,7 +335,7 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
         sb3_steps: int | None = None, sb3_runs: int | None = None, sb3_max_steps: int | None = None) -> dict:
     """Run the benchmark and write its outputs; returns the JSON document.
 
-    SB3 arms (`baselines.SB3_ARMS`, optionally ``arm:none`` / ``arm:oracle`` for the observation
+    Deep arms (`baselines.DEEP_ARMS` or plug-ins ``package.module:make``; `benchmarks.deep`), optionally ``arm:none`` / ``arm:oracle`` for the observation
     mode; bare arms take `language`) train `sb3_runs` runs (default `runs`) of `sb3_steps`
     environment steps each; by default the mean steps the tabular ``flat`` arm took over
     `episodes` episodes under the same reward (taken from this benchmark's own ``flat`` runs
