@@ -47,8 +47,9 @@ module-level function ``run(job: LadderJob, report) -> list[dict]`` (a unit of
 arm of ``job.arms`` x reward of ``job.rewards``), built with `make_row` (``evals``: greedy success
 against environment steps, last entry the final episode); ``report(n)`` advances the progress bar
 by n episodes. `register_family` adds one. The tabular family trains all its arms and reward modes
-on a map in one batched call; the ``sb3`` family hands the SB3 arms (`baselines.SB3_ARMS`) to
-``baselines.ladder_rows(job, report)``.
+on a map in one batched call; the ``deep`` family hands the deep arms (SB3 and plug-in
+factories, `benchmarks.deep`) to `benchmarks.deep.run_ladder_job` (budget: the tabular ``flat``
+learner's environment steps over the rung's episodes, or ``job.options["sb3_steps"]``).
 
 Output: a markdown table (one row per size and arm, the maps pooled, plus the worst map's
 success), the JSON document ``{"rows": [...], "table", "config", "wall_s", ...}``, and two PNGs:
@@ -230,20 +231,20 @@ def _is_tabular(arm: str) -> bool:
     return arm in ARMS
 
 
-def _is_sb3(arm: str) -> bool:
-    from benchmarks.paper import _is_sb3_arm
+def _is_deep(arm: str) -> bool:
+    from benchmarks.deep import is_deep_arm
 
-    return _is_sb3_arm(arm)
-
-
-def run_sb3(job: LadderJob, report: Callable[[int], None] | None = None) -> list[dict]:
-    """The SB3 arms on one map: `baselines.ladder_rows(job, report)` (same contract)."""
-    import baselines
-
-    return baselines.ladder_rows(job, report)
+    return is_deep_arm(arm)
 
 
-FAMILIES: list[Family] = [Family("tabular", _is_tabular, run_tabular), Family("sb3", _is_sb3, run_sb3)]
+def run_deep(job: LadderJob, report: Callable[[int], None] | None = None) -> list[dict]:
+    """The deep arms (SB3 and plug-ins) on one map: `benchmarks.deep.run_ladder_job`."""
+    from benchmarks.deep import run_ladder_job
+
+    return run_ladder_job(job, report)
+
+
+FAMILIES: list[Family] = [Family("tabular", _is_tabular, run_tabular), Family("deep", _is_deep, run_deep)]
 
 
 def register_family(name: str, accepts: Callable[[str], bool], run: Callable[[LadderJob, Any], list[dict]]) -> None:
@@ -290,12 +291,6 @@ def run(sizes: Sequence[int] = SIZES, maps_per_size: int = 3, map_seed: int = 0,
     by_family: dict[str, list[str]] = {}
     for a in arms:
         by_family.setdefault(family_of(a).name, []).append(a)
-    if "sb3" in by_family:
-        import baselines
-
-        if not hasattr(baselines, "ladder_rows"):
-            raise ValueError(f"arm(s) {', '.join(by_family['sb3'])}: the SB3 arms do not run on the ladder yet "
-                             "(baselines.ladder_rows is missing)")
     rungs = [Rung.of(n, map_seed + k, episodes) for n in sizes for k in range(maps_per_size)]
     hp = dict(hp or {})
     Hyperparameters.preset(preset, **hp)  # bad overrides fail here, before any work

@@ -139,6 +139,10 @@ def _fake_family(job, report=None):
                             [{"env_steps": 5.0, "success_rate": 1.0}]) for a in job.arms for r in job.rewards]
 
 
+def test_deep_arms_go_to_the_deep_family():
+    assert ladder.family_of("ppo").name == "deep" and ladder.family_of("hrl-att").name == "tabular"
+
+
 def test_other_arm_families_plug_in(monkeypatch):
     monkeypatch.setattr(ladder, "FAMILIES", list(ladder.FAMILIES))
     ladder.register_family("fake", lambda arm: arm.startswith("fake-"), _fake_family)
@@ -173,8 +177,6 @@ def test_bad_input_is_a_one_line_error(capsys):
     assert main(["bench", "ladder", "--arms", "flat,sac", "--no-progress"]) == 2
     assert "unknown arm 'sac'" in capsys.readouterr().err
     assert main(["bench", "ladder", "--sizes", "7,x", "--no-progress"]) == 2
-    assert main(["bench", "ladder", "--arms", "flat,ppo", "--no-progress"]) == 2
-    assert "the SB3 arms do not run on the ladder yet" in capsys.readouterr().err
     assert main(["bench", "ladder", "--hp", "alpha=x", "--no-progress"]) == 2
     assert "not a valid float" in capsys.readouterr().err
     assert main(["bench", "ladder", "--hp", "bootstrap=later", "--no-progress"]) == 2

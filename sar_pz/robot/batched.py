@@ -50,6 +50,9 @@ class BatchResult:
     copies: dict[str, int] = field(default_factory=dict)
     greedy_hazard_entries: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     hearing: Any = field(default=None, repr=False)  # BatchedHearing: contexts, trust, reliabilities
+    episode_steps: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int32))  # runs x episodes
+    episode_success: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), bool))  # runs x episodes
+    episode_held: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int8))  # types held at the end
     evaluations: list[dict] = field(default_factory=list)  # greedy checkpoints (see `train_batched`)
 
 
@@ -135,6 +138,9 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
     heard = np.zeros(runs, bool)
     shaped = np.zeros((runs, len(facts)), bool)
     curves = np.zeros((runs, hp.episodes))
+    lengths = np.zeros((runs, hp.episodes), np.int32)
+    succeeded = np.zeros((runs, hp.episodes), bool)
+    held_end = np.zeros((runs, hp.episodes), np.int8)
     env_steps = np.zeros(runs, np.int64)  # training steps per run (e.g. the SB3 arms' budget)
     done_episodes = 0
     active = np.ones(runs, bool)
@@ -174,6 +180,9 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
         if done.any():
             idx = np.flatnonzero(done)
             curves[idx, ep[idx]] = ret[idx]
+            lengths[idx, ep[idx]] = t[idx]
+            succeeded[idx, ep[idx]] = terminated[idx] & (m2[idx] == tables.all_saved)
+            held_end[idx, ep[idx]] = (s2[idx] - offsets[copy_of[idx]]) % worlds[0].n_held
             learner.end_episodes(done, heard)
             if hearing is not None:
                 hearing.record(done, ep)
@@ -205,7 +214,8 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
                                                                  shaped, copy_of, len(modes), attention, hearing)
     return BatchResult(list(specs), curves, steps, collisions, success, greedy_ret, learner,
                        copies={mode: i for i, mode in enumerate(modes)}, env_steps=env_steps,
-                       greedy_hazard_entries=entries, hearing=hearing, evaluations=evaluations)
+                       greedy_hazard_entries=entries, hearing=hearing, episode_steps=lengths,
+                       episode_success=succeeded, episode_held=held_end, evaluations=evaluations)
 
 
 def _checkpoint(episode, env_steps, learner, args) -> dict:
