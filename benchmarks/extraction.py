@@ -55,10 +55,12 @@ OOD = DATA / "extraction_ood.jsonl"
 HELDOUT = DATA / "extraction_heldout.jsonl"  # written after the extractor, scored once, never tuned on
 SYNTHETIC = DATA / "extraction_synth_heldout.jsonl"  # written before the real-text changes, scored before and after
 REAL = DATA / "real" / "messages.jsonl"  # real messages; the "test" part is held out
+REAL_EXTRA = DATA / "real" / "extra.jsonl"  # more real messages, labelled later: tuning data only
 MAPS = {"paper": "paper", "town": str(DATA / "town.json"), "haiti": str(DATA / "haiti_knowledge.json"),
         "real_haiti": str(DATA / "real" / "haiti.json"), "real_pakistan": str(DATA / "real" / "pakistan.json"),
         "real_sandy": str(DATA / "real" / "sandy.json")}
 SETS = ("dev", "ood", "heldout", "synthetic", "real")
+TUNED_ONLY = "real_tuned"  # the real parts tuned on (train, dev, extra), without scoring the test part
 PAPER_HAZARDS = {(5, 6), (6, 5), (3, 6), (2, 5)}
 PAPER_POIS = {(0, 3), (4, 1), (3, 0), (2, 0), (1, 2)}
 PAPER_VICTIM = (0, 3)
@@ -125,14 +127,17 @@ def paper_exact(extractor: Any) -> dict[str, Any]:
 
 
 def load_sets(which: tuple[str, ...] = SETS) -> dict[str, list[dict]]:
-    """The evaluation sets by name; ``real`` comes as ``real_test`` (held out) and ``real_tuned``
-    (its train and dev parts, tuned on)."""
+    """The evaluation sets by name; ``real`` comes as ``real_test`` (held out), ``real_tuned``
+    (its train and dev parts, tuned on) and ``real_extra`` (messages labelled later, tuned on);
+    ``real_tuned`` alone gives the last two and never loads the test part."""
     out: dict[str, list[dict]] = {}
     for name in which:
-        if name == "real":
+        if name in ("real", TUNED_ONLY):
             items = load_set(REAL)
-            out["real_test"] = [it for it in items if it["split"] == "test"]
+            if name == "real":
+                out["real_test"] = [it for it in items if it["split"] == "test"]
             out["real_tuned"] = [it for it in items if it["split"] != "test"]
+            out["real_extra"] = load_set(REAL_EXTRA)
         else:
             out[name] = load_set({"dev": DEV, "ood": OOD, "heldout": HELDOUT, "synthetic": SYNTHETIC}[name])
     return out
@@ -228,7 +233,7 @@ def run(quick: bool = False, backend: str = "embedded", sets: tuple[str, ...] = 
     build_s = time.perf_counter() - t
     result: dict[str, Any] = {"backend": backend, "sets": list(data), "errors": {}}
     if "real_test" in data:
-        result["real_sizes"] = {k: len(data[k]) for k in ("real_test", "real_tuned")}
+        result["real_sizes"] = {k: len(data[k]) for k in ("real_test", "real_tuned", "real_extra")}
     for name, items in data.items():
         result[name], preds = evaluate(exs, items)
         result["errors"][name] = [] if name == "real_test" else errors(items, preds)  # held out: scored, never read
@@ -247,7 +252,8 @@ def run(quick: bool = False, backend: str = "embedded", sets: tuple[str, ...] = 
 def _table(res: dict[str, Any]) -> str:
     lines = [f"backend: {res.get('backend', 'embedded')}",
              f"{'set / group':34s} {'n':>4s} {'P':>6s} {'R':>6s} {'F1':>6s} {'exact':>6s}"]
-    labels = {"real_test": "real test (held out)", "real_tuned": "real train+dev (TUNED)"}
+    labels = {"real_test": "real test (held out)", "real_tuned": "real train+dev (TUNED)",
+              "real_extra": "real extra (TUNED)"}
     for set_name in res.get("sets", ("dev", "ood", "heldout")):
         for name, s in sorted(res[set_name].items(), key=lambda kv: (kv[0] != "overall", not kv[0].startswith("map:"), kv[0])):
             if set_name.startswith("real") and name == "real":
@@ -274,8 +280,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="fewer latency calls, no cold start")
     ap.add_argument("--json", help="write the full result (with the errors) to this file")
     ap.add_argument("--backend", default="embedded", choices=("embedded", "ollama"))
-    ap.add_argument("--set", dest="sets", default="all", choices=("all",) + SETS,
-                    help="which evaluation set (default all; speed is measured with dev)")
+    ap.add_argument("--set", dest="sets", default="all", choices=("all",) + SETS + (TUNED_ONLY,),
+                    help="which evaluation set (default all; speed is measured with dev; real_tuned: the tuned real parts only)")
     ap.add_argument("--model", help="ollama backend: the chat model (default mistral)")
     ap.add_argument("--embed-model", help="ollama backend: the embedding model (default nomic-embed-text)")
     ap.add_argument("--host", help="ollama backend: the server (default $OLLAMA_HOST or http://127.0.0.1:11434)")
