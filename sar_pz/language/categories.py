@@ -59,6 +59,10 @@ CUES: list[tuple[str, str, str]] = [
     (r"gas station|petrol station", "none", "none"),
     (r"fine (?:by|with) me", "none", "none"),
     (r"(?:on|in) (?:top|front) of", "none", "none"),
+    (r"as well(?: as)?|well (?:it|then|if|yes|no|ok|okay|so)|very well|doing well|well known", "none", "none"),  # not a water well
+    (r"rescued (?:people|persons|victims|survivors|children|families)", "none", "none"),  # still there, still in need
+    (r"(?:were |was |have been |has been )?(?:distributed|given|sent|brought|delivered|handed out) to (?:us|me)", "none", "none"),
+    (r"(?:where|wherever|anywhere) (?:you |they )?needs? help", "none", "none"),  # a helper offering: not a need
     # -- requests for information: a question, no fact -------------------------------------
     (r"any (?:news|information|info|word|update|updates|report|reports)(?: (?:on|about|from|of))?", "info", "strong"),
     (r"(?:does|do|did) (?:anyone|anybody|someone|you|somebody) (?:know|have (?:news|information|info))", "info", "strong"),
@@ -141,7 +145,9 @@ CUES: list[tuple[str, str, str]] = [
      r"(?:sleep|sleeping|sleeps|slept|living|live) (?:outside|in the open|in the streets?|on the streets?|under the rain|in the rain)|"
      r"(?:lost|lose) (?:our|my|their|are|his|her) (?:house|houses|home|homes)|"
      r"(?:is|are) (?:an )?emergency|(?:they|we|people) (?:are )?(?:dying|starving)|die (?:of|from) (?:hunger|thirst)|hunger|thirst|"
-     r"no (?:shelter|tents?|food|water) (?:available|left)|shelterless|without (?:shelter|a shelter|tents?|houses?|homes?)", "victim", "request"),
+     r"no (?:shelter|tents?|food|water) (?:available|left)|shelterless|without (?:shelter|a shelter|tents?|houses?|homes?)|"
+     r"(?:the )?(?:government|govt|gov t|gov\.t|gov|authorities|state|they|nobody|no one) (?:has |have |had |did )?(?:not|never) "
+     r"(?:done|did|given|sent) (?:anything|nothing|any help|any aid)(?: yet| so far)?|(?:(?:please|plz|pls) )?visit (?:us|our (?:village|area|city|town|camp|place)|your city)", "victim", "request"),
     (r"(?:no one|nobody|noone) (?:has |have )?(?:come|came|arrived|helped|is helping|helps|to help)(?: us| them| yet)?|"
      r"no help|help (?:has not|hasnt|didnt|did not|never) (?:come|arrived)", "victim", "request"),
     (r"(?:cant|cannot|can not|couldnt|unable to) (?:get out|move|breathe|walk|escape|leave|reach|stand|find)|"
@@ -198,6 +204,8 @@ CUES: list[tuple[str, str, str]] = [
      r" (?:you|people|them|the injured|patients|victims|families|anyone)|(?:receives?|receiving|accepts?|takes? in|taking in|treats?) (?:the )?"
      r"(?:injured|wounded|patients|sick|victims|survivors|refugees|displaced|families)|only [a-z ]{0,40}(?:is|are) (?:functioning|working|open|operating)|"
      r"(?:we|i) (?:can|could|will|would like to) (?:deliver|provide|bring|donate|offer|give|cook|serve|distribute|drop off)|"
+     r"(?:volunteers?|volunteering) (?:to|opportunit(?:y|ies)|on|in|at|who)|(?:looking|want|wants|would like|wish) to (?:volunteer|help out|donate)|"
+     r"(?:we|i) (?:want|would like|wish|d like) to help|to (?:distribute|hand out|serve|deliver) (?:food|meals|supplies|clothes|donations)|"
      r"soup kitchen|food pantry|(?:making|cooking|serving) (?:food|meals|chili|hot meals)|hot meals|"
      r"(?:sufficient|enough|plenty of) (?:food|water|accommodation|medical|medicine|supplies|beds|room|space)", "poi", "strong"),
     (r"field hospital|medical (?:tent|post|station|centre|center|team|camp|point)|first aid(?: post| station| tent)?|"

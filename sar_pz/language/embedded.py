@@ -236,7 +236,8 @@ class EmbeddedExtractor(Extractor):
         s = normalize(text if isinstance(text, str) else "")
         mentions = self.matcher.find(s)
         protected = [(m.start, m.end) for m in mentions]
-        origins = {id(m) for m in mentions if _ORIGIN.search(s[max(0, m.start - 40):m.start])}
+        origins = {id(m) for m in mentions  # "4 people (refugees) coming from X": brackets do not break it
+                   if _ORIGIN.search(" ".join(re.sub(r"[()]", " ", s[max(0, m.start - 40):m.start]).split()) + " ")}
         doc = _Doc(s, [], [])
         for si, (a, b) in enumerate(split_sentences(s, protected)):
             sent = s[a:b]
@@ -560,14 +561,15 @@ class EmbeddedExtractor(Extractor):
         return dedupe(facts)
 
 
-_ORIGIN = re.compile(r"(?<![a-z0-9])(?:(?:i|we|they|he|she|im|people|who|families|victims|many|everyone)"
+_ORIGIN = re.compile(r"(?<![a-z0-9])(?:(?:i|we|they|he|she|im|people|who|families|victims|refugees|survivors|many|everyone)"
                      r"(?:\s+(?:have|has|had|just|all|also|recently|already|were|are|was|who|that|did|then|finally|been|am|"
                      r"want to|wants to|wanted to|trying to|try to|tried to|had to|have to|need to|decided to|will|would|"
                      r"going to|are going to|could|can))*\s+"
                      r"(?:left|leave|leaves|leaving|fled|flee|flees|fleeing|escaped from|came from|come from|comes from|coming from|"
                      r"(?:came|come|comes|coming) out of|"
                      r"returned from|moved from|am from|are from|originally from|not from)|after leaving|(?:i|we|im|i m)(?: am| are)?"
-                     r"(?: originally)? from)\s+(?:the\s+)?(?:(?:city|town|commune|area|zone) of\s+)?$")
+                     r"(?: originally)? from|(?:fled|escaped|returned|moved|displaced) from)\s+(?:the\s+)?"
+                     r"(?:(?:city|town|commune|area|zone|village|province|region)(?: of)?\s+)?(?:des\s+|de\s+|du\s+)?$")
 
 
 def _discourse_targets(clauses: list[_Clause], k: int) -> list[Mention]:
