@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 SECTIONS = ("paper", "scale", "throughput", "extraction", "trust")
-X
+OPTIONAL_SECTIONS = ("ladder",)  # only when named in --sections (the ladder's quick form adds about 30 s)
 SB3 = ("ppo", "a2c", "dqn", "maskable-ppo")
 PAPER_ARMS = ("flat", "flat-att", "hrl", "hrl-att") + SB3
 
