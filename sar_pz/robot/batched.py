@@ -53,6 +53,7 @@ class BatchResult:
     episode_steps: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int32))  # runs x episodes
     episode_success: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), bool))  # runs x episodes
     episode_held: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int8))  # types held at the end
+    evaluations: list[dict] = field(default_factory=list)  # greedy checkpoints (see `train_batched`)
 
 
 def heard_facts(scenario: Scenario, language: str = "oracle", extractor: Any = None, seed: int = 0) -> list[list[dict]]:
@@ -87,14 +88,21 @@ def heard_facts(scenario: Scenario, language: str = "oracle", extractor: Any = N
 def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparameters | None = None,
                   seed: int = 0, facts: list[list[dict]] | None = None, attention: AttentionSpace | None = None,
                   progress: Callable[[int], None] | None = None, voices: Any = None,
-                  reshape_delta: float = 0.05) -> BatchResult:
+                  reshape_delta: float = 0.05, checkpoints: Sequence[int] = ()) -> BatchResult:
     """Train every run of `specs` (one seed stream) and evaluate its greedy policy.
 
     Hearing: with the paper's attention and no trust, every run hears the fixed `facts` (default
     `heard_facts`) when it asks. With trust, potential or reliability-weighted attention in any
     run, or with `voices` (``True``, or a `sar_pz.robot.hearing.Voices`), every run hears its own
     informant scripts answer (`Voices`, run ``r`` seeded like an env reset with seed
-    ``seed + 7919 * r``) through a `sar_pz.robot.hearing.Hearing`, as the env trainer does."""
+    ``seed + 7919 * r``) through a `sar_pz.robot.hearing.Hearing`, as the env trainer does.
+
+    `checkpoints`: episode counts at which every run pauses (at an episode boundary, once all
+    runs got there) and plays one greedy episode on a copy of its learner, so training goes on
+    untouched by it; `BatchResult.evaluations` then holds, per checkpoint, ``episode`` and per run
+    ``env_steps``, ``success``, ``steps`` and ``collisions``. Pausing changes the random stream,
+    so a run with checkpoints is not step for step the run without them. Fixed facts only (the
+    paper's attention, no trust)."""
     hp = hp or Hyperparameters()
     if scenario.n_robots != 1:
         raise ValueError("the batched trainer drives one robot per run")
@@ -107,6 +115,8 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
     learner = TabularLearner(worlds[0], [ARMS[s.arm] for s in specs], runs, hp, rng, copies=len(modes))
     attention = attention or AttentionSpace.preset("paper")
     hearing = _hearing(learner, specs, attention, copy_of, scenario, seed, facts, voices, reshape_delta)
+    if hearing is not None and len(checkpoints):
+        raise ValueError("greedy checkpoints need the fixed facts of the paper's attention (no trust, no voices)")
     facts = [] if hearing is not None else (facts if facts is not None else heard_facts(scenario))
     # Attention entries per (informant, reward copy), in learner-state coordinates.
     shaping = {}
@@ -137,6 +147,10 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
     if hearing is not None:
         heard = hearing.greedy  # updated in place as the runs hear
         hearing.start(active, ep, s)
+    stops = sorted({int(c) for c in checkpoints if 0 < int(c) < hp.episodes}) + [hp.episodes]
+    limit = stops.pop(0)
+    evaluations: list[dict] = []
+    eval_args = lambda: (tables, start, timeout, shaping, speaking, shaped, copy_of, len(modes), attention)  # noqa: E731
     while True:
         x = m * block + s
         a, opts = learner.choose(x, greedy_only=heard & learner.att)
@@ -160,7 +174,7 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
                     for c in range(len(modes)):
                         sel = new & (copy_of == c)
                         if sel.any():
-                            attention.apply(learner.q, shaping[(j, c)], sel)
+                            learner.attend(attention, shaping[(j, c)], sel)
                     shaped[:, j] |= hit
         done = (terminated | truncated) & active
         if done.any():
@@ -173,9 +187,14 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
             if hearing is not None:
                 hearing.record(done, ep)
             ep += done
-            active = ep < hp.episodes
+            active = ep < limit
             if not active.any():
-                break
+                if limit == hp.episodes:
+                    break
+                evaluations.append(_checkpoint(limit, env_steps, learner, eval_args()))
+                limit = stops.pop(0)
+                active = ep < limit
+                done = np.ones(runs, bool)  # every run resumes with a fresh episode
             s = np.where(done, start, s2)
             m = np.where(done, 0, m2)
             t = np.where(done, 0, t)
@@ -196,7 +215,21 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
     return BatchResult(list(specs), curves, steps, collisions, success, greedy_ret, learner,
                        copies={mode: i for i, mode in enumerate(modes)}, env_steps=env_steps,
                        greedy_hazard_entries=entries, hearing=hearing, episode_steps=lengths,
-                       episode_success=succeeded, episode_held=held_end)
+                       episode_success=succeeded, episode_held=held_end, evaluations=evaluations)
+
+
+def _checkpoint(episode, env_steps, learner, args) -> dict:
+    """A greedy episode per run on a copy of the learner (Q, random stream, running options)."""
+    q, rng, option, pinned = learner.q, learner.rng, learner.option.copy(), learner._pinned
+    learner.q, learner.rng = q.copy(), np.random.default_rng(episode)
+    learner._pinned = None if pinned is None else pinned.copy()
+    try:
+        steps, collisions, success, _, _ = _evaluate(learner, *args)
+    finally:
+        learner.q, learner.rng, learner.option, learner._pinned = q, rng, option, pinned
+    learner.option[:] = -1
+    return {"episode": episode, "env_steps": env_steps.copy(), "success": success, "steps": steps,
+            "collisions": collisions}
 
 
 def _hearing(learner, specs, attention, copy_of, scenario, seed, facts, voices, reshape_delta):
@@ -250,7 +283,7 @@ def _evaluate(learner, tables, start, timeout, shaping, speaking, shaped, copy_o
             for c in range(n_copies):
                 sel = new & (copy_of == c)
                 if sel.any():
-                    attention.apply(learner.q, shaping[(j, c)], sel)
+                    learner.attend(attention, shaping[(j, c)], sel)
             shaped[:, j] |= alive & (asked == j + 1)
         finished = alive & (terminated | truncated)
         success |= finished & terminated & (m2 == tables.all_saved)

@@ -162,7 +162,7 @@ class Hearing:
     def apply_context(self) -> None:
         """Write the context's attention entries into this run's Q-table."""
         xs, acts, vals = self.attention.entries(self.world, self.context)
-        self.attention.apply(self.learner.q, (self._lift(xs), acts, vals), self._runs)
+        self.learner.attend(self.attention, (self._lift(xs), acts, vals), self._runs)
         self._shaped_version = self.context.version
 
     def sense(self, sensed: np.ndarray) -> int:

@@ -20,6 +20,20 @@ episode while above 0.1, then stays at 0.01; an attention arm acts greedily for 
 episode once it has heard the verbal input, and after such an episode epsilon is 0.01.
 The same learner drives the batched trainer (many runs at once) and the env trainer (one run
 through the PettingZoo env).
+
+Two opt-in changes (the ``scaled`` preset; off in ``paper``, whose results stay exact) make the
+hierarchy learn on worlds larger than the paper's:
+
+* ``bootstrap="next"``, credit across options: a worker's target at the next state is the value
+  of the option the manager runs *there* (the rule manager's option; for a learned manager, the
+  running option, or every action where it ends). With ``"option"`` (the paper) a worker bootstraps
+  from its own slice, so EXPLORE never sees what reaching a subgoal is worth: the point's EXPLORE
+  values stay 0, as good as any untried cell, and the collect's and save's rewards never reach it.
+* ``intra_option=True``: a move is the same move whatever the robot holds and whichever victims
+  are saved, so each move the EXPLORE worker makes also updates it at every other level (held
+  types x saved mask) where the manager would run EXPLORE (intra-option learning, Sutton, Precup
+  and Singh 1998): the worker learns the way to the victim while it still looks for X. Attention's
+  warnings are pinned against these updates (`TabularLearner.attend`).
 """
 
 from __future__ import annotations
@@ -43,9 +57,33 @@ class Hyperparameters:
     epsilon_floor: float = 0.1
     epsilon_min: float = 0.01
     decay_rate: float = 2.0
+    bootstrap: str = "option"  # "option": a worker bootstraps from its own slice (the paper); "next": see above
+    intra_option: bool = False  # a move updates the EXPLORE worker at every level (see above)
+
+    def __post_init__(self) -> None:
+        if self.bootstrap not in ("option", "next"):
+            raise ValueError(f"bootstrap must be 'option' or 'next', got {self.bootstrap!r}")
 
     def as_dict(self) -> dict:
         return asdict(self)
+
+    @classmethod
+    def preset(cls, name: str = "paper", **overrides) -> "Hyperparameters":
+        """A named preset (`PRESETS`: ``paper``, ``scaled``), with optional overrides."""
+        if name not in PRESETS:
+            raise ValueError(f"unknown hyperparameter preset {name!r} (known: {', '.join(PRESETS)})")
+        return cls(**{**PRESETS[name], **overrides})
+
+
+# ``paper``: the paper's code, exactly. ``scaled``: what the hierarchy needs beyond the paper's map
+# (see benchmarks/ladder.py and the README): workers bootstrap across option boundaries, the
+# EXPLORE worker learns every move at every level (intra-option), a larger step size (the world is
+# deterministic), and less random exploration at the start (zero-initialised Q with a step cost
+# already steers toward untried actions).
+PRESETS: dict[str, dict] = {
+    "paper": {},
+    "scaled": {"bootstrap": "next", "intra_option": True, "alpha": 0.5, "epsilon_start": 0.3},
+}
 
 
 @dataclass(frozen=True)
@@ -112,6 +150,7 @@ class TabularLearner:
         self._any_smdp = bool(self.smdp.any())
         self._any_hier = bool(self.hier.any())
         self._flat_index = self._rows * self.n_states  # row offsets into q viewed as (runs * states, 14)
+        self._pinned: np.ndarray | None = None  # entries shaped by attention (intra-option learning only)
         if self._any_smdp:
             self.q_manager = np.zeros((runs, self.n_states, 3))
             self._ends = np.stack([self._tile(e) for e in option_ends(self.world).T], axis=1)
@@ -126,6 +165,8 @@ class TabularLearner:
         one.epsilon[0] = self.epsilon[run]
         if self._any_smdp and one._any_smdp:
             one.q_manager[0] = self.q_manager[run]
+        if self._pinned is not None:
+            one._pinned = self._pinned[run:run + 1].copy()
         return one
 
     def state_of(self, observation: dict) -> int:
@@ -195,18 +236,74 @@ class TabularLearner:
             opt = np.maximum(self.option, 0)
             self.option = np.where((self.option >= 0) & self._ends[x, opt], -1, self.option)
 
+    def attend(self, attention, entries, runs: np.ndarray | None = None) -> None:
+        """Shape the Q-tables of the runs selected by `runs` with attention `entries` (see
+        `sar_pz.robot.attention.AttentionSpace.apply`). With intra-option learning the warnings
+        (negative entries: moves into reported hazards) are pinned against it: a move made at
+        another level, before the robot was told, must not wash the warning out (the move at its
+        own level still learns, as in the paper). Positive advice is left to learning."""
+        attention.apply(self.q, entries, runs)
+        warn = entries[2] < 0
+        if self.hp.intra_option and warn.any():
+            if self._pinned is None:
+                self._pinned = np.zeros(self.q.shape, bool)
+            idx = np.arange(self.runs) if runs is None else np.flatnonzero(runs)
+            self._pinned[idx[:, None], entries[0][warn][None, :], entries[1][warn][None, :]] = True
+
     # -- learning ------------------------------------------------------------------------
     def learn(self, x, a, r, x2, terminated, active, options) -> None:
-        """One Q-learning update per active run; workers bootstrap from their own slice."""
+        """One Q-learning update per active run; workers bootstrap from their own slice (or, with
+        ``bootstrap="next"``, from the option that runs at `x2`)."""
         q_next = self.q.reshape(-1, N_ACTIONS)[self._flat_index + x2]
-        q2 = (q_next + _PENALTY[options + 1]).max(axis=1) if self._any_hier else q_next.max(axis=1)
+        if self._any_hier and self.hp.bootstrap == "next":
+            nxt = np.where(self.hier & ~self.smdp, self.options[x2], -1)
+            if self._any_smdp:
+                running = np.maximum(self.option, 0)
+                nxt = np.where(self.smdp & ~self._ends[x2, running], self.option, nxt)
+            q2 = (q_next + _PENALTY[nxt + 1]).max(axis=1)
+        else:
+            q2 = (q_next + _PENALTY[options + 1]).max(axis=1) if self._any_hier else q_next.max(axis=1)
         target = r + self.hp.gamma * np.where(terminated, 0.0, q2)
         flat = self.q.reshape(-1)
         i = (self._flat_index + x) * N_ACTIONS + a
         old = flat[i]
         flat[i] = np.where(active, old + self.hp.alpha * (target - old), old)
+        if self.hp.intra_option and self._any_hier:
+            self._learn_levels(x, a, r, x2, terminated, active)
         if self._any_smdp:
             self._learn_manager(r, x2, terminated, active & self.smdp)
+
+    def _learn_levels(self, x, a, r, x2, terminated, active) -> None:
+        """Intra-option updates: the move of every hierarchical run that moved, at every other
+        (saved mask, held) level of the same reward copy where its EXPLORE worker would act."""
+        move = active & self.hier & (a < 4)
+        if not move.any():
+            return
+        rows = np.flatnonzero(move)
+        H = self.world.n_held
+        nlev = self.n_masks - 1 if self.n_masks > 1 else 1
+        lev = (np.arange(nlev)[:, None] * self.block + np.arange(H)[None, :]).reshape(-1)
+        xr, x2r = x[rows], x2[rows]
+        strip = lambda v: v - (v // self.block) * self.block - (v % H)  # noqa: E731
+        xs = strip(xr)[:, None] + lev[None, :]
+        xs2 = strip(x2r)[:, None] + lev[None, :]
+        smdp = self.smdp[rows][:, None]
+        ok = (xs != xr[:, None]) & (smdp | (self.options[xs] == EXPLORE))
+        if self.hp.bootstrap == "next":
+            nxt = np.where(smdp, np.where(self._ends[xs2, EXPLORE] if self._any_smdp else False, -1, EXPLORE),
+                           self.options[xs2])
+        else:
+            nxt = np.full(xs.shape, EXPLORE)
+        base = self._flat_index[rows][:, None]
+        qf = self.q.reshape(-1, N_ACTIONS)
+        q2 = (qf[base + xs2] + _PENALTY[nxt + 1]).max(axis=2)
+        target = r[rows][:, None] + self.hp.gamma * np.where(terminated[rows][:, None], 0.0, q2)
+        flat = self.q.reshape(-1)
+        i = (base + xs) * N_ACTIONS + a[rows][:, None]
+        old = flat[i]
+        if self._pinned is not None:
+            ok &= ~self._pinned.reshape(-1)[i]
+        flat[i] = np.where(ok, old + self.hp.alpha * (target - old), old)
 
     def _learn_manager(self, r, x2, terminated, active) -> None:
         self._opt_return = self._opt_return + self._opt_discount * r
