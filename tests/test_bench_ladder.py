@@ -143,6 +143,20 @@ def test_deep_arms_go_to_the_deep_family():
     assert ladder.family_of("ppo").name == "deep" and ladder.family_of("hrl-att").name == "tabular"
 
 
+def test_deep_and_plug_in_arms_train_on_a_rung(tmp_path):
+    """An SB3 arm and a user's factory (`package.module:make`) run on a rung for real, with the rows
+    and greedy checkpoints of the tabular arms."""
+    js = tmp_path / "ladder.json"
+    rc = main(["bench", "ladder", "--sizes", "7", "--maps-per-size", "1", "--runs", "1", "--episodes", "60",
+               "--arms", "hrl-att,ppo,examples.own_agent:make", "--json", str(js), "--no-progress", "--workers", "1"])
+    assert rc == 0
+    rows = {r["arm"]: r for r in json.loads(js.read_text())["rows"]}
+    assert set(rows) == {"hrl-att", "ppo", "examples.own_agent:make"}
+    for r in rows.values():
+        assert ROW_FIELDS <= set(r) and r["size"] == 7 and r["runs"] == 1
+        assert r["evals"] and r["evals"][-1]["env_steps"] > 0 and 0 <= r["success_rate"] <= 1
+
+
 def test_other_arm_families_plug_in(monkeypatch):
     monkeypatch.setattr(ladder, "FAMILIES", list(ladder.FAMILIES))
     ladder.register_family("fake", lambda arm: arm.startswith("fake-"), _fake_family)
