@@ -4,14 +4,17 @@
                        [--sweep] [--json FILE] [--out DIR] [--workers 2] [--seed S] [--quick]
                        [--language oracle|embedded]
 
-(also ``python -m benchmarks.trust ...``). Every (map, condition) cell is one batch of the
-batched trainer (`sar_pz.robot.batched.train_batched`): ``--runs`` runs of every arm, dense
+(also ``python -m benchmarks.trust ...``). Every (map, condition) cell is a block of runs of
+the batched trainer (`sar_pz.robot.batched.train_batched`): ``--runs`` runs of every arm, dense
 rewards, the paper's budget of 1500 episodes, each run hearing the condition's informant scripts
 through `sar_pz.robot.hearing` (the same scripts, grounding, trust model and shaping as the env
 trainer, which it reproduces step for step: `tests/test_trust.py`), then playing its greedy
 policy once. The runs of a cell hear the same seeded scripts (as if each run's env were reset
-with the cell's seed) and differ in their own exploration. Cells go to ``--workers`` processes
-(`benchmarks.backend`); results do not depend on the number of workers.
+with the cell's seed) and differ in their own exploration. The cells of a map whose worlds are
+the same (all but ``mix``, sweep points included) train in one batch, each with its own seed
+and exploration stream, so each cell's results are those it gets in a batch of its own. Batches
+go to ``--workers`` processes (`benchmarks.backend`); results do not depend on the number of
+workers.
 
 Maps (both with ``sensing_radius`` 1: the robot senses its cell and the eight around it)
     ``paper``: the paper's world; ``generated``: ``scenarios.generate(7, 7, seed=1,
@@ -174,46 +177,64 @@ def condition_scenario(base: dict, condition: str, share: float | None = None,
     return d, [f"informant_{j}" for j in liars]
 
 
-# -- one cell ----------------------------------------------------------------------------------
+# -- one batch of cells ---------------------------------------------------------------------------
 
-def _one_cell(job: tuple, report: Any = None) -> list[dict]:
-    """Train every arm `runs` times on one scenario in one batch (a unit of
-    `benchmarks.backend.map_jobs`); per arm, the per-run results."""
+def _one_cell(job: tuple, report: Any = None) -> list[list[dict]]:
+    """Train every arm `runs` times on each scenario of a group of cells that share one world
+    (they differ only in their informants), all in one batch (a unit of
+    `benchmarks.backend.map_jobs`): each cell is a block of runs with its own seed and its own
+    informant scripts (`train_batched`'s ``streams``, `VoiceBlocks`), so it trains exactly as it
+    would in a batch of its own. Per cell, per arm, the per-run results."""
     from sar_pz import scenarios
     from sar_pz.robot.batched import RunSpec, train_batched
-    from sar_pz.robot.hearing import Voices
+    from sar_pz.robot.hearing import VoiceBlocks, Voices
     from sar_pz.robot.learner import Hyperparameters
 
-    scenario_dict, liars, arms, runs, seed, episodes, language = job
-    sc = scenarios.Scenario.from_dict(scenario_dict)
+    cells, arms, runs, episodes, language = job
     specs = []
     for a in arms:
         arm, attention, uses_trust = arm_setup(a)
         specs += [RunSpec(arm, "dense", attention=attention, trust=uses_trust)] * runs
-    extractor = None
-    if language == "embedded":
-        from sar_pz.language import make_extractor
+    blocks = []
+    for scenario_dict, _, seed in cells:
+        sc = scenarios.Scenario.from_dict(scenario_dict)
+        extractor = None
+        if language == "embedded":
+            from sar_pz.language import make_extractor
 
-        extractor = make_extractor("embedded", knowledge=sc)
-    voices = Voices(sc, [seed] * len(specs), language=language, extractor=extractor)
-    res = train_batched(sc, specs, Hyperparameters(episodes=episodes), seed=seed, voices=voices, progress=report)
+            extractor = make_extractor("embedded", knowledge=sc)
+        blocks.append(Voices(sc, [seed] * len(specs), language=language, extractor=extractor))
+    first = scenarios.Scenario.from_dict(cells[0][0])
+    res = train_batched(first, specs * len(cells), Hyperparameters(episodes=episodes), seed=cells[0][2],
+                        voices=VoiceBlocks(blocks), progress=report,
+                        streams=[(seed, len(specs)) for _, _, seed in cells])
     out = []
-    for k, a in enumerate(arms):
-        idx = range(k * runs, (k + 1) * runs)
-        per_run = []
-        for r in idx:
-            liar_curve, first_heard = None, None
-            if specs[r].trust and liars:
-                rel = res.hearing.reliability[r]
-                curves = [rel.get(src, np.full(episodes, np.nan)) for src in liars]
-                heard = [int(np.argmax(~np.isnan(c))) for c in curves if (~np.isnan(c)).any()]
-                first_heard = min(heard) if heard else None
-                liar_curve = np.vstack([np.where(np.isnan(c), 0.5, c) for c in curves]).mean(axis=0)
-            per_run.append({"success": bool(res.greedy_success[r]), "collisions": int(res.greedy_collisions[r]),
-                            "steps": int(res.greedy_steps[r]), "hazard_entries": int(res.greedy_hazard_entries[r]),
-                            "curve": res.curves[r], "liar_curve": liar_curve, "first_heard": first_heard})
-        out.append(per_run)
+    for c, (_, liars, _) in enumerate(cells):
+        per_arm = []
+        for k, a in enumerate(arms):
+            per_run = []
+            for r in range(c * len(specs) + k * runs, c * len(specs) + (k + 1) * runs):
+                liar_curve, first_heard = None, None
+                if specs[r % len(specs)].trust and liars:
+                    rel = res.hearing.reliability[r]
+                    curves = [rel.get(src, np.full(episodes, np.nan)) for src in liars]
+                    heard = [int(np.argmax(~np.isnan(c_))) for c_ in curves if (~np.isnan(c_)).any()]
+                    first_heard = min(heard) if heard else None
+                    liar_curve = np.vstack([np.where(np.isnan(c_), 0.5, c_) for c_ in curves]).mean(axis=0)
+                per_run.append({"success": bool(res.greedy_success[r]), "collisions": int(res.greedy_collisions[r]),
+                                "steps": int(res.greedy_steps[r]), "hazard_entries": int(res.greedy_hazard_entries[r]),
+                                "curve": res.curves[r], "liar_curve": liar_curve, "first_heard": first_heard})
+            per_arm.append(per_run)
+        out.append(per_arm)
     return out
+
+
+def _world_key(scenario: dict) -> str:
+    """What a cell's world depends on: the scenario without its name and its seats' kinds and
+    parameters (the world's tables do not read them; cells with one key can share a batch)."""
+    d = {k: v for k, v in scenario.items() if k != "name"}
+    d["informants"] = [{k: v for k, v in s.items() if k not in ("kind", "params")} for s in scenario["informants"]]
+    return json.dumps(d, sort_keys=True)
 
 
 # -- the benchmark -------------------------------------------------------------------------------
@@ -246,19 +267,28 @@ def run(arms: Sequence[str] = ARMS, conditions: Sequence[str] = CONDITIONS, maps
         for cond, share, p_wrong in points:
             scen, liars = condition_scenario(base, cond, share=share, p_wrong=p_wrong)
             cells.append((m, cond, share, p_wrong, liars))
-            jobs.append((scen, liars, tuple(arms), runs, _cell_seed(seed, scen["name"]), episodes, language))
+            jobs.append((scen, liars, _cell_seed(seed, scen["name"])))
+    # Cells that share a world train in one batch (each with its own seed and informants, so its
+    # results are those of a batch of its own), paying the per-step overhead once.
+    groups: dict[str, list[int]] = {}
+    for k, (scen, _, _) in enumerate(jobs):
+        groups.setdefault(_world_key(scen), []).append(k)
+    batches = list(groups.values())
     bar = progress_bar(len(jobs) * len(arms) * runs * episodes, "trust") if progress else None
-    # The costliest cells first (informants that vary what they say make the most work), so the
+    # The costliest batches first (informants that vary what they say make the most work), so the
     # workers finish together; the results come back in the cells' order.
-    order = sorted(range(len(jobs)), key=lambda k: -COST.get(cells[k][1], 1.0) * (1.5 if cells[k][0] != "paper" else 1))
+    cost = lambda k: COST.get(cells[k][1], 1.0) * (1.5 if cells[k][0] != "paper" else 1)  # noqa: E731
+    batches.sort(key=lambda b: -sum(cost(k) for k in b))
     try:
-        done = map_jobs(_one_cell, [jobs[k] for k in order], workers=workers, bar=bar)
+        done = map_jobs(_one_cell, [(tuple(jobs[k] for k in b), tuple(arms), runs, episodes, language) for b in batches],
+                        workers=workers, bar=bar)
     finally:
         if bar is not None:
             bar.close()
     results = [None] * len(jobs)
-    for k, res in zip(order, done):
-        results[k] = res
+    for b, res in zip(batches, done):
+        for k, per_arm in zip(b, res):
+            results[k] = per_arm
     rows, trust_rows, sweep_rows = [], [], []
     for (m, cond, share, p_wrong, liars), per_arm in zip(cells, results):
         for a, res in zip(arms, per_arm):

@@ -52,6 +52,32 @@ class BatchResult:
     hearing: Any = field(default=None, repr=False)  # BatchedHearing: contexts, trust, reliabilities
 
 
+class RunStreams:
+    """Random draws for a batch whose blocks of runs have their own generators (see
+    `train_batched`'s ``streams``): ``random(n)`` and ``integers(lo, hi, n)`` for all `runs`
+    runs concatenate each block's own draw, so each block sees the stream it would see alone."""
+
+    def __init__(self, streams: Sequence[tuple[int, int]], runs: int) -> None:
+        sizes = [int(n) for _, n in streams]
+        if sum(sizes) != runs or min(sizes, default=0) < 1:
+            raise ValueError(f"streams cover {sum(sizes)} runs in blocks {sizes}; the batch has {runs}")
+        self.blocks = [(np.random.default_rng(seed), n) for (seed, _), n in zip(streams, sizes)]
+
+        self.runs = runs
+
+    def random(self, size: int) -> np.ndarray:
+        self._check(size)
+        return np.concatenate([g.random(n) for g, n in self.blocks])
+
+    def integers(self, low: int, high: int, size: int) -> np.ndarray:
+        self._check(size)
+        return np.concatenate([g.integers(low, high, n) for g, n in self.blocks])
+
+    def _check(self, size: int) -> None:
+        if size != self.runs:
+            raise ValueError(f"RunStreams draws for all {self.runs} runs of its batch at once, not {size}")
+
+
 def heard_facts(scenario: Scenario, language: str = "oracle", extractor: Any = None, seed: int = 0) -> list[list[dict]]:
     """For every informant seat: the facts a robot grounds from its answer when asked.
 
@@ -84,14 +110,22 @@ def heard_facts(scenario: Scenario, language: str = "oracle", extractor: Any = N
 def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparameters | None = None,
                   seed: int = 0, facts: list[list[dict]] | None = None, attention: AttentionSpace | None = None,
                   progress: Callable[[int], None] | None = None, voices: Any = None,
-                  reshape_delta: float = 0.05) -> BatchResult:
+                  reshape_delta: float = 0.05, streams: Sequence[tuple[int, int]] | None = None) -> BatchResult:
     """Train every run of `specs` (one seed stream) and evaluate its greedy policy.
 
     Hearing: with the paper's attention and no trust, every run hears the fixed `facts` (default
     `heard_facts`) when it asks. With trust, potential or reliability-weighted attention in any
     run, or with `voices` (``True``, or a `sar_pz.robot.hearing.Voices`), every run hears its own
     informant scripts answer (`Voices`, run ``r`` seeded like an env reset with seed
-    ``seed + 7919 * r``) through a `sar_pz.robot.hearing.Hearing`, as the env trainer does."""
+    ``seed + 7919 * r``) through a `sar_pz.robot.hearing.Hearing`, as the env trainer does.
+
+    `streams`: ``[(seed_k, n_k), ...]``, consecutive blocks of runs covering `specs`, block ``k``
+    drawing its exploration from its own generator seeded ``seed_k``. A block then trains exactly
+    as a batch of its runs alone with ``seed=seed_k`` (every step draws for every run of a block,
+    whether or not the others still train), so batches that share a world (scenarios differing
+    only in their informants: give `voices` a `sar_pz.robot.hearing.VoiceBlocks`) can run as one
+    and pay the per-step NumPy overhead once. Learned managers (``hrl-smdp*``) keep stepping
+    their option after their last episode, so they cannot share a batch this way."""
     hp = hp or Hyperparameters()
     if scenario.n_robots != 1:
         raise ValueError("the batched trainer drives one robot per run")
@@ -99,8 +133,10 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
     worlds = [World(scenario, m) for m in modes]
     tables, offsets = stack_worlds(worlds)
     copy_of = np.array([modes.index(s.reward) for s in specs])
-    rng = np.random.default_rng(seed)
     runs = len(specs)
+    rng = np.random.default_rng(seed) if streams is None else RunStreams(streams, runs)
+    if streams is not None and any(ARMS[s.arm].manager == "smdp" for s in specs):
+        raise ValueError("streams= cannot hold learned-manager (hrl-smdp) arms: train their batches apart")
     learner = TabularLearner(worlds[0], [ARMS[s.arm] for s in specs], runs, hp, rng, copies=len(modes))
     attention = attention or AttentionSpace.preset("paper")
     hearing = _hearing(learner, specs, attention, copy_of, scenario, seed, facts, voices, reshape_delta)

@@ -249,6 +249,10 @@ class Voices:
         self._grounded: dict[tuple[int, Any], list[dict]] = {}  # (seat, said or text) -> facts
         self._knowledge = None
 
+    def muted(self, asked: np.ndarray) -> np.ndarray:
+        """Per run, whether the seat it asked (``asked``: seat index + 1, 0 for none) never speaks."""
+        return self.mute[asked]
+
     def answer(self, run: int, seat: int, episode: int, cycle: int) -> tuple[str, list[dict]] | None:
         """What seat `seat` answers run `run` asking it in `cycle` (1-based) of `episode`:
         ``(text, facts)``, or None when it says nothing."""
@@ -301,13 +305,43 @@ class Voices:
         return self._grounded[key]
 
 
+class VoiceBlocks:
+    """Consecutive blocks of runs, each hearing its own `Voices` (its own scenario's informant
+    scripts and seeds): block ``k`` holds runs ``offsets[k]:offsets[k + 1]``, which it knows as
+    its runs ``0, 1, ...``. It lets one batch train several scenarios that share a world and
+    differ only in their informants (see `sar_pz.robot.batched.train_batched`'s ``streams``)."""
+
+    def __init__(self, blocks: Sequence[Voices]) -> None:
+        if not blocks:
+            raise ValueError("VoiceBlocks needs at least one Voices")
+        self.blocks = list(blocks)
+        self.env = self.blocks[0].env
+        seats = {b.env.n_informants for b in self.blocks}
+        if len(seats) != 1:
+            raise ValueError(f"the blocks' scenarios have different numbers of informant seats: {sorted(seats)}")
+        sizes = [len(b.seeds) for b in self.blocks]
+        self.seeds = [s for b in self.blocks for s in b.seeds]
+        self._block = np.repeat(np.arange(len(sizes)), sizes)
+        self._local = np.concatenate([np.arange(n) for n in sizes])
+        self._mute = np.vstack([np.broadcast_to(b.mute, (n, b.mute.size)) for b, n in zip(self.blocks, sizes)])
+        self._rows = np.arange(len(self.seeds))
+
+    def muted(self, asked: np.ndarray) -> np.ndarray:
+        """As `Voices.muted`, each run by its own block's scripts."""
+        return self._mute[self._rows, asked]
+
+    def answer(self, run: int, seat: int, episode: int, cycle: int) -> tuple[str, list[dict]] | None:
+        """As `Voices.answer`, from run `run`'s block."""
+        return self.blocks[self._block[run]].answer(int(self._local[run]), seat, episode, cycle)
+
+
 class BatchedHearing:
     """A `Hearing` per run of a batched learner (`attentions`, `trusts`: one per run), fed by
-    `voices`; `greedy` (runs,) says which runs act greedily. Per step the trainer calls `step`;
+    `voices` (a `Voices` or `VoiceBlocks`); `greedy` (runs,) says which runs act greedily. Per step the trainer calls `step`;
     when episodes begin, `start`; when they end, `record`."""
 
     def __init__(self, learner: Any, attentions: Sequence[AttentionSpace], trusts: Sequence[Any], copy_of: np.ndarray,
-                 voices: Voices, reshape_delta: float = 0.05, episodes: int = 0) -> None:
+                 voices: Voices | VoiceBlocks, reshape_delta: float = 0.05, episodes: int = 0) -> None:
         runs = learner.runs
         self.learner, self.voices = learner, voices
         world = learner.world
@@ -352,7 +386,7 @@ class BatchedHearing:
              cycle: np.ndarray) -> None:
         """After a step: runs in `alive` that asked seat ``asked - 1`` hear its answer, then every
         trust run senses from its new world state (only runs near an unchecked claim are visited)."""
-        asked = np.where(self.voices.mute[asked], 0, asked)
+        asked = np.where(self.voices.muted(asked), 0, asked)
         hearers = np.flatnonzero(alive & (asked > 0))
         touched = set(hearers.tolist())
         if self.sensing:
