@@ -58,6 +58,9 @@ distrusting it). ``sweep`` rows: ``{"map", "arm", "sweep": "liar_share"|"p_wrong
 collisions and success no worse than ``none``; truthful strictly fewer collisions than ``none``;
 each with the differences from ``none`` and their standard errors (``collisions_se``,
 ``success_se`` in the rows).
+``batches``: ``{"map", "cells", "runs", "cpu_s"}`` per batch, in the order the workers took
+them (``cpu_s``: the worker's CPU time for it, a measure of its cost that a busy machine does
+not inflate much).
 ``--out`` gets ``trust.md`` (the tables), ``trust_curve.png`` (trust in the liar vs episode) and,
 with ``--sweep``, ``trust_sweep.png``.
 """
@@ -191,6 +194,7 @@ def _one_cell(job: tuple, report: Any = None) -> list[list[dict]]:
     from sar_pz.robot.learner import Hyperparameters
 
     cells, arms, runs, episodes, language = job
+    cpu0 = time.process_time()
     specs = []
     for a in arms:
         arm, attention, uses_trust = arm_setup(a)
@@ -226,7 +230,7 @@ def _one_cell(job: tuple, report: Any = None) -> list[list[dict]]:
                                 "curve": res.curves[r], "liar_curve": liar_curve, "first_heard": first_heard})
             per_arm.append(per_run)
         out.append(per_arm)
-    return out
+    return {"cells": out, "cpu_s": time.process_time() - cpu0}
 
 
 def _world_key(scenario: dict) -> str:
@@ -286,9 +290,12 @@ def run(arms: Sequence[str] = ARMS, conditions: Sequence[str] = CONDITIONS, maps
         if bar is not None:
             bar.close()
     results = [None] * len(jobs)
+    batch_rows = []
     for b, res in zip(batches, done):
-        for k, per_arm in zip(b, res):
+        for k, per_arm in zip(b, res["cells"]):
             results[k] = per_arm
+        batch_rows.append({"map": cells[b[0]][0], "cells": [jobs[k][0]["name"] for k in b],
+                           "runs": len(b) * len(arms) * runs, "cpu_s": round(res["cpu_s"], 2)})
     rows, trust_rows, sweep_rows = [], [], []
     for (m, cond, share, p_wrong, liars), per_arm in zip(cells, results):
         for a, res in zip(arms, per_arm):
@@ -305,7 +312,7 @@ def run(arms: Sequence[str] = ARMS, conditions: Sequence[str] = CONDITIONS, maps
     doc = {"wall_s": round(time.perf_counter() - t0, 2), "runs": runs, "episodes": episodes, "language": language,
            "workers": workers, "seed": seed, "maps": list(maps), "rows": rows,
            "trust": [{k: v for k, v in t.items() if k != "curve"} for t in trust_rows],
-           "sweep": sweep_rows, "goals": check_goals(rows)}
+           "sweep": sweep_rows, "goals": check_goals(rows), "batches": batch_rows}
     table = markdown(doc)
     if json_path:
         Path(json_path).parent.mkdir(parents=True, exist_ok=True)
