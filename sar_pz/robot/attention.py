@@ -69,17 +69,30 @@ class AttentionSpace:
     def entries(self, world: World, context: Context | Iterable[dict]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The shaping as arrays (learner state, action, value); learner states are
         ``saved_mask * world.n_states + world state``."""
+        facts = tuple(_facts(context))
+        # The entries of one fact, and of a whole list of facts, computed once per world (a robot
+        # hearing contradicting reports flips between a few contexts); the arrays are read-only.
+        cache, whole = _ENTRIES.setdefault(world, ({}, {}))
+        hit = whole.get((self, facts))
+        if hit is not None:
+            return hit
         out: dict[tuple[int, int], float] = {}
-        cache = _ENTRIES.setdefault(world, {})  # the entries of one fact, computed once per world
-        for fact in _facts(context):
+        for fact in facts:
             part = cache.get((self, fact))
             if part is None:
                 part = cache[(self, fact)] = self._fact_entries(world, *fact)
             out.update(part)  # a later fact overrides an earlier one, entry by entry
         if not out:
-            return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
-        keys = np.array(list(out.keys()), np.int64)
-        return keys[:, 0], keys[:, 1], np.array(list(out.values()), np.float64)
+            arrays = np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
+        else:
+            keys = np.array(list(out.keys()), np.int64)
+            arrays = keys[:, 0].copy(), keys[:, 1].copy(), np.array(list(out.values()), np.float64)
+        for a in arrays:
+            a.setflags(write=False)
+        if len(whole) >= _WHOLE_MAX:
+            whole.clear()
+        whole[(self, facts)] = arrays
+        return arrays
 
     def _fact_entries(self, world: World, cell: tuple[int, int], category: str, confidence: float,
                       trust: float) -> dict[tuple[int, int], float]:
@@ -147,7 +160,8 @@ class AttentionSpace:
             q[idx[:, None], xs[None, :], acts[None, :]] += values[None, :]
 
 
-_ENTRIES: "weakref.WeakKeyDictionary[World, dict]" = weakref.WeakKeyDictionary()
+_ENTRIES: "weakref.WeakKeyDictionary[World, tuple[dict, dict]]" = weakref.WeakKeyDictionary()
+_WHOLE_MAX = 4096  # cached fact lists per world; the cache starts over when full
 
 
 def potential_shaping(phi: np.ndarray, x: Any, x2: Any, terminated: Any, gamma: float) -> Any:
