@@ -10,11 +10,11 @@ rewards, the paper's budget of 1500 episodes, each run hearing the condition's i
 through `sar_pz.robot.hearing` (the same scripts, grounding, trust model and shaping as the env
 trainer, which it reproduces step for step: `tests/test_trust.py`), then playing its greedy
 policy once. The runs of a cell hear the same seeded scripts (as if each run's env were reset
-with the cell's seed) and differ in their own exploration. The cells of a map whose worlds are
-the same (all but ``mix``, sweep points included) train in one batch, each with its own seed
-and exploration stream, so each cell's results are those it gets in a batch of its own. Batches
-go to ``--workers`` processes (`benchmarks.backend`); results do not depend on the number of
-workers.
+with the cell's seed) and differ in their own exploration. All cells of a map (sweep points
+included) train in one batch, each with its own seed, exploration stream, informant scripts and
+world tables (``mix`` counts collisions differently), so each cell's results are those it gets
+in a batch of its own (`train_batched`'s ``streams``, `RunSpec.scenario`). Batches go to
+``--workers`` processes (`benchmarks.backend`); results do not depend on the number of workers.
 
 Maps (both with ``sensing_radius`` 1: the robot senses its cell and the eight around it)
     ``paper``: the paper's world; ``generated``: ``scenarios.generate(7, 7, seed=1,
@@ -195,31 +195,30 @@ def _one_cell(job: tuple, report: Any = None) -> list[list[dict]]:
 
     cells, arms, runs, episodes, language = job
     cpu0 = time.process_time()
-    specs = []
-    for a in arms:
-        arm, attention, uses_trust = arm_setup(a)
-        specs += [RunSpec(arm, "dense", attention=attention, trust=uses_trust)] * runs
-    blocks = []
+    specs, blocks, first = [], [], None
     for scenario_dict, _, seed in cells:
         sc = scenarios.Scenario.from_dict(scenario_dict)
+        first = first or sc
+        for a in arms:
+            arm, attention, uses_trust = arm_setup(a)
+            specs += [RunSpec(arm, "dense", attention=attention, trust=uses_trust, scenario=sc)] * runs
         extractor = None
         if language == "embedded":
             from sar_pz.language import make_extractor
 
             extractor = make_extractor("embedded", knowledge=sc)
-        blocks.append(Voices(sc, [seed] * len(specs), language=language, extractor=extractor))
-    first = scenarios.Scenario.from_dict(cells[0][0])
-    res = train_batched(first, specs * len(cells), Hyperparameters(episodes=episodes), seed=cells[0][2],
-                        voices=VoiceBlocks(blocks), progress=report,
-                        streams=[(seed, len(specs)) for _, _, seed in cells])
+        blocks.append(Voices(sc, [seed] * len(arms) * runs, language=language, extractor=extractor))
+    per_cell = len(arms) * runs
+    res = train_batched(first, specs, Hyperparameters(episodes=episodes), seed=cells[0][2],
+                        voices=VoiceBlocks(blocks), progress=report, streams=[(seed, per_cell) for _, _, seed in cells])
     out = []
     for c, (_, liars, _) in enumerate(cells):
         per_arm = []
         for k, a in enumerate(arms):
             per_run = []
-            for r in range(c * len(specs) + k * runs, c * len(specs) + (k + 1) * runs):
+            for r in range(c * per_cell + k * runs, c * per_cell + (k + 1) * runs):
                 liar_curve, first_heard = None, None
-                if specs[r % len(specs)].trust and liars:
+                if specs[r].trust and liars:
                     rel = res.hearing.reliability[r]
                     curves = [rel.get(src, np.full(episodes, np.nan)) for src in liars]
                     heard = [int(np.argmax(~np.isnan(c_))) for c_ in curves if (~np.isnan(c_)).any()]
@@ -231,14 +230,6 @@ def _one_cell(job: tuple, report: Any = None) -> list[list[dict]]:
             per_arm.append(per_run)
         out.append(per_arm)
     return {"cells": out, "cpu_s": time.process_time() - cpu0}
-
-
-def _world_key(scenario: dict) -> str:
-    """What a cell's world depends on: the scenario without its name and its seats' kinds and
-    parameters (the world's tables do not read them; cells with one key can share a batch)."""
-    d = {k: v for k, v in scenario.items() if k != "name"}
-    d["informants"] = [{k: v for k, v in s.items() if k not in ("kind", "params")} for s in scenario["informants"]]
-    return json.dumps(d, sort_keys=True)
 
 
 # -- the benchmark -------------------------------------------------------------------------------
@@ -272,11 +263,11 @@ def run(arms: Sequence[str] = ARMS, conditions: Sequence[str] = CONDITIONS, maps
             scen, liars = condition_scenario(base, cond, share=share, p_wrong=p_wrong)
             cells.append((m, cond, share, p_wrong, liars))
             jobs.append((scen, liars, _cell_seed(seed, scen["name"])))
-    # Cells that share a world train in one batch (each with its own seed and informants, so its
-    # results are those of a batch of its own), paying the per-step overhead once.
+    # The cells of a map train in one batch (each with its own seed, informants and world copy,
+    # so its results are those of a batch of its own), paying the per-step overhead once.
     groups: dict[str, list[int]] = {}
-    for k, (scen, _, _) in enumerate(jobs):
-        groups.setdefault(_world_key(scen), []).append(k)
+    for k, cell in enumerate(cells):
+        groups.setdefault(cell[0], []).append(k)
     batches = list(groups.values())
     bar = progress_bar(len(jobs) * len(arms) * runs * episodes, "trust") if progress else None
     # The costliest batches first (informants that vary what they say make the most work), so the

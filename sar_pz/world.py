@@ -269,12 +269,25 @@ class World:
         )
 
 
+_VARIANT_TABLES = ("collision",)  # what scenarios of one layout may differ in (who knows the hazards)
+
+
+def same_tables(a: World, b: World, ignore: tuple[str, ...] = ()) -> bool:
+    """Whether two worlds compile to the same tables (but those in `ignore`)."""
+    ta, tb = vars(a.tables), vars(b.tables)
+    return ta.keys() == tb.keys() and all(
+        k in ignore or (np.array_equal(ta[k], tb[k]) if isinstance(ta[k], np.ndarray) else ta[k] == tb[k]) for k in ta)
+
+
 def stack_worlds(worlds: list[World]) -> tuple[SimpleNamespace, np.ndarray]:
-    """One table set for several reward modes of the same scenario, so a batch can mix them:
-    world `w`'s states are offset by ``w * n_states``. Returns (tables, offsets)."""
+    """One table set for several reward modes of the same scenario (or of variants of it with
+    the same layout, differing only in which collisions count), so a batch can mix them: world
+    `w`'s states are offset by ``w * n_states``. Returns (tables, offsets)."""
     first = worlds[0]
-    if any(w.scenario != first.scenario or w.max_cycles != first.max_cycles for w in worlds):
-        raise ValueError("stack_worlds needs worlds of one scenario and one step limit")
+    for w in worlds:
+        if w.max_cycles != first.max_cycles or (w.scenario != first.scenario and not same_tables(
+                World(w.scenario, first.reward_mode, first.max_cycles), first, ignore=_VARIANT_TABLES)):
+            raise ValueError("stack_worlds needs worlds of one scenario (or one layout) and one step limit")
     offsets = np.arange(len(worlds)) * first.n_states
     cat = lambda key: np.concatenate([getattr(w.tables, key) for w in worlds])  # noqa: E731
     tables = SimpleNamespace(**vars(first.tables))

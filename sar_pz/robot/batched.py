@@ -20,19 +20,21 @@ import numpy as np
 from sar_pz.robot.attention import AttentionSpace
 from sar_pz.robot.learner import ARMS, Hyperparameters, TabularLearner
 from sar_pz.scenarios import Scenario
-from sar_pz.world import World, episode_end, stack_worlds, transition
+from sar_pz.world import World, episode_end, same_tables, stack_worlds, transition
 
 
 @dataclass(frozen=True)
 class RunSpec:
     """One training run: which arm, which reward mode; optionally its own attention space (else
     the batch's) and a trust model (``True`` for `TrustModel`'s defaults, or its keyword
-    arguments as a dict)."""
+    arguments as a dict); optionally its own `scenario`, a variant of the batch's with the same
+    layout (its informants, and so which collisions count, may differ; see `train_batched`)."""
 
     arm: str
     reward: str
     attention: AttentionSpace | None = None
     trust: Any = False
+    scenario: Scenario | None = None
 
 
 @dataclass
@@ -119,6 +121,10 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
     informant scripts answer (`Voices`, run ``r`` seeded like an env reset with seed
     ``seed + 7919 * r``) through a `sar_pz.robot.hearing.Hearing`, as the env trainer does.
 
+    Runs with their own `RunSpec.scenario` (the same layout, other informants) train on their
+    own copy of the world's tables, stacked beside the reward modes' copies (`stack_worlds`);
+    variants whose tables are the batch's share its copy.
+
     `streams`: ``[(seed_k, n_k), ...]``, consecutive blocks of runs covering `specs`, block ``k``
     drawing its exploration from its own generator seeded ``seed_k``. A block then trains exactly
     as a batch of its runs alone with ``seed=seed_k`` (every step draws for every run of a block,
@@ -129,10 +135,9 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
     hp = hp or Hyperparameters()
     if scenario.n_robots != 1:
         raise ValueError("the batched trainer drives one robot per run")
-    modes = sorted({s.reward for s in specs})
-    worlds = [World(scenario, m) for m in modes]
+    worlds, copy_of, copies = _copies(scenario, specs)
+    modes = list(copies)
     tables, offsets = stack_worlds(worlds)
-    copy_of = np.array([modes.index(s.reward) for s in specs])
     runs = len(specs)
     rng = np.random.default_rng(seed) if streams is None else RunStreams(streams, runs)
     if streams is not None and any(ARMS[s.arm].manager == "smdp" for s in specs):
@@ -221,8 +226,35 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
     steps, collisions, success, greedy_ret, entries = _evaluate(learner, tables, start, timeout, shaping, speaking,
                                                                  shaped, copy_of, len(modes), attention, hearing)
     return BatchResult(list(specs), curves, steps, collisions, success, greedy_ret, learner,
-                       copies={mode: i for i, mode in enumerate(modes)}, env_steps=env_steps,
+                       copies=copies, env_steps=env_steps,
                        greedy_hazard_entries=entries, hearing=hearing)
+
+
+def _copies(scenario: Scenario, specs: Sequence[RunSpec]) -> tuple[list[World], np.ndarray, dict[str, int]]:
+    """The stacked world copies of a batch: one per reward mode (sorted), then one per (variant
+    scenario, mode) whose tables differ from every copy before; the copy of every run; and the
+    copies by name (the mode, or ``"scenario name:mode"`` for a variant)."""
+    modes = sorted({s.reward for s in specs})
+    worlds = [World(scenario, m) for m in modes]
+    names = list(modes)
+    copy_of = np.zeros(len(specs), np.int64)
+    seen: dict[tuple[int, str], int] = {}  # (id of a variant, mode) -> its copy
+    for r, spec in enumerate(specs):
+        if spec.scenario is None or spec.scenario is scenario:
+            copy_of[r] = modes.index(spec.reward)
+            continue
+        key = (id(spec.scenario), spec.reward)
+        if key not in seen:
+            world = World(spec.scenario, spec.reward)
+            w = next((c for c, have in enumerate(worlds) if have.reward_mode == spec.reward
+                      and same_tables(have, world)), None)
+            if w is None:
+                worlds.append(world)
+                names.append(f"{spec.scenario.name}:{spec.reward}")
+                w = len(worlds) - 1
+            seen[key] = w
+        copy_of[r] = seen[key]
+    return worlds, copy_of, {name: i for i, name in enumerate(names)}
 
 
 def _hearing(learner, specs, attention, copy_of, scenario, seed, facts, voices, reshape_delta):
