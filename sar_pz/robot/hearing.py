@@ -77,7 +77,7 @@ class Hearing:
         self._cache: dict[tuple[int, str], list[dict]] = {}
         self._first_seen: set[tuple[int, str]] = set()
         self._shaped_version = -1  # of the context, without trust
-        self._last: tuple[list[dict], str, int] | None = None  # the last facts heard, their source, the version after
+        self._last: dict[str, tuple[list[dict], int]] = {}  # source -> the last facts it was heard saying, the version after
         self._version, self._view, self._trusted = -1, None, False  # of the belief, tracked
 
     def use(self, learner: Any) -> None:
@@ -140,7 +140,7 @@ class Hearing:
             changed = False  # the same answer again, nothing heard since: Context.update would change nothing
         else:
             changed = bool(self.context.update(facts, source=source, step=max(episode, 0)))
-            self._last = (facts, source, self.context.version)
+            self._last[source] = (facts, self.context.version)
         if self.trust is not None:
             self.trust.hear(facts, source, step=episode if episode >= 0 else None)
         if not self.tracked:
@@ -153,8 +153,8 @@ class Hearing:
     def _repeats(self, facts: list[dict], source: str) -> bool:
         """Whether `facts` (the very list) is what `source` said last, with the context unchanged
         since, and re-applying it is a no-op (no ``clear`` shares a cell with another fact)."""
-        last = self._last
-        if last is None or last[0] is not facts or last[1] != source or last[2] != self.context.version:
+        last = self._last.get(source)
+        if last is None or last[0] is not facts or last[1] != self.context.version:
             return False
         clears = {tuple(f["cell"]) for f in facts if f["category"] == "clear"}
         return not clears or sum(tuple(f["cell"]) in clears for f in facts) == len(clears)
