@@ -240,6 +240,42 @@ def test_runs_of_a_batch_hear_their_own_scripts_and_trust_on_their_own():
     assert len({tuple(t.summary()["informant_2"].values()) for t in trusts}) > 1  # different draws, own evidence
 
 
+def test_cells_trained_in_one_batch_equal_each_cell_alone():
+    """Cells of one map in one batch (`streams`, `VoiceBlocks`, a `RunSpec.scenario` variant with
+    its own collision table: ``mix``) train exactly as each in a batch of its own."""
+    from benchmarks.trust import base_map, condition_scenario
+    from sar_pz.robot.batched import RunSpec, train_batched
+    from sar_pz.robot.hearing import VoiceBlocks, Voices
+
+    hp = Hyperparameters(episodes=60)
+    arms = [("hrl-att", AttentionSpace(use_reliability=True), True), ("flat-att", AttentionSpace(), False),
+            ("hrl-att", AttentionSpace(mode="potential"), False)]
+    cells = []
+    for k, cond in enumerate(("none", "liar", "mix")):
+        sc = scenarios.Scenario.from_dict(condition_scenario(base_map("paper"), cond)[0])
+        specs = [RunSpec(a, "dense", attention=att, trust=t, scenario=sc) for a, att, t in arms for _ in range(2)]
+        cells.append((sc, specs, 11 + 5 * k))
+    alone = [train_batched(sc, specs, hp=hp, seed=seed, voices=Voices(sc, [seed] * len(specs)))
+             for sc, specs, seed in cells]
+    merged = train_batched(cells[0][0], [s for _, specs, _ in cells for s in specs], hp=hp, seed=0,
+                           voices=VoiceBlocks([Voices(sc, [seed] * len(specs)) for sc, specs, seed in cells]),
+                           streams=[(seed, len(specs)) for _, specs, seed in cells])
+    assert len(merged.copies) == 2  # none and liar share the paper's tables; mix counts collisions apart
+    n = len(cells[0][1])
+    for k, res in enumerate(alone):
+        rows = slice(k * n, (k + 1) * n)
+        np.testing.assert_array_equal(res.curves, merged.curves[rows])
+        for name in ("greedy_steps", "greedy_collisions", "greedy_success", "greedy_hazard_entries"):
+            np.testing.assert_array_equal(getattr(res, name), getattr(merged, name)[rows])
+        for r in range(n):
+            mine, theirs = res.hearing.hearings[r], merged.hearing.hearings[k * n + r]
+            assert mine.context.entries == theirs.context.entries
+            if mine.trust is not None:
+                assert mine.trust.summary() == theirs.trust.summary()
+    with pytest.raises(ValueError, match="streams cover"):
+        train_batched(cells[0][0], cells[0][1], hp=hp, streams=[(0, 1)], voices=True)
+
+
 def test_fixed_facts_cannot_be_heard_with_trust():
     from sar_pz.robot.batched import RunSpec, train_batched
 
