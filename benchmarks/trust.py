@@ -10,11 +10,12 @@ rewards, the paper's budget of 1500 episodes, each run hearing the condition's i
 through `sar_pz.robot.hearing` (the same scripts, grounding, trust model and shaping as the env
 trainer, which it reproduces step for step: `tests/test_trust.py`), then playing its greedy
 policy once. The runs of a cell hear the same seeded scripts (as if each run's env were reset
-with the cell's seed) and differ in their own exploration. All cells of a map (sweep points
-included) train in one batch, each with its own seed, exploration stream, informant scripts and
-world tables (``mix`` counts collisions differently), so each cell's results are those it gets
-in a batch of its own (`train_batched`'s ``streams``, `RunSpec.scenario`). Batches go to
-``--workers`` processes (`benchmarks.backend`); results do not depend on the number of workers.
+with the cell's seed) and differ in their own exploration. The cells of a map (sweep points
+included) train in ``--workers`` batches, each cell with its own seed, exploration stream,
+informant scripts and world tables (``mix`` counts collisions differently), so each cell's
+results are those it gets in a batch of its own (`train_batched`'s ``streams``,
+`RunSpec.scenario`). Batches go to ``--workers`` processes (`benchmarks.backend`); results do
+not depend on the number of workers.
 
 Maps (both with ``sensing_radius`` 1: the robot senses its cell and the eight around it)
     ``paper``: the paper's world; ``generated``: ``scenarios.generate(7, 7, seed=1,
@@ -263,16 +264,20 @@ def run(arms: Sequence[str] = ARMS, conditions: Sequence[str] = CONDITIONS, maps
             scen, liars = condition_scenario(base, cond, share=share, p_wrong=p_wrong)
             cells.append((m, cond, share, p_wrong, liars))
             jobs.append((scen, liars, _cell_seed(seed, scen["name"])))
-    # The cells of a map train in one batch (each with its own seed, informants and world copy,
-    # so its results are those of a batch of its own), paying the per-step overhead once.
-    groups: dict[str, list[int]] = {}
-    for k, cell in enumerate(cells):
-        groups.setdefault(cell[0], []).append(k)
-    batches = list(groups.values())
-    bar = progress_bar(len(jobs) * len(arms) * runs * episodes, "trust") if progress else None
-    # The costliest batches first (informants that vary what they say make the most work), so the
-    # workers finish together; the results come back in the cells' order.
+    # The cells of a map train in `workers` batches (each cell with its own seed, informants and
+    # world copy, so its results are those of a batch of its own), paying the per-step overhead
+    # once per batch while every worker gets a share of every map. Cells are dealt to a map's
+    # batches costliest first (informants that vary what they say make the most work), and the
+    # costliest batches run first, so the workers finish together; results come back in order.
     cost = lambda k: COST.get(cells[k][1], 1.0) * (1.5 if cells[k][0] != "paper" else 1)  # noqa: E731
+    batches = []
+    for m in maps:
+        mine = sorted((k for k, cell in enumerate(cells) if cell[0] == m), key=lambda k: -cost(k))
+        share = [[] for _ in range(min(workers, len(mine)))]
+        for k in mine:
+            min(share, key=lambda b: sum(cost(i) for i in b)).append(k)
+        batches += [sorted(b) for b in share]
+    bar = progress_bar(len(jobs) * len(arms) * runs * episodes, "trust") if progress else None
     batches.sort(key=lambda b: -sum(cost(k) for k in b))
     try:
         done = map_jobs(_one_cell, [(tuple(jobs[k] for k in b), tuple(arms), runs, episodes, language) for b in batches],
