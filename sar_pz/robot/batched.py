@@ -52,6 +52,10 @@ class BatchResult:
     copies: dict[str, int] = field(default_factory=dict)
     greedy_hazard_entries: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     hearing: Any = field(default=None, repr=False)  # BatchedHearing: contexts, trust, reliabilities
+    episode_steps: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int32))  # runs x episodes
+    episode_success: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), bool))  # runs x episodes
+    episode_held: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int8))  # types held at the end
+    evaluations: list[dict] = field(default_factory=list)  # greedy checkpoints (see `train_batched`)
 
 
 class RunStreams:
@@ -112,7 +116,8 @@ def heard_facts(scenario: Scenario, language: str = "oracle", extractor: Any = N
 def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparameters | None = None,
                   seed: int = 0, facts: list[list[dict]] | None = None, attention: AttentionSpace | None = None,
                   progress: Callable[[int], None] | None = None, voices: Any = None,
-                  reshape_delta: float = 0.05, streams: Sequence[tuple[int, int]] | None = None) -> BatchResult:
+                  reshape_delta: float = 0.05, checkpoints: Sequence[int] = (),
+                  streams: Sequence[tuple[int, int]] | None = None) -> BatchResult:
     """Train every run of `specs` (one seed stream) and evaluate its greedy policy.
 
     Hearing: with the paper's attention and no trust, every run hears the fixed `facts` (default
@@ -120,6 +125,13 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
     run, or with `voices` (``True``, or a `sar_pz.robot.hearing.Voices`), every run hears its own
     informant scripts answer (`Voices`, run ``r`` seeded like an env reset with seed
     ``seed + 7919 * r``) through a `sar_pz.robot.hearing.Hearing`, as the env trainer does.
+
+    `checkpoints`: episode counts at which every run pauses (at an episode boundary, once all
+    runs got there) and plays one greedy episode on a copy of its learner, so training goes on
+    untouched by it; `BatchResult.evaluations` then holds, per checkpoint, ``episode`` and per run
+    ``env_steps``, ``success``, ``steps`` and ``collisions``. Pausing changes the random stream,
+    so a run with checkpoints is not step for step the run without them. Fixed facts only (the
+    paper's attention, no trust).
 
     Runs with their own `RunSpec.scenario` (the same layout, other informants) train on their
     own copy of the world's tables, stacked beside the reward modes' copies (`stack_worlds`);
@@ -142,9 +154,13 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
     rng = np.random.default_rng(seed) if streams is None else RunStreams(streams, runs)
     if streams is not None and any(ARMS[s.arm].manager == "smdp" for s in specs):
         raise ValueError("streams= cannot hold learned-manager (hrl-smdp) arms: train their batches apart")
+    if streams is not None and len(checkpoints):
+        raise ValueError("greedy checkpoints re-seed the exploration stream: they cannot be combined with streams=")
     learner = TabularLearner(worlds[0], [ARMS[s.arm] for s in specs], runs, hp, rng, copies=len(modes))
     attention = attention or AttentionSpace.preset("paper")
     hearing = _hearing(learner, specs, attention, copy_of, scenario, seed, facts, voices, reshape_delta)
+    if hearing is not None and len(checkpoints):
+        raise ValueError("greedy checkpoints need the fixed facts of the paper's attention (no trust, no voices)")
     facts = [] if hearing is not None else (facts if facts is not None else heard_facts(scenario))
     # Attention entries per (informant, reward copy), in learner-state coordinates.
     shaping = {}
@@ -166,12 +182,19 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
     heard = np.zeros(runs, bool)
     shaped = np.zeros((runs, len(facts)), bool)
     curves = np.zeros((runs, hp.episodes))
+    lengths = np.zeros((runs, hp.episodes), np.int32)
+    succeeded = np.zeros((runs, hp.episodes), bool)
+    held_end = np.zeros((runs, hp.episodes), np.int8)
     env_steps = np.zeros(runs, np.int64)  # training steps per run (e.g. the SB3 arms' budget)
     done_episodes = 0
     active = np.ones(runs, bool)
     if hearing is not None:
         heard = hearing.greedy  # updated in place as the runs hear
         hearing.start(active, ep, s)
+    stops = sorted({int(c) for c in checkpoints if 0 < int(c) < hp.episodes}) + [hp.episodes]
+    limit = stops.pop(0)
+    evaluations: list[dict] = []
+    eval_args = lambda: (tables, start, timeout, shaping, speaking, shaped, copy_of, len(modes), attention)  # noqa: E731
     while True:
         x = m * block + s
         a, opts = learner.choose(x, greedy_only=heard & learner.att)
@@ -195,19 +218,27 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
                     for c in range(len(modes)):
                         sel = new & (copy_of == c)
                         if sel.any():
-                            attention.apply(learner.q, shaping[(j, c)], sel)
+                            learner.attend(attention, shaping[(j, c)], sel)
                     shaped[:, j] |= hit
         done = (terminated | truncated) & active
         if done.any():
             idx = np.flatnonzero(done)
             curves[idx, ep[idx]] = ret[idx]
+            lengths[idx, ep[idx]] = t[idx]
+            succeeded[idx, ep[idx]] = terminated[idx] & (m2[idx] == tables.all_saved)
+            held_end[idx, ep[idx]] = (s2[idx] - offsets[copy_of[idx]]) % worlds[0].n_held
             learner.end_episodes(done, heard)
             if hearing is not None:
                 hearing.record(done, ep)
             ep += done
-            active = ep < hp.episodes
+            active = ep < limit
             if not active.any():
-                break
+                if limit == hp.episodes:
+                    break
+                evaluations.append(_checkpoint(limit, env_steps, learner, eval_args()))
+                limit = stops.pop(0)
+                active = ep < limit
+                done = np.ones(runs, bool)  # every run resumes with a fresh episode
             s = np.where(done, start, s2)
             m = np.where(done, 0, m2)
             t = np.where(done, 0, t)
@@ -227,7 +258,22 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
                                                                  shaped, copy_of, len(modes), attention, hearing)
     return BatchResult(list(specs), curves, steps, collisions, success, greedy_ret, learner,
                        copies=copies, env_steps=env_steps,
-                       greedy_hazard_entries=entries, hearing=hearing)
+                       greedy_hazard_entries=entries, hearing=hearing, episode_steps=lengths,
+                       episode_success=succeeded, episode_held=held_end, evaluations=evaluations)
+
+
+def _checkpoint(episode, env_steps, learner, args) -> dict:
+    """A greedy episode per run on a copy of the learner (Q, random stream, running options)."""
+    q, rng, option, pinned = learner.q, learner.rng, learner.option.copy(), learner._pinned
+    learner.q, learner.rng = q.copy(), np.random.default_rng(episode)
+    learner._pinned = None if pinned is None else pinned.copy()
+    try:
+        steps, collisions, success, _, _ = _evaluate(learner, *args)
+    finally:
+        learner.q, learner.rng, learner.option, learner._pinned = q, rng, option, pinned
+    learner.option[:] = -1
+    return {"episode": episode, "env_steps": env_steps.copy(), "success": success, "steps": steps,
+            "collisions": collisions}
 
 
 def _copies(scenario: Scenario, specs: Sequence[RunSpec]) -> tuple[list[World], np.ndarray, dict[str, int]]:
@@ -308,7 +354,7 @@ def _evaluate(learner, tables, start, timeout, shaping, speaking, shaped, copy_o
             for c in range(n_copies):
                 sel = new & (copy_of == c)
                 if sel.any():
-                    attention.apply(learner.q, shaping[(j, c)], sel)
+                    learner.attend(attention, shaping[(j, c)], sel)
             shaped[:, j] |= alive & (asked == j + 1)
         finished = alive & (terminated | truncated)
         success |= finished & terminated & (m2 == tables.all_saved)
