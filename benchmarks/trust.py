@@ -4,14 +4,18 @@
                        [--sweep] [--json FILE] [--out DIR] [--workers 2] [--seed S] [--quick]
                        [--language oracle|embedded]
 
-(also ``python -m benchmarks.trust ...``). Every (map, condition) cell is one batch of the
-batched trainer (`sar_pz.robot.batched.train_batched`): ``--runs`` runs of every arm, dense
+(also ``python -m benchmarks.trust ...``). Every (map, condition) cell is a block of runs of
+the batched trainer (`sar_pz.robot.batched.train_batched`): ``--runs`` runs of every arm, dense
 rewards, the paper's budget of 1500 episodes, each run hearing the condition's informant scripts
 through `sar_pz.robot.hearing` (the same scripts, grounding, trust model and shaping as the env
 trainer, which it reproduces step for step: `tests/test_trust.py`), then playing its greedy
 policy once. The runs of a cell hear the same seeded scripts (as if each run's env were reset
-with the cell's seed) and differ in their own exploration. Cells go to ``--workers`` processes
-(`benchmarks.backend`); results do not depend on the number of workers.
+with the cell's seed) and differ in their own exploration. The cells of a map (sweep points
+included) train in ``--workers`` batches, each cell with its own seed, exploration stream,
+informant scripts and world tables (``mix`` counts collisions differently), so each cell's
+results are those it gets in a batch of its own (`train_batched`'s ``streams``,
+`RunSpec.scenario`). Batches go to ``--workers`` processes (`benchmarks.backend`); results do
+not depend on the number of workers.
 
 Maps (both with ``sensing_radius`` 1: the robot senses its cell and the eight around it)
     ``paper``: the paper's world; ``generated``: ``scenarios.generate(7, 7, seed=1,
@@ -55,6 +59,9 @@ distrusting it). ``sweep`` rows: ``{"map", "arm", "sweep": "liar_share"|"p_wrong
 collisions and success no worse than ``none``; truthful strictly fewer collisions than ``none``;
 each with the differences from ``none`` and their standard errors (``collisions_se``,
 ``success_se`` in the rows).
+``batches``: ``{"map", "cells", "runs", "cpu_s"}`` per batch, in the order the workers took
+them (``cpu_s``: the worker's CPU time for it, a measure of its cost that a busy machine does
+not inflate much).
 ``--out`` gets ``trust.md`` (the tables), ``trust_curve.png`` (trust in the liar vs episode) and,
 with ``--sweep``, ``trust_sweep.png``.
 """
@@ -174,46 +181,56 @@ def condition_scenario(base: dict, condition: str, share: float | None = None,
     return d, [f"informant_{j}" for j in liars]
 
 
-# -- one cell ----------------------------------------------------------------------------------
+# -- one batch of cells ---------------------------------------------------------------------------
 
-def _one_cell(job: tuple, report: Any = None) -> list[dict]:
-    """Train every arm `runs` times on one scenario in one batch (a unit of
-    `benchmarks.backend.map_jobs`); per arm, the per-run results."""
+def _one_cell(job: tuple, report: Any = None) -> list[list[dict]]:
+    """Train every arm `runs` times on each scenario of a group of cells that share one world
+    (they differ only in their informants), all in one batch (a unit of
+    `benchmarks.backend.map_jobs`): each cell is a block of runs with its own seed and its own
+    informant scripts (`train_batched`'s ``streams``, `VoiceBlocks`), so it trains exactly as it
+    would in a batch of its own. Per cell, per arm, the per-run results."""
     from sar_pz import scenarios
     from sar_pz.robot.batched import RunSpec, train_batched
-    from sar_pz.robot.hearing import Voices
+    from sar_pz.robot.hearing import VoiceBlocks, Voices
     from sar_pz.robot.learner import Hyperparameters
 
-    scenario_dict, liars, arms, runs, seed, episodes, language = job
-    sc = scenarios.Scenario.from_dict(scenario_dict)
-    specs = []
-    for a in arms:
-        arm, attention, uses_trust = arm_setup(a)
-        specs += [RunSpec(arm, "dense", attention=attention, trust=uses_trust)] * runs
-    extractor = None
-    if language == "embedded":
-        from sar_pz.language import make_extractor
+    cells, arms, runs, episodes, language = job
+    cpu0 = time.process_time()
+    specs, blocks, first = [], [], None
+    for scenario_dict, _, seed in cells:
+        sc = scenarios.Scenario.from_dict(scenario_dict)
+        first = first or sc
+        for a in arms:
+            arm, attention, uses_trust = arm_setup(a)
+            specs += [RunSpec(arm, "dense", attention=attention, trust=uses_trust, scenario=sc)] * runs
+        extractor = None
+        if language == "embedded":
+            from sar_pz.language import make_extractor
 
-        extractor = make_extractor("embedded", knowledge=sc)
-    voices = Voices(sc, [seed] * len(specs), language=language, extractor=extractor)
-    res = train_batched(sc, specs, Hyperparameters(episodes=episodes), seed=seed, voices=voices, progress=report)
+            extractor = make_extractor("embedded", knowledge=sc)
+        blocks.append(Voices(sc, [seed] * len(arms) * runs, language=language, extractor=extractor))
+    per_cell = len(arms) * runs
+    res = train_batched(first, specs, Hyperparameters(episodes=episodes), seed=cells[0][2],
+                        voices=VoiceBlocks(blocks), progress=report, streams=[(seed, per_cell) for _, _, seed in cells])
     out = []
-    for k, a in enumerate(arms):
-        idx = range(k * runs, (k + 1) * runs)
-        per_run = []
-        for r in idx:
-            liar_curve, first_heard = None, None
-            if specs[r].trust and liars:
-                rel = res.hearing.reliability[r]
-                curves = [rel.get(src, np.full(episodes, np.nan)) for src in liars]
-                heard = [int(np.argmax(~np.isnan(c))) for c in curves if (~np.isnan(c)).any()]
-                first_heard = min(heard) if heard else None
-                liar_curve = np.vstack([np.where(np.isnan(c), 0.5, c) for c in curves]).mean(axis=0)
-            per_run.append({"success": bool(res.greedy_success[r]), "collisions": int(res.greedy_collisions[r]),
-                            "steps": int(res.greedy_steps[r]), "hazard_entries": int(res.greedy_hazard_entries[r]),
-                            "curve": res.curves[r], "liar_curve": liar_curve, "first_heard": first_heard})
-        out.append(per_run)
-    return out
+    for c, (_, liars, _) in enumerate(cells):
+        per_arm = []
+        for k, a in enumerate(arms):
+            per_run = []
+            for r in range(c * per_cell + k * runs, c * per_cell + (k + 1) * runs):
+                liar_curve, first_heard = None, None
+                if specs[r].trust and liars:
+                    rel = res.hearing.reliability[r]
+                    curves = [rel.get(src, np.full(episodes, np.nan)) for src in liars]
+                    heard = [int(np.argmax(~np.isnan(c_))) for c_ in curves if (~np.isnan(c_)).any()]
+                    first_heard = min(heard) if heard else None
+                    liar_curve = np.vstack([np.where(np.isnan(c_), 0.5, c_) for c_ in curves]).mean(axis=0)
+                per_run.append({"success": bool(res.greedy_success[r]), "collisions": int(res.greedy_collisions[r]),
+                                "steps": int(res.greedy_steps[r]), "hazard_entries": int(res.greedy_hazard_entries[r]),
+                                "curve": res.curves[r], "liar_curve": liar_curve, "first_heard": first_heard})
+            per_arm.append(per_run)
+        out.append(per_arm)
+    return {"cells": out, "cpu_s": time.process_time() - cpu0}
 
 
 # -- the benchmark -------------------------------------------------------------------------------
@@ -246,19 +263,35 @@ def run(arms: Sequence[str] = ARMS, conditions: Sequence[str] = CONDITIONS, maps
         for cond, share, p_wrong in points:
             scen, liars = condition_scenario(base, cond, share=share, p_wrong=p_wrong)
             cells.append((m, cond, share, p_wrong, liars))
-            jobs.append((scen, liars, tuple(arms), runs, _cell_seed(seed, scen["name"]), episodes, language))
+            jobs.append((scen, liars, _cell_seed(seed, scen["name"])))
+    # The cells of a map train in `workers` batches (each cell with its own seed, informants and
+    # world copy, so its results are those of a batch of its own), paying the per-step overhead
+    # once per batch while every worker gets a share of every map. Cells are dealt to a map's
+    # batches costliest first (informants that vary what they say make the most work), and the
+    # costliest batches run first, so the workers finish together; results come back in order.
+    cost = lambda k: COST.get(cells[k][1], 1.0) * (1.5 if cells[k][0] != "paper" else 1)  # noqa: E731
+    batches = []
+    for m in maps:
+        mine = sorted((k for k, cell in enumerate(cells) if cell[0] == m), key=lambda k: -cost(k))
+        share = [[] for _ in range(min(workers, len(mine)))]
+        for k in mine:
+            min(share, key=lambda b: sum(cost(i) for i in b)).append(k)
+        batches += [sorted(b) for b in share]
     bar = progress_bar(len(jobs) * len(arms) * runs * episodes, "trust") if progress else None
-    # The costliest cells first (informants that vary what they say make the most work), so the
-    # workers finish together; the results come back in the cells' order.
-    order = sorted(range(len(jobs)), key=lambda k: -COST.get(cells[k][1], 1.0) * (1.5 if cells[k][0] != "paper" else 1))
+    batches.sort(key=lambda b: -sum(cost(k) for k in b))
     try:
-        done = map_jobs(_one_cell, [jobs[k] for k in order], workers=workers, bar=bar)
+        done = map_jobs(_one_cell, [(tuple(jobs[k] for k in b), tuple(arms), runs, episodes, language) for b in batches],
+                        workers=workers, bar=bar)
     finally:
         if bar is not None:
             bar.close()
     results = [None] * len(jobs)
-    for k, res in zip(order, done):
-        results[k] = res
+    batch_rows = []
+    for b, res in zip(batches, done):
+        for k, per_arm in zip(b, res["cells"]):
+            results[k] = per_arm
+        batch_rows.append({"map": cells[b[0]][0], "cells": [jobs[k][0]["name"] for k in b],
+                           "runs": len(b) * len(arms) * runs, "cpu_s": round(res["cpu_s"], 2)})
     rows, trust_rows, sweep_rows = [], [], []
     for (m, cond, share, p_wrong, liars), per_arm in zip(cells, results):
         for a, res in zip(arms, per_arm):
@@ -275,7 +308,7 @@ def run(arms: Sequence[str] = ARMS, conditions: Sequence[str] = CONDITIONS, maps
     doc = {"wall_s": round(time.perf_counter() - t0, 2), "runs": runs, "episodes": episodes, "language": language,
            "workers": workers, "seed": seed, "maps": list(maps), "rows": rows,
            "trust": [{k: v for k, v in t.items() if k != "curve"} for t in trust_rows],
-           "sweep": sweep_rows, "goals": check_goals(rows)}
+           "sweep": sweep_rows, "goals": check_goals(rows), "batches": batch_rows}
     table = markdown(doc)
     if json_path:
         Path(json_path).parent.mkdir(parents=True, exist_ok=True)

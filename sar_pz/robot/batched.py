@@ -20,19 +20,21 @@ import numpy as np
 from sar_pz.robot.attention import AttentionSpace
 from sar_pz.robot.learner import ARMS, Hyperparameters, TabularLearner
 from sar_pz.scenarios import Scenario
-from sar_pz.world import World, episode_end, stack_worlds, transition
+from sar_pz.world import World, episode_end, same_tables, stack_worlds, transition
 
 
 @dataclass(frozen=True)
 class RunSpec:
     """One training run: which arm, which reward mode; optionally its own attention space (else
     the batch's) and a trust model (``True`` for `TrustModel`'s defaults, or its keyword
-    arguments as a dict)."""
+    arguments as a dict); optionally its own `scenario`, a variant of the batch's with the same
+    layout (its informants, and so which collisions count, may differ; see `train_batched`)."""
 
     arm: str
     reward: str
     attention: AttentionSpace | None = None
     trust: Any = False
+    scenario: Scenario | None = None
 
 
 @dataclass
@@ -54,6 +56,32 @@ class BatchResult:
     episode_success: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), bool))  # runs x episodes
     episode_held: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int8))  # types held at the end
     evaluations: list[dict] = field(default_factory=list)  # greedy checkpoints (see `train_batched`)
+
+
+class RunStreams:
+    """Random draws for a batch whose blocks of runs have their own generators (see
+    `train_batched`'s ``streams``): ``random(n)`` and ``integers(lo, hi, n)`` for all `runs`
+    runs concatenate each block's own draw, so each block sees the stream it would see alone."""
+
+    def __init__(self, streams: Sequence[tuple[int, int]], runs: int) -> None:
+        sizes = [int(n) for _, n in streams]
+        if sum(sizes) != runs or min(sizes, default=0) < 1:
+            raise ValueError(f"streams cover {sum(sizes)} runs in blocks {sizes}; the batch has {runs}")
+        self.blocks = [(np.random.default_rng(seed), n) for (seed, _), n in zip(streams, sizes)]
+
+        self.runs = runs
+
+    def random(self, size: int) -> np.ndarray:
+        self._check(size)
+        return np.concatenate([g.random(n) for g, n in self.blocks])
+
+    def integers(self, low: int, high: int, size: int) -> np.ndarray:
+        self._check(size)
+        return np.concatenate([g.integers(low, high, n) for g, n in self.blocks])
+
+    def _check(self, size: int) -> None:
+        if size != self.runs:
+            raise ValueError(f"RunStreams draws for all {self.runs} runs of its batch at once, not {size}")
 
 
 def heard_facts(scenario: Scenario, language: str = "oracle", extractor: Any = None, seed: int = 0) -> list[list[dict]]:
@@ -88,7 +116,8 @@ def heard_facts(scenario: Scenario, language: str = "oracle", extractor: Any = N
 def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparameters | None = None,
                   seed: int = 0, facts: list[list[dict]] | None = None, attention: AttentionSpace | None = None,
                   progress: Callable[[int], None] | None = None, voices: Any = None,
-                  reshape_delta: float = 0.05, checkpoints: Sequence[int] = ()) -> BatchResult:
+                  reshape_delta: float = 0.05, checkpoints: Sequence[int] = (),
+                  streams: Sequence[tuple[int, int]] | None = None) -> BatchResult:
     """Train every run of `specs` (one seed stream) and evaluate its greedy policy.
 
     Hearing: with the paper's attention and no trust, every run hears the fixed `facts` (default
@@ -102,16 +131,31 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
     untouched by it; `BatchResult.evaluations` then holds, per checkpoint, ``episode`` and per run
     ``env_steps``, ``success``, ``steps`` and ``collisions``. Pausing changes the random stream,
     so a run with checkpoints is not step for step the run without them. Fixed facts only (the
-    paper's attention, no trust)."""
+    paper's attention, no trust).
+
+    Runs with their own `RunSpec.scenario` (the same layout, other informants) train on their
+    own copy of the world's tables, stacked beside the reward modes' copies (`stack_worlds`);
+    variants whose tables are the batch's share its copy.
+
+    `streams`: ``[(seed_k, n_k), ...]``, consecutive blocks of runs covering `specs`, block ``k``
+    drawing its exploration from its own generator seeded ``seed_k``. A block then trains exactly
+    as a batch of its runs alone with ``seed=seed_k`` (every step draws for every run of a block,
+    whether or not the others still train), so batches that share a world (scenarios differing
+    only in their informants: give `voices` a `sar_pz.robot.hearing.VoiceBlocks`) can run as one
+    and pay the per-step NumPy overhead once. Learned managers (``hrl-smdp*``) keep stepping
+    their option after their last episode, so they cannot share a batch this way."""
     hp = hp or Hyperparameters()
     if scenario.n_robots != 1:
         raise ValueError("the batched trainer drives one robot per run")
-    modes = sorted({s.reward for s in specs})
-    worlds = [World(scenario, m) for m in modes]
+    worlds, copy_of, copies = _copies(scenario, specs)
+    modes = list(copies)
     tables, offsets = stack_worlds(worlds)
-    copy_of = np.array([modes.index(s.reward) for s in specs])
-    rng = np.random.default_rng(seed)
     runs = len(specs)
+    rng = np.random.default_rng(seed) if streams is None else RunStreams(streams, runs)
+    if streams is not None and any(ARMS[s.arm].manager == "smdp" for s in specs):
+        raise ValueError("streams= cannot hold learned-manager (hrl-smdp) arms: train their batches apart")
+    if streams is not None and len(checkpoints):
+        raise ValueError("greedy checkpoints re-seed the exploration stream: they cannot be combined with streams=")
     learner = TabularLearner(worlds[0], [ARMS[s.arm] for s in specs], runs, hp, rng, copies=len(modes))
     attention = attention or AttentionSpace.preset("paper")
     hearing = _hearing(learner, specs, attention, copy_of, scenario, seed, facts, voices, reshape_delta)
@@ -213,7 +257,7 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
     steps, collisions, success, greedy_ret, entries = _evaluate(learner, tables, start, timeout, shaping, speaking,
                                                                  shaped, copy_of, len(modes), attention, hearing)
     return BatchResult(list(specs), curves, steps, collisions, success, greedy_ret, learner,
-                       copies={mode: i for i, mode in enumerate(modes)}, env_steps=env_steps,
+                       copies=copies, env_steps=env_steps,
                        greedy_hazard_entries=entries, hearing=hearing, episode_steps=lengths,
                        episode_success=succeeded, episode_held=held_end, evaluations=evaluations)
 
@@ -230,6 +274,33 @@ def _checkpoint(episode, env_steps, learner, args) -> dict:
     learner.option[:] = -1
     return {"episode": episode, "env_steps": env_steps.copy(), "success": success, "steps": steps,
             "collisions": collisions}
+
+
+def _copies(scenario: Scenario, specs: Sequence[RunSpec]) -> tuple[list[World], np.ndarray, dict[str, int]]:
+    """The stacked world copies of a batch: one per reward mode (sorted), then one per (variant
+    scenario, mode) whose tables differ from every copy before; the copy of every run; and the
+    copies by name (the mode, or ``"scenario name:mode"`` for a variant)."""
+    modes = sorted({s.reward for s in specs})
+    worlds = [World(scenario, m) for m in modes]
+    names = list(modes)
+    copy_of = np.zeros(len(specs), np.int64)
+    seen: dict[tuple[int, str], int] = {}  # (id of a variant, mode) -> its copy
+    for r, spec in enumerate(specs):
+        if spec.scenario is None or spec.scenario is scenario:
+            copy_of[r] = modes.index(spec.reward)
+            continue
+        key = (id(spec.scenario), spec.reward)
+        if key not in seen:
+            world = World(spec.scenario, spec.reward)
+            w = next((c for c, have in enumerate(worlds) if have.reward_mode == spec.reward
+                      and same_tables(have, world)), None)
+            if w is None:
+                worlds.append(world)
+                names.append(f"{spec.scenario.name}:{spec.reward}")
+                w = len(worlds) - 1
+            seen[key] = w
+        copy_of[r] = seen[key]
+    return worlds, copy_of, {name: i for i, name in enumerate(names)}
 
 
 def _hearing(learner, specs, attention, copy_of, scenario, seed, facts, voices, reshape_delta):
