@@ -27,29 +27,18 @@ import argparse
 import importlib
 import importlib.util
 import json
-import math
 import sys
 import time
 import traceback
 from pathlib import Path
 from typing import Any, Callable
 
+from benchmarks.jsonsafe import json_safe
+
 SECTIONS = ("paper", "scale", "throughput", "extraction", "trust")
 OPTIONAL_SECTIONS = ("ladder",)  # only when named in --sections (the ladder's quick form adds about 30 s)
 SB3 = ("ppo", "a2c", "dqn", "maskable-ppo")
 PAPER_ARMS = ("flat", "flat-att", "hrl", "hrl-att") + SB3
-
-
-def _json_safe(x: Any) -> Any:
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {str(k): _json_safe(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_json_safe(v) for v in x]
-    if hasattr(x, "item") and callable(x.item):  # numpy scalars
-        return _json_safe(x.item())
-    return x
 
 
 def run(out: str, quick: bool = False, sections=SECTIONS, runs: int | None = None, episodes: int | None = None,
@@ -155,7 +144,7 @@ def run(out: str, quick: bool = False, sections=SECTIONS, runs: int | None = Non
     md += ["## Timings", "", "| section | wall s |", "|---|---|"]
     md += [f"| {k} | {v:.1f} |" for k, v in doc["timings_s"].items()] + [f"| total | {doc['wall_s']:.1f} |", ""]
     (out_dir / "report.md").write_text("\n".join(md))
-    (out_dir / "report.json").write_text(json.dumps(_json_safe(doc), indent=2))
+    (out_dir / "report.json").write_text(json.dumps(json_safe(doc), indent=2))
     log(f"report: {out_dir / 'report.md'} ({doc['wall_s']:.1f} s)")
     return doc
 
@@ -191,7 +180,7 @@ def _trust_markdown(res: dict) -> str:
 
         return markdown(res)
     except Exception:
-        return "```\n" + json.dumps(_json_safe(res), indent=2)[:4000] + "\n```"
+        return "```\n" + json.dumps(json_safe(res), indent=2)[:4000] + "\n```"
 
 
 def _extraction_table(res: dict) -> str:
@@ -201,7 +190,7 @@ def _extraction_table(res: dict) -> str:
         return _table(res)
     except Exception:
         keep = {k: v for k, v in res.items() if k != "errors"}
-        return json.dumps(_json_safe(keep), indent=2)[:4000]
+        return json.dumps(json_safe(keep), indent=2)[:4000]
 
 
 def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:

@@ -70,6 +70,8 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from benchmarks.jsonsafe import json_safe
+
 SIZES = (7, 10, 14, 20, 28)
 TABULAR_ARMS = ("flat", "flat-att", "hrl", "hrl-att", "hrl-smdp", "hrl-smdp-att")
 TUNING_SEEDS = (0, 1, 2)  # map seeds the scaled preset was developed on; 3, 4, 5, ... are held out
@@ -335,7 +337,7 @@ def run(sizes: Sequence[int] = SIZES, maps_per_size: int = 3, map_seed: int = 0,
     doc["wall_s"] = time.perf_counter() - t0
     if json_path:  # the rows first: nothing after the training may lose them
         Path(json_path).parent.mkdir(parents=True, exist_ok=True)
-        Path(json_path).write_text(json.dumps(_json_safe(doc), indent=2))
+        Path(json_path).write_text(json.dumps(json_safe(doc), indent=2))
     if out:
         out_dir = Path(out)
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -343,7 +345,7 @@ def run(sizes: Sequence[int] = SIZES, maps_per_size: int = 3, map_seed: int = 0,
         doc["files"] = [str(out_dir / "table.md")] + [str(p) for p in plot(rows, out_dir)]
         doc["wall_s"] = time.perf_counter() - t0
         if json_path:
-            Path(json_path).write_text(json.dumps(_json_safe(doc), indent=2))
+            Path(json_path).write_text(json.dumps(json_safe(doc), indent=2))
     log("\n" + table)
     if checked:
         failed = [c for c in checked if not c["holds"]]
@@ -492,16 +494,6 @@ def plot(rows: Sequence[dict], out: Path) -> list[Path]:
     return written
 
 
-def _json_safe(x: Any) -> Any:
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {str(k): _json_safe(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_json_safe(v) for v in x]
-    if hasattr(x, "item") and callable(x.item):
-        return _json_safe(x.item())
-    return x
 
 
 # -- command line ----------------------------------------------------------------------------

@@ -1,0 +1,20 @@
+"""JSON for benchmark results: NumPy scalars become Python numbers, NaN and infinities `null`."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+
+def json_safe(x: Any) -> Any:
+    """`x` with every NumPy scalar turned into a Python number, non-finite floats into None and
+    dict keys into strings, so `json.dumps` takes it and the output is valid JSON."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {str(k): json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [json_safe(v) for v in x]
+    if hasattr(x, "item") and callable(x.item):  # numpy scalars
+        return json_safe(x.item())
+    return x
