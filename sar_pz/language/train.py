@@ -141,7 +141,6 @@ def fit(X: Any, Y: Any, l2: float) -> tuple[Any, Any]:
 
 
 def auc(y: Any, s: Any) -> float:
-    import numpy as np
     from scipy.stats import rankdata
 
     pos = y == 1
