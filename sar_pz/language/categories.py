@@ -148,6 +148,13 @@ CUES: list[tuple[str, str, str]] = [
      r"no (?:shelter|tents?|food|water) (?:available|left)|shelterless|without (?:shelter|a shelter|tents?|houses?|homes?)|"
      r"(?:the )?(?:government|govt|gov t|gov\.t|gov|authorities|state|they|nobody|no one) (?:has |have |had |did )?(?:not|never) "
      r"(?:done|did|given|sent) (?:anything|nothing|any help|any aid)(?: yet| so far)?|(?:(?:please|plz|pls) )?visit (?:us|our (?:village|area|city|town|camp|place)|your city)", "victim", "request"),
+    # the people hit by a flood are victims, not the flood ("flood victims crying in the cold", "flood affectees")
+    (r"flood(?:ed)? (?:victims?|affect(?:ed|ees?)|effect(?:ed|ees?|e)|survivors|hit (?:people|families)|stricken people)|"
+     r"(?:affected|effected|hit) by (?:the )?floods? (?:people|families|victims)", "victim", "strong"),
+    # a place without power or phone service: its people lack a basic service
+    (r"(?:no|never|without|not any|dont have|doesnt have|do not have|does not have|have no|has no|(?:cant|cannot|dont|doesnt|didnt) "
+     r"(?:find|get|have)(?: in| any)?) (?:any )?(?:electricity|power|current|signal|network|phone service|communications?|comunications?)|"
+     r"(?:cant|cannot|can not|unable to) (?:make|place) (?:any )?(?:phone )?calls?", "victim", "request"),
     (r"(?:no one|nobody|noone) (?:has |have )?(?:come|came|arrived|helped|is helping|helps|to help)(?: us| them| yet)?|"
      r"no help|help (?:has not|hasnt|didnt|did not|never) (?:come|arrived)", "victim", "request"),
     (r"(?:cant|cannot|can not|couldnt|unable to) (?:get out|move|breathe|walk|escape|leave|reach|stand|find)|"

@@ -395,10 +395,22 @@ class EmbeddedExtractor(Extractor):
                     if c.mentions:
                         fwd = c
                         break
-                if cl.pronoun and last_place is not None:
+                if cl.pronoun and last_place is None:  # "there is no security in this city. ... the people of X"
+                    nxt = next((c for c in clauses[k + 1:] if c.mentions and not c.injection
+                                and c.sentence - cl.sentence <= 2), None)
+                    if nxt is not None:
+                        targets = [nxt.mentions[0]]
+                if targets:
+                    pass
+                elif cl.pronoun and last_place is not None:
                     targets = [last_place]
                 elif back is not None:
                     targets = list(back.mentions)
+                    j = clauses.index(back) - 1
+                    while (back.bare and j >= 0 and clauses[j].sentence == cl.sentence and clauses[j].bare
+                           and not clauses[j].assigned):  # "at X ( near Y ), people need water": X and Y
+                        targets = clauses[j].mentions + targets
+                        j -= 1
                 elif fwd is not None:  # "we need water and food | at the school", "my mother is missing, she was at X"
                     targets = list(fwd.mentions)
                     fwd.assigned.append((fwd.mentions[0], "_linked", "none", 0.0))

@@ -100,8 +100,12 @@ _COORD_PATTERNS = [
 ]
 
 
+_LOCATED_IN = re.compile(r"\s*(?:\d{1,3}\s*)?\)?\s*,?\s*(?:in|at|of|on|near|inside)\s+(?:the\s+)?"
+                         r"(?:(?:city|town|commune|area|zone|village|region|department) (?:of\s+)?)?")
 _STREET_FIRST = {"rue": ("street", "st"), "avenue": ("avenue", "ave"), "ave": ("avenue",), "route": ("road",),
-                 "chemin": ("road",), "impasse": ("alley",), "ruelle": ("alley",)}
+                 "chemin": ("road",), "impasse": ("alley",), "ruelle": ("alley",), "boulevard": ("boulevard",),
+                 "blvd": ("boulevard",)}
+_STREET_HEADS = {"street", "road", "avenue"}  # "the road" is any road: never the one street a map has
 _STREET_LAST = {"street": ("rue",), "avenue": ("avenue", "ave"), "ave": ("avenue",), "road": ("route",)}
 
 
@@ -120,7 +124,8 @@ def _variants(name: str) -> set[str]:
                           ("sainte", ("ste", "st")), ("ave", ("avenue",)), ("avenue", ("ave",)), ("rd", ("road",)),
                           ("road", ("rd",)), ("mt", ("mount",)), ("mount", ("mt",)), ("and", ("&",)),
                           ("centre", ("center",)), ("center", ("centre",)), ("theatre", ("theater",)),
-                          ("harbour", ("harbor",)), ("hopital", ("hospital",)), ("route", ("rte",)), ("rte", ("route",))):
+                          ("harbour", ("harbor",)), ("hopital", ("hospital",)), ("route", ("rte",)), ("rte", ("route",)),
+                          ("boulevard", ("blvd", "bd")), ("blvd", ("boulevard",))):
                 if t == a:
                     for b in bs:
                         out.add(" ".join(toks[:i] + [b] + toks[i + 1:]))
@@ -138,6 +143,7 @@ def _variants(name: str) -> set[str]:
         for i, t in enumerate(toks):
             if len(t) > 3 and t.endswith("s") and i < len(toks) - 1:
                 out.add(" ".join(toks[:i] + [t[:-1]] + toks[i + 1:]))
+                out.add(" ".join(toks[:i] + [t[:-1], "s"] + toks[i + 1:]))  # "barclay 's center" as tokenised
         last = toks[-1]
         if len(last) >= 3 and not last.endswith("s"):
             out.add(" ".join(toks[:-1] + [last + "s"]))
@@ -187,6 +193,11 @@ class PlaceMatcher:
                 toks = toks[1:]
             if len(toks) < 2:
                 continue
+            if toks[0] in _STREET_FIRST and len(toks) >= 3 and toks[1] in ("de", "du", "des", "la", "le"):
+                key = " ".join(toks[2:] if toks[2] not in ("la", "l") else toks[3:])
+                if len(key) >= 5 and key not in self.stop:  # "route de freres" -> "freres"
+                    mods.setdefault(key, set()).add(name)
+                continue
             if toks[-1] in GENERIC_HEADS:
                 heads.setdefault(toks[-1], set()).add(name)
                 rest = toks[:-1]
@@ -201,7 +212,7 @@ class PlaceMatcher:
                 if rest[-1].endswith("s") and len(rest[-1]) > 3:  # "st marys" -> "st mary"
                     mods.setdefault(" ".join(rest[:-1] + [rest[-1][:-1]]), set()).add(name)
         for head, names in heads.items():
-            if len(names) == 1 and head not in self.table:
+            if len(names) == 1 and head not in self.table and head not in _STREET_HEADS:
                 for art in ("the", "that", "this"):
                     self.table.setdefault(f"{art} {head}", (next(iter(names)), 2))
         for key, names in mods.items():
@@ -221,16 +232,24 @@ class PlaceMatcher:
             taken.append((m.start, m.end))
         self._scan(s, self.regex_partial, out, taken)
         out.sort(key=lambda m: m.start)
-        out = [self._directed(s, m) for m in out]
-        # "the hospital in Canape Vert": a bare head noun that locates itself in another place is not a place
         keep = []
+        far = max(3, round(0.08 * max(self.kb.rows, self.kb.cols)))
         for i, m in enumerate(out):
             nxt = out[i + 1] if i + 1 < len(out) else None
-            if m.how == "partial" and nxt is not None and re.fullmatch(r"\s*(?:in|at|of|on|near|inside)\s+(?:the\s+)?",
-                                                                       s[m.end:nxt.start]):
+            between = s[m.end:nxt.start] if nxt is not None else ""
+            # "the hospital in Canape Vert", "the marie of Petionville": a bare head noun that locates itself in
+            # another place is not a place
+            generic = m.how == "partial" or (m.how == "fuzzy" and s[m.start:m.end].startswith("the "))
+            if generic and nxt is not None and _LOCATED_IN.fullmatch(between):
+                continue
+            # "Champs de Mars in Dessalines", "lavale 2 in Jacmel": a place said to lie in a town far from where the
+            # map has it is another place of the same name
+            if (nxt is not None and m.cell is not None and nxt.cell is not None and m.how != "coords"
+                    and _LOCATED_IN.fullmatch(between)
+                    and max(abs(m.cell[0] - nxt.cell[0]), abs(m.cell[1] - nxt.cell[1])) > far):
                 continue
             keep.append(m)
-        return keep
+        return [self._directed(s, m) for m in keep]
 
     def _scan(self, s: str, rx: "re.Pattern[str] | None", out: list[Mention], taken: list[tuple[int, int]]) -> None:
         if rx is None:
@@ -279,7 +298,8 @@ class PlaceMatcher:
                 grams = [t[2] for t in toks[i:i + n]]
                 if (grams[0] in _SMALL_STOP and not (grams[0] == "the" and n > 1)) or grams[-1] in _SMALL_STOP:
                     continue
-                if n == 1 and (len(grams[0]) < 5 or grams[0] in self.stop or grams[0].isdigit()):
+                if n == 1 and (len(grams[0]) < 5 or grams[0] in self.stop or grams[0] in GENERIC_HEADS
+                               or grams[0].isdigit()):  # "airport" alone is not "Airport Road"
                     continue
                 if any(g.isdigit() for g in grams[:-1]):
                     continue
@@ -287,8 +307,8 @@ class PlaceMatcher:
                 if len(text.replace(" ", "")) < 5:
                     continue
                 if grams[0] == "the":  # "the chruch" only against "the <head>" forms, by the head
-                    if len(grams[1]) < 5:
-                        continue
+                    if len(grams[1]) < 5 or (grams[1].endswith("s") and grams[1][:-1] in GENERIC_HEADS):
+                        continue  # "the hospitals" are not the one hospital
                     cands = [k for k in self._fuzzy_keys if k.startswith("the ") and len(k.split()) == n
                              and k.split()[1][0] == grams[1][0] and abs(len(k) - len(text)) <= 2]
                 else:
@@ -297,6 +317,9 @@ class PlaceMatcher:
                 if not cands:
                     continue
                 hit = process.extractOne(text, cands, scorer=fuzz.ratio, score_cutoff=85 if len(text) <= 8 else 82)
+                if hit is None and n == 1 and len(text) >= 5:  # a cut-short name: "bolos" for Bolosse
+                    pre = [k for k in cands if " " not in k and k.startswith(text) and len(k) - len(text) <= 2]
+                    hit = (pre[0], 85.0, 0) if len(pre) == 1 else None
                 if hit is None or hit[0] == text:
                     continue
                 if grams[-1].isdigit() and hit[0].split()[-1] != grams[-1]:  # "snato 15" is Santo 15, not Santo 17
