@@ -474,8 +474,8 @@ class EmbeddedExtractor(Extractor):
                     break
                 if c.assigned:
                     return c
-                if not c.bare:
-                    break
+                if not c.bare and (c.cues or c.mentions or len(_CONTENT.findall(c.masked)) > 4):
+                    break  # a short aside with no place and no cue ("( Egliz de la Grace )") is passed over
         return None
 
     # -- retrieval ---------------------------------------------------------------------------

@@ -312,7 +312,8 @@ class PlaceMatcher:
                     cands = [k for k in self._fuzzy_keys if k.startswith("the ") and len(k.split()) == n
                              and k.split()[1][0] == grams[1][0] and abs(len(k) - len(text)) <= 2]
                 else:
-                    cands = [k for k in self._fuzzy_keys if k[0] == text[0] and abs(len(k) - len(text)) <= 2
+                    slack = 3 if len(text) >= 12 else 2  # "cois de bouquet" for Croix des Bouquets
+                    cands = [k for k in self._fuzzy_keys if k[0] == text[0] and abs(len(k) - len(text)) <= slack
                              and abs(len(k.split()) - n) <= 1 and not k.startswith("the ")]
                 if not cands:
                     continue

@@ -76,7 +76,7 @@ _ABBREV = {"st", "dr", "mr", "mrs", "ms", "mt", "ave", "rd", "no", "nr", "sr", "
 _SENT_END = re.compile(r"[.!?]+(?=\s|$|[\"')\]])|\n+|[;]+")
 _CLAUSE_SPLIT = re.compile(
     r",|:(?!\d)|\s-\s|\(|\)"
-    r"|(?<![a-z0-9])(?:but|however|although|though|whereas|while|and then|then|and|or|plus|also|so|yet|"
+    r"|(?<![a-z0-9])(?:but|however|although|though|whereas|while|and then|then|and|or|plus|also|so|(?<!not )(?<!nt )(?<!ever )yet|"
     r"otherwise|instead|because of that|which means)(?![a-z0-9])"
 )
 
