@@ -160,6 +160,7 @@ class _Doc:
     pending_semantic: list[tuple[_Clause, list[Mention], str]] = field(default_factory=list)
     pending_place: list[tuple[_Clause, list[str]]] = field(default_factory=list)
     conflicts: list[tuple[tuple[int, int], str]] = field(default_factory=list)  # (cell, masked text): victim or poi?
+    need: bool = False  # a need is stated somewhere (outside questions): places nothing else decides are victims
 
 
 class EmbeddedExtractor(Extractor):
@@ -238,6 +239,8 @@ class EmbeddedExtractor(Extractor):
         protected = [(m.start, m.end) for m in mentions]
         origins = {id(m) for m in mentions  # "4 people (refugees) coming from X": brackets do not break it
                    if _ORIGIN.search(" ".join(re.sub(r"[()]", " ", s[max(0, m.start - 40):m.start]).split()) + " ")}
+        origin_names = {m.name for m in mentions if id(m) in origins}  # "we left X ... we would go back to X"
+        origins |= {id(m) for m in mentions if m.name in origin_names}
         doc = _Doc(s, [], [])
         for si, (a, b) in enumerate(split_sentences(s, protected)):
             sent = s[a:b]
@@ -433,6 +436,9 @@ class EmbeddedExtractor(Extractor):
                         doc.pending_place.append((cl, chunks))
             if cl.mentions:
                 last_place = cl.mentions[-1]
+        doc.need = any(c.category == "victim" and c.kind in ("request", "strong") for cl in clauses
+                       if not (cl.injection or doc.sentences[cl.sentence].question or doc.sentences[cl.sentence].info)
+                       for c in cl.cues)
         # one place both in need and offering help: the category head decides which (no gold set has both)
         cats_at: dict[tuple[int, int], set[str]] = {}
         for cl in clauses:
@@ -542,6 +548,14 @@ class EmbeddedExtractor(Extractor):
 
     # -- output ------------------------------------------------------------------------------
     def _facts(self, doc: _Doc) -> list[Fact]:
+        if doc.need:  # "We are at X ... (three sentences later) we have nothing": X is where the need is
+            decided = {id(m) for cl in doc.clauses for m, *_ in cl.assigned}
+            for cl in doc.clauses:
+                st = doc.sentences[cl.sentence]
+                if not (cl.injection or st.question or st.info):
+                    for m in cl.mentions:
+                        if id(m) not in decided and m.how != "near" and not _DISTANCE.search(doc.text[max(0, m.start - 40):m.start]):
+                            cl.assigned.append((m, "victim", "strong", 0.7))
         items = []
         for cl in doc.clauses:
             st = doc.sentences[cl.sentence]
@@ -582,6 +596,9 @@ _ORIGIN = re.compile(r"(?<![a-z0-9])(?:(?:i|we|they|he|she|im|people|who|familie
                      r"returned from|moved from|am from|are from|originally from|not from)|after leaving|(?:i|we|im|i m)(?: am| are)?"
                      r"(?: originally)? from|(?:fled|escaped|returned|moved|displaced) from)\s+(?:the\s+)?"
                      r"(?:(?:city|town|commune|area|zone|village|province|region)(?: of)?\s+)?(?:des\s+|de\s+|du\s+)?$")
+
+
+_DISTANCE = re.compile(r"(?:km|kms|kilomet(?:er|re)s?|miles?|minutes?|hours?)\s+(?:[a-z]+\s+)?(?:of|from)\s+(?:the\s+)?$")
 
 
 def _discourse_targets(clauses: list[_Clause], k: int) -> list[Mention]:

@@ -102,6 +102,7 @@ _COORD_PATTERNS = [
 
 _LOCATED_IN = re.compile(r"\s*(?:\d{1,3}\s*)?\)?\s*,?\s*(?:in|at|of|on|near|inside)\s+(?:the\s+)?"
                          r"(?:(?:city|town|commune|area|zone|village|region|department) (?:of\s+)?)?")
+_KM = re.compile(r"(?:km|kms|kilomet(?:er|re)s?|miles?|mi)\s*$")
 _STREET_FIRST = {"rue": ("street", "st"), "avenue": ("avenue", "ave"), "ave": ("avenue",), "route": ("road",),
                  "chemin": ("road",), "impasse": ("alley",), "ruelle": ("alley",), "boulevard": ("boulevard",),
                  "blvd": ("boulevard",)}
@@ -181,7 +182,7 @@ class PlaceMatcher:
         if not variants:
             return None
         alts = sorted(variants, key=lambda v: (-len(v), v))
-        return re.compile(r"(?<![^\W_])(?:" + "|".join(r"\.?\s+".join(map(re.escape, v.split())) for v in alts)
+        return re.compile(r"(?<![^\W_])(?:" + "|".join(r"(?:\.?\s+|,\s*)".join(map(re.escape, v.split())) for v in alts)
                           + r")(?![^\W_])")
 
     def _partials(self, entries: list[tuple[str, str]]) -> None:
@@ -249,7 +250,7 @@ class PlaceMatcher:
                     and max(abs(m.cell[0] - nxt.cell[0]), abs(m.cell[1] - nxt.cell[1])) > far):
                 continue
             keep.append(m)
-        return [self._directed(s, m) for m in keep]
+        return [d for d in (self._directed(s, m) for m in keep) if d is not None]
 
     def _scan(self, s: str, rx: "re.Pattern[str] | None", out: list[Mention], taken: list[tuple[int, int]]) -> None:
         if rx is None:
@@ -258,7 +259,7 @@ class PlaceMatcher:
             a, b = m.start(), m.end()
             if _overlaps(a, b, taken):
                 continue
-            key = " ".join(m.group().replace(".", " ").split())
+            key = " ".join(m.group().replace(".", " ").replace(",", " ").split())
             if key not in self.table:
                 continue
             name, quality = self.table[key]
@@ -331,11 +332,13 @@ class PlaceMatcher:
                 used.append((a, b))
         return out
 
-    def _directed(self, s: str, m: Mention) -> Mention:
+    def _directed(self, s: str, m: Mention) -> Mention | None:
         if m.how == "coords":
             return m
         before = s[max(0, m.start - 60):m.start]
         d = _DIR_RE.search(before)
+        if d and _KM.search(before[:d.start()]):  # "12 km east of X": X is only a reference point, far off
+            return None
         if d:
             k = d.group("n")
             k = int(k) if k and k.isdigit() else _NUM.get(k or "one", 1)
