@@ -1,14 +1,14 @@
-"""Where things are in a ``sar_pz/SAR-v0`` observation, so an agent can read its own input.
+"""Read an agent's own ``sar_pz/SAR-v0`` observation: which cell, how many information types held,
+which victims saved, what was told about each cell.
 
-The layout is SAR-v0's (see `sar_pz.single_agent`): the robot's cell one-hot, the information
-types held, the victims saved, then (with a language mode) three channels per cell: hazard,
-point of interest, victim. `ObsLayout.of(env)` takes it from the env's scenario.
+The offsets come from the env's own builder (`sar_pz.observation.VectorLayout`, the table in
+`sar_pz.env`), so this module never re-derives the layout: `ObsLayout.of(env)`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -19,44 +19,50 @@ from sar_pz.world import MOVE_DELTAS
 class ObsLayout:
     rows: int
     cols: int
-    n_types: int  # K: information types in the order
-    n_victims: int
-    channels: bool  # the three told-fact channels are present
+    blocks: Mapping[str, tuple[int, int]]  # block name -> (start, stop), as `VectorLayout.blocks`
 
     @classmethod
     def of(cls, env: Any) -> "ObsLayout":
-        u = env.unwrapped
-        sc = u.scenario
-        return cls(sc.rows, sc.cols, len(sc.info_order), len(sc.victims), u.language != "none")
+        layout = env.unwrapped.layout
+        return cls(layout.world.rows, layout.world.cols, dict(layout.blocks))
+
+    @property
+    def channels(self) -> bool:
+        """Whether the three told-fact channels are present (a language mode other than none)."""
+        return "told" in self.blocks
 
     @property
     def cells(self) -> int:
         return self.rows * self.cols
 
     @property
-    def head(self) -> int:
-        return self.cells + self.n_types + self.n_victims
+    def n_types(self) -> int:
+        """K, the information types in the order."""
+        return self.blocks["held"][1] - self.blocks["held"][0]
+
+    def _block(self, obs: np.ndarray, name: str) -> np.ndarray:
+        start, stop = self.blocks[name]
+        return obs[start:stop]
 
     def cell(self, obs: np.ndarray) -> int:
-        return int(np.argmax(obs[: self.cells]))
+        return int(np.argmax(self._block(obs, "cell")))
 
     def held(self, obs: np.ndarray) -> int:
-        return int(round(float(obs[self.cells:self.cells + self.n_types].sum())))
+        return int(round(float(self._block(obs, "held").sum())))
 
     def saved(self, obs: np.ndarray) -> int:
-        bits = obs[self.cells + self.n_types:self.head] > 0.5
+        bits = self._block(obs, "saved") > 0.5
         return int(sum(1 << v for v in np.flatnonzero(bits)))
 
     def learner_state(self, obs: np.ndarray) -> int:
         """``saved_mask * n_states + cell * (K + 1) + held``, the tabular learner's state."""
-        n_states = self.cells * (self.n_types + 1)
-        return self.saved(obs) * n_states + self.cell(obs) * (self.n_types + 1) + self.held(obs)
+        return (self.saved(obs) * self.cells + self.cell(obs)) * (self.n_types + 1) + self.held(obs)
 
     def told(self, obs: np.ndarray, channel: int) -> np.ndarray:
         """Channel 0 hazard, 1 point of interest, 2 victim: the confidence told per cell."""
         if not self.channels:
             raise ValueError("this observation has no fact channels (language 'none')")
-        start = self.head + channel * self.cells
+        start = self.blocks["told"][0] + channel * self.cells
         return obs[start:start + self.cells]
 
     def move_targets(self, cell: int) -> list[int]:

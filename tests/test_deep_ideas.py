@@ -143,3 +143,24 @@ def test_the_examples_plug_in(monkeypatch) -> None:
                         budget=200, progress=False, evals=1)
     for key in (("examples.own_agent:make", "dense"), ("examples.sb3_qrdqn:make", "dense")):
         assert int(out[key]["env_steps"][0]) == 200
+
+
+@pytest.mark.parametrize("sensing", [None, 1])
+def test_obs_layout_reads_the_envs_own_blocks(sensing) -> None:
+    """ObsLayout takes its offsets from the env's builder, so it stays right when blocks are added
+    (here the ``sensed`` grid after the told channels)."""
+    from dataclasses import replace
+
+    from sar_pz import scenarios
+
+    sc = replace(scenarios.load("paper"), sensing_radius=sensing)
+    env = make_env(sc, language="oracle", seed=0)
+    lay = ObsLayout.of(env)
+    assert ("sensed" in lay.blocks) == (sensing is not None)
+    obs, info = env.reset(seed=0)
+    n_states = lay.cells * (lay.n_types + 1)
+    for a in ROUTE:
+        assert lay.learner_state(obs) % n_states == info["state"]
+        obs, _, _, _, info = env.step(a)
+    assert lay.cell(obs) == 5 * 7 + 5 and lay.held(obs) == 3 and lay.saved(obs) == 0  # at Z, all held
+    assert lay.told(obs, 0).sum() > 0  # the hazards Z's informant told

@@ -91,10 +91,10 @@ def heard_facts(scenario: Scenario, language: str = "oracle", extractor: Any = N
     (an `sar_pz.language.Extractor`) grounds the text; ``none`` hears nothing.
     """
     from sar_pz.env import raw_env
+    from sar_pz.observation import Grounder
     from sar_pz.wrappers import InformantView, build_scripts, clean_utterance, script_seed
 
-    if language == "none":
-        return [[] for _ in scenario.informants]
+    grounder = Grounder(scenario, "oracle" if extractor is None and language != "none" else language, extractor)
     env = raw_env(scenario=scenario)
     env.reset(seed=seed)
     out = []
@@ -102,14 +102,7 @@ def heard_facts(scenario: Scenario, language: str = "oracle", extractor: Any = N
         script.reset(seed=script_seed(seed, j))
         env._asked[j] = [1] * env.n_robots
         text = clean_utterance(script.act(InformantView(env, j)))
-        if not text:
-            out.append([])
-        elif language == "oracle" or extractor is None:
-            from sar_pz.language import load_knowledge, oracle_facts
-
-            out.append(oracle_facts(script.said or [], load_knowledge(scenario)))
-        else:
-            out.append(extractor.extract(text))
+        out.append(grounder.ground(j + 1, text, script.said or []))
     return out
 
 

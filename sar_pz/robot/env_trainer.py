@@ -35,6 +35,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from sar_pz import sar_v0, scenarios
+from sar_pz.observation import Grounder
 from sar_pz.robot.attention import AttentionSpace
 from sar_pz.robot.context import Context
 from sar_pz.robot.hearing import HeardUtterance, Hearing
@@ -69,29 +70,15 @@ class EnvTrainingResult:
     reliability: dict[str, np.ndarray] = field(default_factory=dict)
 
 
-class _Grounder:
-    """Utterance -> facts, through an extractor or the oracle, cached per (speaker, text)."""
+class _ScriptedGrounder:
+    """`Hearing`'s grounder in a scripted env: `Grounder` with what the speaking script said
+    (`ScriptedInformants.facts_of`), which the oracle reads."""
 
-    def __init__(self, scripted: Any, language: str, extractor: Any) -> None:
-        self.scripted, self.language, self.extractor = scripted, language, extractor
-        self.knowledge = None
-        self.cache: dict[tuple[int, str], list[dict]] = {}
+    def __init__(self, scripted: Any, grounder: Grounder) -> None:
+        self.scripted, self.grounder = scripted, grounder
 
     def __call__(self, speaker: int, text: str) -> list[dict]:
-        key = (speaker, text)
-        if key not in self.cache:
-            if self.language == "none":
-                facts: list[dict] = []
-            elif self.language == "oracle":
-                from sar_pz.language import load_knowledge, oracle_facts
-
-                if self.knowledge is None:
-                    self.knowledge = load_knowledge(self.scripted.scenario)
-                facts = oracle_facts(self.scripted.facts_of(speaker, text), self.knowledge)
-            else:
-                facts = self.extractor.extract(text)
-            self.cache[key] = facts
-        return self.cache[key]
+        return self.grounder.ground(speaker, text, self.scripted.facts_of(speaker, text))
 
 
 def train_in_env(scenario: scenarios.ScenarioLike = "paper", arm: str = "hrl-att", reward: str = "dense",
@@ -107,13 +94,9 @@ def train_in_env(scenario: scenarios.ScenarioLike = "paper", arm: str = "hrl-att
     hp = hp or Hyperparameters()
     world = World(sc, reward)
     learner = TabularLearner(world, arm, 1, hp, np.random.default_rng(seed))
-    if language not in ("none", "oracle") and extractor is None:
-        from sar_pz.language import make_extractor
-
-        extractor = make_extractor(language, knowledge=sc)
     env = sar_v0.scripted_env(scenario=sc, reward=reward, informants=informants)
     hearing = Hearing(learner, attention, trust, reshape_delta=reshape_delta,
-                      ground=_Grounder(env.env, language, extractor))  # env.env: the ScriptedInformants layer
+                      ground=_ScriptedGrounder(env.env, Grounder(sc, language, extractor)))
     trust = hearing.trust
     curve = np.zeros(hp.episodes)
     reliability: dict[str, np.ndarray] = {}
@@ -158,7 +141,7 @@ def play_greedy(sc, learner, reward, hearing: Hearing, record_frames, informants
     """The greedy policy's episode (seed 0), still hearing (and shaping) as in training."""
     env = sar_v0.scripted_env(scenario=sc, reward=reward, render_mode="rgb_array" if record_frames else None,
                               informants=informants)
-    if isinstance(hearing.ground, _Grounder):
+    if isinstance(hearing.ground, _ScriptedGrounder):
         hearing.ground.scripted = env.env  # the oracle reads what this env's scripts said
     env.reset(seed=0)
     ep = GreedyEpisode([], [], 0.0, 0, 0, False)

@@ -241,13 +241,14 @@ class Voices:
 
         # seat index + 1 -> never speaks (index 0: nobody asked), so the trainer can skip those questions
         self.mute = np.array([True] + [isinstance(script, Silent) for script in self.scripts[0]])
-        self.language, self.extractor = language, extractor
+        from sar_pz.observation import Grounder
+
+        self.grounder = Grounder(scenario, "oracle" if extractor is None and language != "none" else language, extractor)
         n = scenario.n_informants
         self._asked = [[(None, 0)] * n for _ in self.seeds]  # per run and seat: (episode, questions so far)
         self._state = {seed: [(None, 0)] * n for seed in self.scripts}  # where each script stands
         self._answers: dict[tuple[int, int, int, int], tuple[str, list[dict]] | None] = {}
         self._grounded: dict[tuple[int, Any], list[dict]] = {}  # (seat, said or text) -> facts
-        self._knowledge = None
 
     def muted(self, asked: np.ndarray) -> np.ndarray:
         """Per run, whether the seat it asked (``asked``: seat index + 1, 0 for none) never speaks."""
@@ -288,20 +289,10 @@ class Voices:
         return text, self._ground(seat, text, script.said or [])
 
     def _ground(self, seat: int, text: str, said: list[dict]) -> list[dict]:
-        oracle = self.language == "oracle" or self.extractor is None
+        oracle = self.grounder.language == "oracle"
         key = (seat, tuple((f.get("location"), tuple(f["cell"]), f["category"], f.get("confidence")) for f in said) if oracle else text)
         if key not in self._grounded:
-            if self.language == "none":
-                facts: list[dict] = []
-            elif self.language == "oracle" or self.extractor is None:
-                from sar_pz.language import load_knowledge, oracle_facts
-
-                if self._knowledge is None:
-                    self._knowledge = load_knowledge(self.env.scenario)
-                facts = oracle_facts(said, self._knowledge)
-            else:
-                facts = self.extractor.extract(text)
-            self._grounded[key] = facts
+            self._grounded[key] = self.grounder.ground(seat + 1, text, said)
         return self._grounded[key]
 
 
