@@ -214,6 +214,19 @@ def _emit(text: str, out: str | None) -> None:
 
 # -- wiring ----------------------------------------------------------------------------------
 
+# `sar-pz bench <name>`: the module of `benchmarks/` whose build_parser() fills it, and its help.
+BENCHMARKS = [
+    ("paper", "paper", "reproduce the paper's Table I and Fig. 2 (tabular and SB3 arms)"),
+    ("trust", "trust", "attention arms against truthful, unreliable and lying informants"),
+    ("scale", "scale", "every arm on a generated 24 x 24 world"),
+    ("ladder", "ladder", "tabular (and deep) arms on generated worlds of growing size"),
+    ("all", "all", "every benchmark in one report (markdown, PNGs, JSON)"),
+    ("fuzz", "fuzz", "random and hostile utterances through the extractor"),
+    ("tune", "tune", "tune a deep arm with Optuna (RL Baselines3 Zoo style)"),
+    ("explore", "exploration", "how far random exploration gets on the paper map"),
+]
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="sar-pz", description="Language-guided search and rescue (PettingZoo).")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -254,36 +267,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     b = sub.add_parser("bench", help="benchmarks: the paper's experiment, a larger world, the full report")
     bsub = b.add_subparsers(dest="bench", required=True, parser_class=_Parser)
-    from benchmarks.all import build_parser as all_parser
-    from benchmarks.paper import build_parser as paper_parser
-    from benchmarks.scale import build_parser as scale_parser
+    import importlib
 
-    bp = paper_parser(bsub.add_parser("paper", help="reproduce the paper's Table I and Fig. 2 (tabular and SB3 arms)"))
-    bp.set_defaults(func=cmd_bench)
-    from benchmarks.trust import build_parser as trust_parser
-
-    bt = trust_parser(bsub.add_parser("trust", help="attention arms against truthful, unreliable and lying informants"))
-    bt.set_defaults(func=cmd_bench)
-    bs = scale_parser(bsub.add_parser("scale", help="every arm on a generated 24 x 24 world"))
-    bs.set_defaults(func=cmd_bench)
-    from benchmarks.ladder import build_parser as ladder_parser
-
-    bl = ladder_parser(bsub.add_parser("ladder", help="every tabular arm on generated worlds of growing size"))
-    bl.set_defaults(func=cmd_bench)
-    ba = all_parser(bsub.add_parser("all", help="every benchmark in one report (markdown, PNGs, JSON)"))
-    ba.set_defaults(func=cmd_bench)
-    from benchmarks.fuzz import build_parser as fuzz_parser
-
-    bf = fuzz_parser(bsub.add_parser("fuzz", help="random and hostile utterances through the extractor"))
-    bf.set_defaults(func=cmd_bench)
-    from benchmarks.tune import build_parser as tune_parser
-
-    bu = tune_parser(bsub.add_parser("tune", help="tune a deep arm with Optuna (RL Baselines3 Zoo style)"))
-    bu.set_defaults(func=cmd_bench)
-    from benchmarks.exploration import build_parser as explore_parser
-
-    be = explore_parser(bsub.add_parser("explore", help="how far random exploration gets on the paper map"))
-    be.set_defaults(func=cmd_bench)
+    for name, module, help_text in BENCHMARKS:
+        fill = importlib.import_module(f"benchmarks.{module}").build_parser
+        fill(bsub.add_parser(name, help=help_text)).set_defaults(func=cmd_bench)
 
     v = sub.add_parser("validate", help="check a scenario file (exit 0 valid, 2 not)")
     v.add_argument("path")
