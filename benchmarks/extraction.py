@@ -12,10 +12,12 @@ messages on ``tests/data/haiti_knowledge.json``, real Haitian place names) and
 after the extractor was finished, scored once and never used to change it),
 ``tests/data/extraction_synth_heldout.jsonl`` (``synthetic``: 80 utterances on ``paper`` and ``town``
 written before the real-text work changed the extractor: typos, negation, several facts, hedges,
-keyword-only cues, discourse, place forms) and ``tests/data/real/messages.jsonl`` (``real``: 163
+keyword-only cues, discourse, place forms) and ``tests/data/real/messages.jsonl`` (``real``: 216
 direct messages of the Disaster Response validation split, R. Munro, CC BY 4.0, on maps of the
 places they name; its ``test`` part is held out and reported apart from the ``train``+``dev``
-parts it was tuned on; see ``tests/data/real/README.md``): precision, recall and
+parts it was tuned on, and also as ``real_test_v1`` (the 83 test messages of the first labelled
+batch) and ``real_test_fresh`` (the 26 of the second batch, ``"batch2"``); see
+``tests/data/real/README.md``): precision, recall and
 F1 over (cell, category) pairs, micro-averaged (summed over utterances), overall, per map and
 per phenomenon, plus the share of utterances whose facts are exactly right (``exact``; the only
 meaningful number for phenomena whose gold is mostly "no fact", e.g. ``injection``). A
@@ -237,6 +239,13 @@ def run(quick: bool = False, backend: str = "embedded", sets: tuple[str, ...] = 
     for name, items in data.items():
         result[name], preds = evaluate(exs, items)
         result["errors"][name] = [] if name == "real_test" else errors(items, preds)  # held out: scored, never read
+        if name == "real_test":  # the first labelled batch and the fresh second one, apart (totals only)
+            for part, fresh in (("real_test_v1", False), ("real_test_fresh", True)):
+                idx = [i for i, it in enumerate(items) if ("batch2" in it.get("phenomena", ())) == fresh]
+                result[part] = score([items[i] for i in idx], [preds[i] for i in idx])
+                result["real_sizes"][part] = len(idx)
+            result["sets"] = [n for n in result["sets"] for n in ((n, "real_test_v1", "real_test_fresh")
+                                                                  if n == "real_test" else (n,))]
     result["paper_exact"] = paper_exact(exs["paper"])
     if "dev" in data:
         dev = data["dev"]
@@ -253,11 +262,14 @@ def _table(res: dict[str, Any]) -> str:
     lines = [f"backend: {res.get('backend', 'embedded')}",
              f"{'set / group':34s} {'n':>4s} {'P':>6s} {'R':>6s} {'F1':>6s} {'exact':>6s}"]
     labels = {"real_test": "real test (held out)", "real_tuned": "real train+dev (TUNED)",
-              "real_extra": "real extra (TUNED)"}
+              "real_extra": "real extra (TUNED)", "real_test_v1": "real test, batch 1",
+              "real_test_fresh": "real test, batch 2 (fresh)"}
     for set_name in res.get("sets", ("dev", "ood", "heldout")):
         for name, s in sorted(res[set_name].items(), key=lambda kv: (kv[0] != "overall", not kv[0].startswith("map:"), kv[0])):
             if set_name.startswith("real") and name == "real":
                 continue  # the same as overall
+            if set_name in ("real_test_v1", "real_test_fresh") and name != "overall":
+                continue  # parts of the test part: totals only
             lines.append(f"{labels.get(set_name, set_name) + ' ' + name:34s} {s['n']:4d} {s['precision']:6.3f} "
                          f"{s['recall']:6.3f} {s['f1']:6.3f} {s['exact']:6.3f}")
     pe = res["paper_exact"]

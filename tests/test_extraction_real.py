@@ -73,6 +73,28 @@ def test_synthetic_heldout_and_real_floors(exs):
     ("real_haiti", "We need help on Makaya street.", {((75, 70), "victim")}),
     ("real_haiti", "We are at Rte 9, we have no water.", {((78, 71), "victim")}),
     ("real_haiti", "Families who left Leogane came to Jacmel. They are hungry.", {((89, 68), "victim")}),
+    # a place said to lie in a far town is another place of that name; a distance makes a reference point
+    ("real_haiti", "Address is the Champ de Mars in Dessalines. We need help.", {((40, 68), "victim")}),
+    ("real_haiti", "We are at Thomassin, 12 km east of Port-au-Prince. We need water.", {((76, 75), "victim")}),
+    # street forms: the distinctive part of "Route de Freres", "blvd", a name split by a comma, a cut-short name
+    ("real_haiti", "There is shooting on the way to Freres since last night.", {((75, 77), "hazard")}),
+    ("real_haiti", "We need food, our address is 12 blvd 15 octobre.", {((73, 81), "victim")}),
+    ("real_haiti", "We are in Zone Bertin,Titus. We need water.", {((74, 71), "victim")}),
+    ("real_haiti", "We are at Mariani ( near of Bolos ), please help us.", {((74, 74), "victim"), ((75, 71), "victim")}),
+    ("real_haiti", "We are in the area of the airport. They forgot us.", set()),  # "airport" alone is not Airport Road
+    # discourse: a pronoun before any place, a need said sentences away, an origin named twice
+    ("real_haiti", "There is no security in this city. The people of Les Cayes are overwhelmed.",
+     {((91, 26), "hazard"), ((91, 26), "victim")}),
+    ("real_haiti", "We live in Martissant. My name is Jean, I am a teacher. Nobody has come, we have no food.",
+     {((74, 73), "victim")}),
+    ("real_haiti", "We left Leogane and we have nothing. It would be better to go back to Leogane.", set()),
+    ("real_haiti", "We have not yet received any aid in Gressier.", {((74, 68), "victim")}),
+    # real needs and offers, and what is neither
+    ("real_haiti", "The people of Pernier have no electricity.", {((75, 78), "victim")}),
+    ("real_pakistan", "Flood victims in Sukkur have no shelter.", {((13, 19), "victim")}),
+    ("real_haiti", "The cyber cafe in Carrefour is functioning.", set()),
+    ("real_haiti", "I am going to have a baby, I live in Hinche.", set()),
+    ("real_sandy", "Would like to bring some clothes and food to donate at Barclay 's Center.", {((17, 23), "poi")}),
 ])
 def test_discourse_and_place_forms(exs, map_name, text, expected):
     assert got(exs[map_name], text) == expected
@@ -138,6 +160,10 @@ def test_ollama_real_evaluation_command_against_the_loopback(tmp_path, capsys):
     assert rc == 0
     res = json.loads(out.read_text())
     assert res["backend"] == "ollama" and res["real_sizes"]["real_test"] >= 60
+    sizes = res["real_sizes"]  # the test part, and apart: the first labelled batch and the fresh second one
+    assert sizes["real_test_v1"] == 83 and sizes["real_test_fresh"] >= 20
+    assert sizes["real_test_v1"] + sizes["real_test_fresh"] == sizes["real_test"]
+    assert res["real_test_fresh"]["overall"]["n"] == sizes["real_test_fresh"] and not res["errors"]["real_test"]
     # an oracle model: every fact it gives is gold; the backend's grounding keeps nearly all
     for part in ("real_test", "real_tuned"):
         assert res[part]["overall"]["precision"] == 1.0 and res[part]["overall"]["recall"] >= 0.9, res[part]["overall"]

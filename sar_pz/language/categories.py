@@ -67,7 +67,7 @@ CUES: list[tuple[str, str, str]] = [
      r"start|try|continue|lose|sleep|rain|happen|work|pay|find|look|ask|tell|say|wait|send|open|close|build)", "none", "none"),  # future, not a move
     # a shop or a phone or money service that is open is not help on offer
     (r"(?:cyber ?cafes?|internet cafes?|western union|money transfer|transfer (?:agency|agencies|bureau|office|offices)|banks?|"
-     r"digicel|voila|natcom|unibank|sogebank)(?: [a-z]+){0,4} (?:is |are |that s |thats |which is |wich is |that is )?"
+     r"digicel|voila|natcom|unibank|sogebank)(?:\s+[a-z]+){0,4}\s+(?:is |are |that s |thats |which is |wich is |that is )?"
      r"(?:open|opened|functioning|functionning|working|operating)", "none", "none"),
     # -- requests for information: a question, no fact -------------------------------------
     (r"any (?:news|information|info|word|update|updates|report|reports)(?: (?:on|about|from|of))?", "info", "strong"),
@@ -219,7 +219,7 @@ CUES: list[tuple[str, str, str]] = [
      r"(?:we|i) (?:can|could|will|would like to) (?:deliver|provide|bring|donate|offer|give|cook|serve|distribute|drop off)|"
      r"(?:volunteers?|volunteering) (?:to|opportunit(?:y|ies)|on|in|at|who)|(?:looking|want|wants|would like|wish) to (?:volunteer|help out|donate)|"
      r"(?:we|i) (?:want|would like|wish|d like) to help|(?:would like|want|wish|d like|willing|happy|plan) to (?:bring|donate|give|"
-     r"deliver|provide|drop off|cook|distribute)(?: [a-z]+){0,8} (?:to donate|donations?)|to (?:distribute|hand out|serve|deliver) (?:food|meals|supplies|clothes|donations)|"
+     r"deliver|provide|drop off|cook|distribute)(?: [a-z]+){0,8} (?:to donate|donations?)|to donate|to (?:distribute|hand out|serve|deliver) (?:food|meals|supplies|clothes|donations)|"
      r"soup kitchen|food pantry|(?:making|cooking|serving) (?:food|meals|chili|hot meals)|hot meals|"
      r"(?:sufficient|enough|plenty of) (?:food|water|accommodation|medical|medicine|supplies|beds|room|space)", "poi", "strong"),
     (r"field hospital|medical (?:tent|post|station|centre|center|team|camp|point)|first aid(?: post| station| tent)?|"
