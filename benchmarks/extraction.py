@@ -268,8 +268,8 @@ def _table(res: dict[str, Any]) -> str:
         for name, s in sorted(res[set_name].items(), key=lambda kv: (kv[0] != "overall", not kv[0].startswith("map:"), kv[0])):
             if set_name.startswith("real") and name == "real":
                 continue  # the same as overall
-            if set_name in ("real_test_v1", "real_test_fresh") and name != "overall":
-                continue  # parts of the test part: totals only
+            if set_name.startswith("real_test") and name != "overall":
+                continue  # the held-out part: totals only (a small group would show single messages)
             lines.append(f"{labels.get(set_name, set_name) + ' ' + name:34s} {s['n']:4d} {s['precision']:6.3f} "
                          f"{s['recall']:6.3f} {s['f1']:6.3f} {s['exact']:6.3f}")
     pe = res["paper_exact"]
