@@ -39,9 +39,14 @@ How an utterance is read
    the category of its neighbour clause. **Across sentences**, a cue with no place of its own goes
    to the places no strong cue decided in the nearest earlier sentence that names one, else the
    nearest later one ("We are at X. We have no food, no water." / "Two people are under the
-   rubble. We live in X."). A place named as an origin ("we left X", "people who came from X",
-   "I am from X") gives no fact. In a sentence that states a need, offer cues yield ("we have not
-   received anything from the distribution" is a need, not a distribution point).
+   rubble. We live in X."); a pronoun before any place ("there is no security in this city") goes
+   to the next place named; a cue after a bracketed aside goes to the places on both sides of it
+   ("at X ( near Y ), we need water"). A need stated anywhere in the message (outside questions)
+   makes the places that nothing else decides victims, except reference points ("near X", "12 km
+   east of X"). A place named as an origin ("we left X", "people who came from X", "I am from X")
+   gives no fact, nor does any other mention of it in the message. In a sentence that states a
+   need, offer cues yield ("we have not received anything from the distribution" is a need, not a
+   distribution point).
 6. **Semantic back-off** (`sar_pz.language.index`): a clause that names a place but that no cue
    decides is embedded (places masked as "the place") and its 8 nearest exemplar sentences in the
    Chroma collection vote a category (``hazard``, ``victim``, ``poi``, ``clear`` or ``none``);

@@ -11,8 +11,14 @@ letter, similarity >= 85). Explicit coordinates ("(2, 3)", "row 1, column 4", "c
 "near / next to / close to / beside / by / across (from) / in front of / facing / opposite X" is
 X's cell with lower confidence (after another place it is only that place's reference point).
 Street names match in both languages' order ("rue Makaya" = "Makaya street", "avenue X" = "X
-avenue", "rte" = "route"); a typo in a numbered name keeps its number ("Snato 15" = Santo 15).
-Cells off the grid give a mention with ``cell=None`` (no fact).
+avenue", "rte" = "route", "blvd" = "boulevard"), and by their distinctive part ("Freres" for "Route
+de Freres"); "the road" / "the street" never stand for a map's one road, a lone generic noun
+("airport") is never a fuzzy name; a typo in a numbered name keeps its number ("Snato 15" = Santo
+15); a cut-short name of 5+ letters is the one name it begins ("Bolos" = Bolosse); words of a name
+may be split by a comma ("Bertin,Titus"). A place said to lie in a town far from its cell ("Champs
+de Mars in Dessalines") is another place of that name and gives no mention, nor does a landmark
+given with a distance ("12 km east of X"). Cells off the grid give a mention with ``cell=None``
+(no fact).
 """
 
 from __future__ import annotations
