@@ -21,10 +21,11 @@ CATEGORY_DEFINITIONS = {
               "landslide, gas leak, a restricted or blocked area, a big risk, no security (armed people, bandits, "
               "looting, escaped prisoners)",
     "victim": "people there who need help: trapped, injured, sick, dead, missing, stranded, homeless or sleeping "
-              "outside, calling for rescue, asking for or never having received food, water, medicine, tents or aid "
-              "(\"we are at X. We have no food\" makes X a victim place)",
+              "outside, calling for rescue, asking for or never having received food, water, medicine, tents or aid, "
+              "left without electricity or phone service (\"we are at X. We have no food\" makes X a victim place)",
     "poi": "help on offer at that place: a safe area, a working shelter, camp or hospital that receives people, "
-           "food, water or care available or being given out, an access route, water source or high ground",
+           "food, water or care available or being given out, volunteers or donations offered there, an access "
+           "route, water source or high ground",
     "clear": "a retraction of an earlier report (\"the fire at the bank is out\", \"nobody is left in the school\", "
              "\"false alarm\") or a negation (\"there is no fire at the bank\")",
 }
