@@ -227,7 +227,11 @@ def cold_start(backend: str = "embedded", text: str = "There is a fire at the ba
 
 
 def run(quick: bool = False, backend: str = "embedded", sets: tuple[str, ...] = SETS, **options: Any) -> dict[str, Any]:
-    """Quality on `sets` (and, with every set, speed and the paper check) of `backend`."""
+    """Quality on `sets` (and, with every set, speed and the paper check) of `backend`. A quick run
+    of the default sets (CI's ``sar-pz bench all --quick``) scores the tuned real parts only: the
+    held-out test part is scored when asked for, not on every CI run."""
+    if quick and sets == SETS:
+        sets = tuple(TUNED_ONLY if n == "real" else n for n in sets)
     data = load_sets(sets)
     maps = {it["map"] for items in data.values() for it in items} | {"paper"}
     t = time.perf_counter()
@@ -239,10 +243,12 @@ def run(quick: bool = False, backend: str = "embedded", sets: tuple[str, ...] = 
     for name, items in data.items():
         result[name], preds = evaluate(exs, items)
         result["errors"][name] = [] if name == "real_test" else errors(items, preds)  # held out: scored, never read
+        if name == "real_test":  # totals only: a small group (one map, one phenomenon) would show single messages
+            result[name] = {"overall": result[name]["overall"]}
         if name == "real_test":  # the first labelled batch and the fresh second one, apart (totals only)
             for part, fresh in (("real_test_v1", False), ("real_test_fresh", True)):
                 idx = [i for i, it in enumerate(items) if ("batch2" in it.get("phenomena", ())) == fresh]
-                result[part] = score([items[i] for i in idx], [preds[i] for i in idx])
+                result[part] = {"overall": score([items[i] for i in idx], [preds[i] for i in idx])["overall"]}
                 result["real_sizes"][part] = len(idx)
             result["sets"] = [n for n in result["sets"] for n in ((n, "real_test_v1", "real_test_fresh")
                                                                   if n == "real_test" else (n,))]
@@ -289,7 +295,8 @@ def _table(res: dict[str, Any]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--quick", action="store_true", help="fewer latency calls, no cold start")
+    ap.add_argument("--quick", action="store_true",
+                    help="fewer latency calls, no cold start; with --set all, the real test part is not scored")
     ap.add_argument("--json", help="write the full result (with the errors) to this file")
     ap.add_argument("--backend", default="embedded", choices=("embedded", "ollama"))
     ap.add_argument("--set", dest="sets", default="all", choices=("all",) + SETS + (TUNED_ONLY,),

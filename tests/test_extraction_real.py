@@ -200,3 +200,20 @@ def test_cli_fallback_warning_is_one_line(capsys, monkeypatch):
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert lines and all(ln.startswith("sar-pz: warning: ") for ln in lines), err
     assert "Warning" not in err and ".py:" not in err
+
+
+def test_quick_benchmark_leaves_the_test_part_alone(monkeypatch):
+    """CI runs ``sar-pz bench all --quick``: the held-out real test part is not scored there."""
+    seen = {}
+
+    def spy(which):
+        seen["which"] = which
+        raise RuntimeError("stop here")
+
+    monkeypatch.setattr(bench, "load_sets", spy)
+    with pytest.raises(RuntimeError):
+        bench.run(quick=True)
+    assert "real" not in seen["which"] and bench.TUNED_ONLY in seen["which"]
+    with pytest.raises(RuntimeError):
+        bench.run(quick=True, sets=("real",))  # asked for by name, it is scored
+    assert seen["which"] == ("real",)
