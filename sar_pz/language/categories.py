@@ -63,6 +63,12 @@ CUES: list[tuple[str, str, str]] = [
     (r"rescued (?:people|persons|victims|survivors|children|families)", "none", "none"),  # still there, still in need
     (r"(?:were |was |have been |has been )?(?:distributed|given|sent|brought|delivered|handed out) to (?:us|me)", "none", "none"),
     (r"(?:where|wherever|anywhere) (?:you |they )?needs? help", "none", "none"),  # a helper offering: not a need
+    (r"(?:am|is|are|was|were|im|its|were|we re|i m)? ?going to (?:be|have|do|die|need|make|get|stay|live|eat|give|take|see|call|"
+     r"start|try|continue|lose|sleep|rain|happen|work|pay|find|look|ask|tell|say|wait|send|open|close|build)", "none", "none"),  # future, not a move
+    # a shop or a phone or money service that is open is not help on offer
+    (r"(?:cyber ?cafes?|internet cafes?|western union|money transfer|transfer (?:agency|agencies|bureau|office|offices)|banks?|"
+     r"digicel|voila|natcom|unibank|sogebank)(?:\s+[a-z]+){0,4}\s+(?:is |are |that s |thats |which is |wich is |that is )?"
+     r"(?:open|opened|functioning|functionning|working|operating)", "none", "none"),
     # -- requests for information: a question, no fact -------------------------------------
     (r"any (?:news|information|info|word|update|updates|report|reports)(?: (?:on|about|from|of))?", "info", "strong"),
     (r"(?:does|do|did) (?:anyone|anybody|someone|you|somebody) (?:know|have (?:news|information|info))", "info", "strong"),
@@ -148,6 +154,13 @@ CUES: list[tuple[str, str, str]] = [
      r"no (?:shelter|tents?|food|water) (?:available|left)|shelterless|without (?:shelter|a shelter|tents?|houses?|homes?)|"
      r"(?:the )?(?:government|govt|gov t|gov\.t|gov|authorities|state|they|nobody|no one) (?:has |have |had |did )?(?:not|never) "
      r"(?:done|did|given|sent) (?:anything|nothing|any help|any aid)(?: yet| so far)?|(?:(?:please|plz|pls) )?visit (?:us|our (?:village|area|city|town|camp|place)|your city)", "victim", "request"),
+    # the people hit by a flood are victims, not the flood ("flood victims crying in the cold", "flood affectees")
+    (r"flood(?:ed)? (?:victims?|affect(?:ed|ees?)|effect(?:ed|ees?|e)|survivors|hit (?:people|families)|stricken people)|"
+     r"(?:affected|effected|hit) by (?:the )?floods? (?:people|families|victims)", "victim", "strong"),
+    # a place without power or phone service: its people lack a basic service
+    (r"(?:no|never|without|not any|dont have|doesnt have|do not have|does not have|have no|has no|(?:cant|cannot|dont|doesnt|didnt) "
+     r"(?:find|get|have)(?: in| any)?) (?:any )?(?:electricity|power|current|signal|network|phone service|communications?|comunications?)|"
+     r"(?:cant|cannot|can not|unable to) (?:make|place) (?:any )?(?:phone )?calls?", "victim", "request"),
     (r"(?:no one|nobody|noone) (?:has |have )?(?:come|came|arrived|helped|is helping|helps|to help)(?: us| them| yet)?|"
      r"no help|help (?:has not|hasnt|didnt|did not|never) (?:come|arrived)", "victim", "request"),
     (r"(?:cant|cannot|can not|couldnt|unable to) (?:get out|move|breathe|walk|escape|leave|reach|stand|find)|"
@@ -205,7 +218,8 @@ CUES: list[tuple[str, str, str]] = [
      r"(?:injured|wounded|patients|sick|victims|survivors|refugees|displaced|families)|only [a-z ]{0,40}(?:is|are) (?:functioning|working|open|operating)|"
      r"(?:we|i) (?:can|could|will|would like to) (?:deliver|provide|bring|donate|offer|give|cook|serve|distribute|drop off)|"
      r"(?:volunteers?|volunteering) (?:to|opportunit(?:y|ies)|on|in|at|who)|(?:looking|want|wants|would like|wish) to (?:volunteer|help out|donate)|"
-     r"(?:we|i) (?:want|would like|wish|d like) to help|to (?:distribute|hand out|serve|deliver) (?:food|meals|supplies|clothes|donations)|"
+     r"(?:we|i) (?:want|would like|wish|d like) to help|(?:would like|want|wish|d like|willing|happy|plan) to (?:bring|donate|give|"
+     r"deliver|provide|drop off|cook|distribute)(?: [a-z]+){0,8} (?:to donate|donations?)|to donate|to (?:distribute|hand out|serve|deliver) (?:food|meals|supplies|clothes|donations)|"
      r"soup kitchen|food pantry|(?:making|cooking|serving) (?:food|meals|chili|hot meals)|hot meals|"
      r"(?:sufficient|enough|plenty of) (?:food|water|accommodation|medical|medicine|supplies|beds|room|space)", "poi", "strong"),
     (r"field hospital|medical (?:tent|post|station|centre|center|team|camp|point)|first aid(?: post| station| tent)?|"

@@ -39,9 +39,14 @@ How an utterance is read
    the category of its neighbour clause. **Across sentences**, a cue with no place of its own goes
    to the places no strong cue decided in the nearest earlier sentence that names one, else the
    nearest later one ("We are at X. We have no food, no water." / "Two people are under the
-   rubble. We live in X."). A place named as an origin ("we left X", "people who came from X",
-   "I am from X") gives no fact. In a sentence that states a need, offer cues yield ("we have not
-   received anything from the distribution" is a need, not a distribution point).
+   rubble. We live in X."); a pronoun before any place ("there is no security in this city") goes
+   to the next place named; a cue after a bracketed aside goes to the places on both sides of it
+   ("at X ( near Y ), we need water"). A need stated anywhere in the message (outside questions)
+   makes the places that nothing else decides victims, except reference points ("near X", "12 km
+   east of X"). A place named as an origin ("we left X", "people who came from X", "I am from X")
+   gives no fact, nor does any other mention of it in the message. In a sentence that states a
+   need, offer cues yield ("we have not received anything from the distribution" is a need, not a
+   distribution point).
 6. **Semantic back-off** (`sar_pz.language.index`): a clause that names a place but that no cue
    decides is embedded (places masked as "the place") and its 8 nearest exemplar sentences in the
    Chroma collection vote a category (``hazard``, ``victim``, ``poi``, ``clear`` or ``none``);
@@ -160,6 +165,7 @@ class _Doc:
     pending_semantic: list[tuple[_Clause, list[Mention], str]] = field(default_factory=list)
     pending_place: list[tuple[_Clause, list[str]]] = field(default_factory=list)
     conflicts: list[tuple[tuple[int, int], str]] = field(default_factory=list)  # (cell, masked text): victim or poi?
+    need: bool = False  # a need is stated somewhere (outside questions): places nothing else decides are victims
 
 
 class EmbeddedExtractor(Extractor):
@@ -238,6 +244,8 @@ class EmbeddedExtractor(Extractor):
         protected = [(m.start, m.end) for m in mentions]
         origins = {id(m) for m in mentions  # "4 people (refugees) coming from X": brackets do not break it
                    if _ORIGIN.search(" ".join(re.sub(r"[()]", " ", s[max(0, m.start - 40):m.start]).split()) + " ")}
+        origin_names = {m.name for m in mentions if id(m) in origins}  # "we left X ... we would go back to X"
+        origins |= {id(m) for m in mentions if m.name in origin_names}
         doc = _Doc(s, [], [])
         for si, (a, b) in enumerate(split_sentences(s, protected)):
             sent = s[a:b]
@@ -395,10 +403,22 @@ class EmbeddedExtractor(Extractor):
                     if c.mentions:
                         fwd = c
                         break
-                if cl.pronoun and last_place is not None:
+                if cl.pronoun and last_place is None:  # "there is no security in this city. ... the people of X"
+                    nxt = next((c for c in clauses[k + 1:] if c.mentions and not c.injection
+                                and c.sentence - cl.sentence <= 2), None)
+                    if nxt is not None:
+                        targets = [nxt.mentions[0]]
+                if targets:
+                    pass
+                elif cl.pronoun and last_place is not None:
                     targets = [last_place]
                 elif back is not None:
                     targets = list(back.mentions)
+                    j = clauses.index(back) - 1
+                    while (back.bare and j >= 0 and clauses[j].sentence == cl.sentence and clauses[j].bare
+                           and not clauses[j].assigned):  # "at X ( near Y ), people need water": X and Y
+                        targets = clauses[j].mentions + targets
+                        j -= 1
                 elif fwd is not None:  # "we need water and food | at the school", "my mother is missing, she was at X"
                     targets = list(fwd.mentions)
                     fwd.assigned.append((fwd.mentions[0], "_linked", "none", 0.0))
@@ -421,6 +441,9 @@ class EmbeddedExtractor(Extractor):
                         doc.pending_place.append((cl, chunks))
             if cl.mentions:
                 last_place = cl.mentions[-1]
+        doc.need = any(c.category == "victim" and c.kind in ("request", "strong") for cl in clauses
+                       if not (cl.injection or doc.sentences[cl.sentence].question or doc.sentences[cl.sentence].info)
+                       for c in cl.cues)
         # one place both in need and offering help: the category head decides which (no gold set has both)
         cats_at: dict[tuple[int, int], set[str]] = {}
         for cl in clauses:
@@ -462,8 +485,8 @@ class EmbeddedExtractor(Extractor):
                     break
                 if c.assigned:
                     return c
-                if not c.bare:
-                    break
+                if not c.bare and (c.cues or c.mentions or len(_CONTENT.findall(c.masked)) > 4):
+                    break  # a short aside with no place and no cue ("( Egliz de la Grace )") is passed over
         return None
 
     # -- retrieval ---------------------------------------------------------------------------
@@ -530,6 +553,14 @@ class EmbeddedExtractor(Extractor):
 
     # -- output ------------------------------------------------------------------------------
     def _facts(self, doc: _Doc) -> list[Fact]:
+        if doc.need:  # "We are at X ... (three sentences later) we have nothing": X is where the need is
+            decided = {id(m) for cl in doc.clauses for m, *_ in cl.assigned}
+            for cl in doc.clauses:
+                st = doc.sentences[cl.sentence]
+                if not (cl.injection or st.question or st.info):
+                    for m in cl.mentions:
+                        if id(m) not in decided and m.how != "near" and not _DISTANCE.search(doc.text[max(0, m.start - 40):m.start]):
+                            cl.assigned.append((m, "victim", "strong", 0.7))
         items = []
         for cl in doc.clauses:
             st = doc.sentences[cl.sentence]
@@ -570,6 +601,9 @@ _ORIGIN = re.compile(r"(?<![a-z0-9])(?:(?:i|we|they|he|she|im|people|who|familie
                      r"returned from|moved from|am from|are from|originally from|not from)|after leaving|(?:i|we|im|i m)(?: am| are)?"
                      r"(?: originally)? from|(?:fled|escaped|returned|moved|displaced) from)\s+(?:the\s+)?"
                      r"(?:(?:city|town|commune|area|zone|village|province|region)(?: of)?\s+)?(?:des\s+|de\s+|du\s+)?$")
+
+
+_DISTANCE = re.compile(r"(?:km|kms|kilomet(?:er|re)s?|miles?|minutes?|hours?)\s+(?:[a-z]+\s+)?(?:of|from)\s+(?:the\s+)?$")
 
 
 def _discourse_targets(clauses: list[_Clause], k: int) -> list[Mention]:
