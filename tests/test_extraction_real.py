@@ -45,15 +45,15 @@ def test_real_set_is_split_by_its_rule_and_on_its_maps():
 
 
 def test_synthetic_heldout_and_real_floors(exs):
-    sets = bench.load_sets(("synthetic", "real"))
+    sets = bench.load_sets(("synthetic", bench.TUNED_ONLY))
     synth, _ = bench.evaluate(exs, sets["synthetic"])
     assert synth["overall"]["f1"] >= 0.97, synth["overall"]
     for kind in ("typo", "negation", "multi"):
         assert synth[kind]["f1"] >= 0.95, (kind, synth[kind])
     tuned, _ = bench.evaluate(exs, sets["real_tuned"])
-    assert tuned["overall"]["f1"] >= 0.88, tuned["overall"]
-    test, _ = bench.evaluate(exs, sets["real_test"])  # a regression floor only: never tuned on
-    assert test["overall"]["f1"] >= 0.80, test["overall"]
+    assert tuned["overall"]["f1"] >= 0.93, tuned["overall"]
+    # The held-out test part is scored by `benchmarks/extraction.py --set real` only: a pass/fail
+    # floor on it here would feed back into every change, which a held-out part must not do.
 
 
 @pytest.mark.parametrize("map_name, text, expected", [
