@@ -38,7 +38,7 @@ import numpy as np
 
 OBS_MODES = ("none", "oracle", "embedded", "ollama")
 EVALS = 10  # greedy evaluations during a run (plus the final one)
-GRID = 40  # points of the success-vs-steps curves
+GRID_START, GRID_PER_DOUBLING = 250, 4  # success-vs-steps points: 250 steps, then 4 per doubling
 
 
 @dataclass(frozen=True)
@@ -225,11 +225,20 @@ def success_by_steps(lengths: Sequence[np.ndarray], success: Sequence[np.ndarray
     return out
 
 
+def step_grid(max_steps: int) -> np.ndarray:
+    """The success-vs-steps grid: quarter-octave points from 250 steps up to `max_steps`."""
+    n = int(np.ceil(GRID_PER_DOUBLING * np.log2(max(max_steps, GRID_START) / GRID_START) - 1e-9)) + 1
+    return np.round(GRID_START * 2.0 ** (np.arange(n) / GRID_PER_DOUBLING))
+
+
 def steps_curve(data: dict, max_steps: int) -> dict:
     """The success-vs-steps summary of one (arm, reward): training-episode success per interval
     (mean over runs), and for deep arms the greedy checkpoints; plus ``steps_to_half``: the first
-    grid point where the mean training success reaches 50% (None if never)."""
-    grid = np.linspace(max_steps / GRID, max_steps, GRID)
+    grid point where the mean training success reaches 50% (None if never).
+
+    The grid is fixed (``250 * 2 ** (k / 4)`` steps, to the first point at or past `max_steps`),
+    so an arm's ``steps_to_half`` does not depend on which other arms ran beside it."""
+    grid = step_grid(max_steps)
     per_run = success_by_steps(list(data["episode_steps"]), list(data["episode_success"]), grid)
     with np.errstate(invalid="ignore"):
         import warnings
