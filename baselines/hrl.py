@@ -7,9 +7,12 @@ option has its own PPO worker over its slice of the 14 actions (EXPLORE the 4 mo
 
 Training follows the tabular hierarchical learner's semantics: every world step goes to the
 worker of the running option, with the world's reward for that step; an option's run ends when
-the manager hands control to another option (the worker's trajectory is then done, with value 0,
-as the tabular worker's Q at a state its option never acts in stays 0), when the episode ends,
-or (bootstrapped with the worker's value, as SB3 does) at the step limit. Each worker collects
+the manager hands control to another option, when the episode ends, or (bootstrapped with the
+worker's value, as SB3 does) at the step limit. At a hand-over, ``option_credit`` says what the
+ending worker's trajectory is worth from there: ``"none"`` (the paper preset's semantics: value 0,
+as the tabular worker's Q at a state its option never acts in stays 0) or ``"next"`` (the next
+option's worker's value of the new state, discounted: the credit across options of the tabular
+``scaled`` preset, so EXPLORE sees what reaching a point leads to, the victim's +100 included). Each worker collects
 its own rollout buffer and runs PPO's update when the buffer is full (``n_steps`` for EXPLORE,
 ``worker_n_steps`` for each option). SB3's PPO does the learning; this module only routes the
 steps, so ``learn(total_timesteps)`` counts environment steps, shared by the three workers.
@@ -59,6 +62,9 @@ class HierarchicalPPO:
         self.slices = OPTION_ACTIONS
         settings = dict(settings)
         worker_n_steps = list(settings.pop("worker_n_steps", [settings.get("n_steps", 2048), 64, 64]))
+        self.option_credit = str(settings.pop("option_credit", "none"))
+        if self.option_credit not in ("none", "next"):
+            raise ValueError(f"option_credit must be 'none' or 'next', got {self.option_credit!r}")
         kw = algo_kwargs({k: v for k, v in settings.items() if k not in ("n_steps", "batch_size")})
         batch = int(settings.get("batch_size", 64))
         self.workers = []
@@ -93,10 +99,9 @@ class HierarchicalPPO:
             obs2, reward, terminated, truncated, _ = self.env.step(self.slices[o][0] + a)
             done_steps += 1
             w.num_timesteps += 1
-            ended = terminated or truncated or self.option_of(obs2) != o
-            if truncated and not terminated and self.option_of(obs2) == o:
-                with torch.no_grad():  # cut by the step limit: bootstrap, as SB3 does
-                    reward += w.gamma * float(w.policy.predict_values(obs_as_tensor(obs2[None], w.device))[0, 0])
+            o2 = self.option_of(obs2)
+            ended = terminated or truncated or o2 != o
+            reward += self.tail_value(o, o2, obs2, terminated, truncated)
             w.rollout_buffer.add(obs[None], np.array([[a]]), np.array([reward], np.float32), np.array([starts[o]]),
                                  value, log_prob)
             starts[o] = ended
@@ -107,6 +112,22 @@ class HierarchicalPPO:
                 obs, _ = self.env.reset()
         self.num_timesteps += done_steps
         return self
+
+    def tail_value(self, o: int, o2: int, obs2: np.ndarray, terminated: bool, truncated: bool) -> float:
+        """What option `o`'s trajectory is worth after a step to `obs2` (where option `o2` runs),
+        added to that step's reward: the discounted value at the step limit (SB3's bootstrap), the
+        next option's value at a hand-over with ``option_credit="next"``, else 0."""
+        if terminated or (o2 != o and self.option_credit == "none"):
+            return 0.0
+        if o2 == o and not truncated:
+            return 0.0  # the trajectory goes on: PPO's own returns take it from here
+        import torch
+        from stable_baselines3.common.utils import obs_as_tensor
+
+        judge = self.workers[o2]  # o2 == o at the step limit: the worker's own value
+        with torch.no_grad():
+            value = float(judge.policy.predict_values(obs_as_tensor(obs2[None], judge.device))[0, 0])
+        return self.workers[o].gamma * value
 
     @staticmethod
     def _update(w: Any, next_obs: np.ndarray, done: bool, total: int) -> None:

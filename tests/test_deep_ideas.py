@@ -82,6 +82,26 @@ def test_hrl_ppo_routes_each_step_to_its_option() -> None:
     assert 4 <= int(agent.predict(at_x)[0]) < 10  # COLLECT on the X point
 
 
+@pytest.mark.parametrize("credit", ["none", "next"])
+def test_hrl_ppo_option_credit_at_a_hand_over(credit) -> None:
+    """At a hand-over EXPLORE -> COLLECT (reaching X), EXPLORE's trajectory is worth nothing more
+    ("none", the paper's semantics) or COLLECT's discounted value of the new state ("next")."""
+    import torch
+
+    env = make_env("paper", language="oracle", seed=0)
+    agent = make_agent("hrl-ppo", env, 0, {"option_credit": credit})
+    at_x = _walk(env, [3, 3, 3])[-1]
+    assert agent.option_of(at_x) == 1
+    collect = agent.workers[1]
+    value = float(collect.policy.predict_values(torch.as_tensor(at_x[None]))[0, 0])
+    tail = agent.tail_value(0, 1, at_x, terminated=False, truncated=False)
+    assert tail == (0.0 if credit == "none" else pytest.approx(agent.workers[0].gamma * value))
+    assert agent.tail_value(0, 0, at_x, terminated=False, truncated=False) == 0.0  # the option goes on
+    assert agent.tail_value(0, 1, at_x, terminated=True, truncated=False) == 0.0  # the episode ended
+    with pytest.raises(ValueError, match="option_credit"):
+        make_agent("hrl-ppo", env, 0, {"option_credit": "all"})
+
+
 def test_count_bonus_is_beta_over_sqrt_n() -> None:
     from stable_baselines3.common.vec_env import DummyVecEnv
 
