@@ -158,6 +158,7 @@ hrl-ppo:
     n_steps: 512
     batch_size: 64
     worker_n_steps: [512, 64, 64]
+    option_credit: none  # or next: the next option's value at a hand-over (README, hrl-ppo ablation)
   SAR-v0:
     policy: MlpPolicy
     n_timesteps: 50000.0
@@ -166,3 +167,4 @@ hrl-ppo:
     n_steps: 512
     batch_size: 64
     worker_n_steps: [512, 64, 64]
+    option_credit: none  # or next: the next option's value at a hand-over (README, hrl-ppo ablation)
