@@ -279,10 +279,12 @@ def plot_success_steps(rows: list[dict], out: Path) -> list[Path]:
     written = []
     for reward in dict.fromkeys(r["reward"] for r in rows if "success_vs_steps" in r):
         fig, ax = plt.subplots(figsize=(8.4, 4.2), dpi=110)
-        for r in [r for r in rows if r["reward"] == reward and "success_vs_steps" in r]:
+        mine = [r for r in rows if r["reward"] == reward and "success_vs_steps" in r]
+        colours = plt.cm.tab10.colors if len(mine) <= 10 else plt.cm.tab20.colors  # one colour per arm
+        for r, colour in zip(mine, colours * (len(mine) // len(colours) + 1)):
             c = r["success_vs_steps"]
             y = np.array([np.nan if v is None else v for v in c["training_success"]], float)
-            line, = ax.plot(c["steps"], y, lw=1.4, label=f"{r['arm']} (training episodes)")
+            line, = ax.plot(c["steps"], y, lw=1.4, color=colour, label=f"{r['arm']} (training episodes)")
             if c.get("greedy"):
                 pts: dict[int, list[bool]] = {}
                 for run in c["greedy"]:
