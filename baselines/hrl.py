@@ -12,7 +12,10 @@ worker's value, as SB3 does) at the step limit. At a hand-over, ``option_credit`
 ending worker's trajectory is worth from there: ``"none"`` (the paper preset's semantics: value 0,
 as the tabular worker's Q at a state its option never acts in stays 0) or ``"next"`` (the next
 option's worker's value of the new state, discounted: the credit across options of the tabular
-``scaled`` preset, so EXPLORE sees what reaching a point leads to, the victim's +100 included). Each worker collects
+``scaled`` preset, so EXPLORE sees what reaching a point leads to, the victim's +100 included).
+``explore_bonus`` beta > 0 adds a count bonus to EXPLORE's learning reward, ``beta / sqrt(n)`` for
+the n-th visit of a (cell, types held, victims saved) state, in place of the tabular learners'
+optimistic start (the reported return is the world's). Each worker collects
 its own rollout buffer and runs PPO's update when the buffer is full (``n_steps`` for EXPLORE,
 ``worker_n_steps`` for each option). SB3's PPO does the learning; this module only routes the
 steps, so ``learn(total_timesteps)`` counts environment steps, shared by the three workers.
@@ -65,6 +68,10 @@ class HierarchicalPPO:
         self.option_credit = str(settings.pop("option_credit", "none"))
         if self.option_credit not in ("none", "next"):
             raise ValueError(f"option_credit must be 'none' or 'next', got {self.option_credit!r}")
+        self.explore_bonus = float(settings.pop("explore_bonus", 0.0))
+        if not self.explore_bonus >= 0.0:
+            raise ValueError(f"explore_bonus must be >= 0, got {self.explore_bonus!r}")
+        self.visits: dict[int, int] = {}
         kw = algo_kwargs({k: v for k, v in settings.items() if k not in ("n_steps", "batch_size")})
         batch = int(settings.get("batch_size", 64))
         self.workers = []
@@ -102,6 +109,8 @@ class HierarchicalPPO:
             o2 = self.option_of(obs2)
             ended = terminated or truncated or o2 != o
             reward += self.tail_value(o, o2, obs2, terminated, truncated)
+            if o == 0 and self.explore_bonus:
+                reward += self.bonus(obs2)
             w.rollout_buffer.add(obs[None], np.array([[a]]), np.array([reward], np.float32), np.array([starts[o]]),
                                  value, log_prob)
             starts[o] = ended
@@ -112,6 +121,12 @@ class HierarchicalPPO:
                 obs, _ = self.env.reset()
         self.num_timesteps += done_steps
         return self
+
+    def bonus(self, obs: np.ndarray) -> float:
+        """EXPLORE's count bonus for reaching `obs` (counts the visit)."""
+        state = self.layout.learner_state(obs)
+        n = self.visits[state] = self.visits.get(state, 0) + 1
+        return self.explore_bonus / float(np.sqrt(n))
 
     def tail_value(self, o: int, o2: int, obs2: np.ndarray, terminated: bool, truncated: bool) -> float:
         """What option `o`'s trajectory is worth after a step to `obs2` (where option `o2` runs),
