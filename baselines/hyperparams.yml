@@ -159,6 +159,7 @@ hrl-ppo:
     batch_size: 64
     worker_n_steps: [512, 64, 64]
     option_credit: none  # or next: the next option's value at a hand-over (README, hrl-ppo ablation)
+    explore_bonus: 0.0  # beta of EXPLORE's count bonus beta / sqrt(visits) (README, hrl-ppo ablation)
   SAR-v0:
     policy: MlpPolicy
     n_timesteps: 50000.0
@@ -168,3 +169,4 @@ hrl-ppo:
     batch_size: 64
     worker_n_steps: [512, 64, 64]
     option_credit: none  # or next: the next option's value at a hand-over (README, hrl-ppo ablation)
+    explore_bonus: 0.0  # beta of EXPLORE's count bonus beta / sqrt(visits) (README, hrl-ppo ablation)
