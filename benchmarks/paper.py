@@ -24,7 +24,9 @@ and plots, and every row (tabular or deep) carries ``success_vs_steps``: success
 environment steps (``success_steps_<reward>.png``).
 
 Output: JSON ``{"wall_s", "rows": [{"arm", "reward", "runs", "episodes", "success_rate",
-"greedy_steps", "collisions", "curve_mean", "curve_ci95", "last100_mean", ...}], ...}``; a
+"greedy_steps", "collisions", "curve_mean", "curve_ci95", "last100_mean", ...}], ...}`` (deep
+arms also ``checkpoint_success``: the share of runs in which some greedy checkpoint succeeded, what
+keeping the best checkpoint would report); a
 markdown table in the form of the paper's Table I (with success and confidence intervals);
 learning-curve PNGs in the form of Fig. 2; a PNG of the map.
 """
@@ -163,6 +165,8 @@ def summarize(arm: str, reward: str, data: dict, episodes: int) -> dict:
         row["budget_steps"] = int(data["budget"])
         row["episodes_done"] = [int(n) for n in data["episodes_done"]]
         row["train_s"] = float(np.mean(data["train_s"]))
+    if data.get("checkpoints"):  # deep arms: runs whose best greedy checkpoint saved every victim
+        row["checkpoint_success"] = float(np.mean([any(c["success"]) for c in data["checkpoints"]]))
     return row
 
 

@@ -152,8 +152,9 @@ def test_plug_in_arms_run_on_the_same_protocol(tmp_path, monkeypatch) -> None:
         row = rows[arm]
         assert row["runs"] == 2 and row["env_steps"] == 120 and row["greedy_steps"] >= 1
         assert "success_vs_steps" in row and row["success_vs_steps"]["steps"][-1] >= 120
+        assert row["checkpoint_success"] == 0.0  # always "up": no checkpoint saves the victim
     assert rows["my_agent:make"]["greedy_return"] == rows["my_agent.py:make"]["greedy_return"]
-    assert "success_vs_steps" in rows["flat"]
+    assert "success_vs_steps" in rows["flat"] and "checkpoint_success" not in rows["flat"]
     assert (tmp_path / "out" / "success_steps_dense.png").exists()
     with pytest.raises(ValueError, match="cannot import"):
         run(["nosuchmodule_xyz:make"], "dense", 1, 5, "paper", progress=False, log=lambda s: None, sb3_steps=10)
