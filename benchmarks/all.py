@@ -33,6 +33,7 @@ import traceback
 from pathlib import Path
 from typing import Any, Callable
 
+from benchmarks.backend import check_backend
 from benchmarks.jsonsafe import json_safe
 
 SECTIONS = ("paper", "scale", "throughput", "extraction", "trust")
@@ -217,8 +218,7 @@ def main_args(args: argparse.Namespace) -> dict:
             raise ValueError(f"--{name.replace('_', '-')} must be at least 1")
     if args.workers < 1:
         raise ValueError("--workers must be at least 1")
-    if args.address and args.backend != "ray":
-        raise ValueError("--address needs --backend ray")
+    check_backend(args.backend, args.address)
     sections = [s.strip() for s in args.sections.split(",") if s.strip()]
     return run(args.out, args.quick, sections, args.runs, args.episodes, args.sb3_runs, args.sb3_steps, args.workers,
                args.seed, args.backend, args.address, progress=not args.no_progress)

@@ -31,6 +31,20 @@ class BackendError(ValueError):
     """A backend that cannot be used (unknown, or Ray missing): one line for the user."""
 
 
+def check_backend(backend: str, address: str | None) -> None:
+    """The benchmarks' shared check of ``--backend`` / ``--address`` (a ValueError naming them)."""
+    if address and backend != "ray":
+        raise ValueError("--address needs --backend ray")
+
+
+def parse_arms(text: str) -> list[str]:
+    """``--arms a,b,c`` -> ``["a", "b", "c"]`` (blanks dropped; a ValueError when none is left)."""
+    arms = [a.strip() for a in text.split(",") if a.strip()]
+    if not arms:
+        raise ValueError("--arms needs at least one arm")
+    return arms
+
+
 def _ray():
     try:
         import ray

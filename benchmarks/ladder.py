@@ -70,6 +70,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from benchmarks.backend import check_backend, parse_arms
 from benchmarks.jsonsafe import json_safe
 
 SIZES = (7, 10, 14, 20, 28)
@@ -578,11 +579,8 @@ def main_args(args: argparse.Namespace) -> dict:
         raise ValueError("--maps-per-size, --runs, --episodes and --workers must be at least 1")
     if args.map_seed < 0:
         raise ValueError("--map-seed must be non-negative")
-    if args.address and args.backend != "ray":
-        raise ValueError("--address needs --backend ray")
-    arms = [a.strip() for a in args.arms.split(",") if a.strip()]
-    if not arms:
-        raise ValueError("--arms needs at least one arm")
+    check_backend(args.backend, args.address)
+    arms = parse_arms(args.arms)
     return run(sizes, maps, args.map_seed, arms, runs, args.reward, args.preset, args.json_path, args.out,
                args.workers, args.seed, args.backend, args.address, progress=not args.no_progress,
                episodes=args.episodes, hp=args.hp)

@@ -43,6 +43,8 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from benchmarks.backend import check_backend, parse_arms
+
 DEFAULT_ARMS = ("flat", "flat-att", "hrl", "hrl-att")
 PAPER_TABLE = {  # the paper's Table I, for the report: collisions, steps, avg. reward
     ("flat", "dense"): (3, 24, -19.8), ("flat-att", "dense"): (0, 26, 26.5),
@@ -513,11 +515,8 @@ def main_args(args: argparse.Namespace) -> dict:
         raise ValueError("--runs, --episodes, --workers, --shards and --sb3-runs must be at least 1")
     if args.sb3_steps is not None and args.sb3_steps < 1:
         raise ValueError("--sb3-steps must be at least 1")
-    if args.address and args.backend != "ray":
-        raise ValueError("--address needs --backend ray")
-    arms = [a.strip() for a in args.arms.split(",") if a.strip()]
-    if not arms:
-        raise ValueError("--arms needs at least one arm")
+    check_backend(args.backend, args.address)
+    arms = parse_arms(args.arms)
     return run(arms, args.reward, runs, episodes, args.scenario, args.json_path, args.out, args.workers,
                args.shards, args.seed, args.language, progress=not args.no_progress, backend=args.backend,
                address=args.address, sb3_steps=args.sb3_steps, sb3_runs=sb3_runs,

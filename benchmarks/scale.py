@@ -17,6 +17,8 @@ import argparse
 import sys
 from typing import Any, Callable
 
+from benchmarks.backend import check_backend, parse_arms
+
 DEFAULT_ARMS = ("flat", "hrl", "hrl-att", "ppo", "a2c", "dqn", "maskable-ppo")
 QUICK = {"runs": 4, "episodes": 300, "sb3_runs": 1, "sb3_max_steps": 2000}
 
@@ -92,17 +94,14 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
 
 
 def main_args(args: argparse.Namespace) -> dict:
-    arms = [a.strip() for a in args.arms.split(",") if a.strip()]
-    if not arms:
-        raise ValueError("--arms needs at least one arm")
+    arms = parse_arms(args.arms)
     runs, episodes, sb3_runs, cap = args.runs, args.episodes, args.sb3_runs or 3, None
     if args.quick:
         runs, episodes = min(runs, QUICK["runs"]), min(episodes, QUICK["episodes"])
         sb3_runs, cap = min(sb3_runs, QUICK["sb3_runs"]), QUICK["sb3_max_steps"]
     if min(runs, episodes, sb3_runs, args.workers) < 1:
         raise ValueError("--runs, --episodes, --sb3-runs and --workers must be at least 1")
-    if args.address and args.backend != "ray":
-        raise ValueError("--address needs --backend ray")
+    check_backend(args.backend, args.address)
     return run(args.rows, args.cols, args.victims, args.informants, args.map_seed, arms, args.reward, runs, episodes,
                sb3_runs, args.sb3_steps, cap, args.out, args.json_path, args.workers, args.seed, args.language,
                args.backend, args.address, progress=not args.no_progress)
