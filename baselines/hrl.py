@@ -96,9 +96,9 @@ class HierarchicalPPO:
             w.rollout_buffer.reset()
         starts = [True, True, True]  # the next transition of each worker begins a trajectory
         obs, _ = self.env.reset()
+        o = self.option_of(obs)
         done_steps = 0
         while done_steps < total:
-            o = self.option_of(obs)
             w = self.workers[o]
             with torch.no_grad():
                 action, value, log_prob = w.policy(obs_as_tensor(obs[None], w.device))
@@ -106,25 +106,26 @@ class HierarchicalPPO:
             obs2, reward, terminated, truncated, _ = self.env.step(self.slices[o][0] + a)
             done_steps += 1
             w.num_timesteps += 1
-            o2 = self.option_of(obs2)
+            state2 = self.layout.learner_state(obs2)
+            o2 = int(self.options[state2])
             ended = terminated or truncated or o2 != o
             reward += self.tail_value(o, o2, obs2, terminated, truncated)
             if o == 0 and self.explore_bonus:
-                reward += self.bonus(obs2)
+                reward += self.bonus(state2)
             w.rollout_buffer.add(obs[None], np.array([[a]]), np.array([reward], np.float32), np.array([starts[o]]),
                                  value, log_prob)
             starts[o] = ended
             if w.rollout_buffer.full:
                 self._update(w, obs2, ended, total)
-            obs = obs2
+            obs, o = obs2, o2
             if terminated or truncated:
                 obs, _ = self.env.reset()
+                o = self.option_of(obs)
         self.num_timesteps += done_steps
         return self
 
-    def bonus(self, obs: np.ndarray) -> float:
-        """EXPLORE's count bonus for reaching `obs` (counts the visit)."""
-        state = self.layout.learner_state(obs)
+    def bonus(self, state: int) -> float:
+        """EXPLORE's count bonus for reaching learner state `state` (counts the visit)."""
         n = self.visits[state] = self.visits.get(state, 0) + 1
         return self.explore_bonus / float(np.sqrt(n))
 

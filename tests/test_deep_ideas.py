@@ -106,7 +106,8 @@ def test_hrl_ppo_explore_bonus_is_beta_over_sqrt_visits() -> None:
     env = make_env("paper", language="oracle", seed=0)
     agent = make_agent("hrl-ppo", env, 0, {"explore_bonus": 2.0})
     start, right = _walk(env, [3])
-    assert [agent.bonus(start), agent.bonus(start), agent.bonus(right)] == pytest.approx([2.0, 2.0 / np.sqrt(2), 2.0])
+    first, second = (agent.layout.learner_state(obs) for obs in (start, right))
+    assert [agent.bonus(first), agent.bonus(first), agent.bonus(second)] == pytest.approx([2.0, 2.0 / np.sqrt(2), 2.0])
     with pytest.raises(ValueError, match="explore_bonus"):
         make_agent("hrl-ppo", env, 0, {"explore_bonus": -1})
 
