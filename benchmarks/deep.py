@@ -36,7 +36,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-OBS_MODES = ("none", "oracle", "embedded", "ollama")
+from sar_pz.observation import LANGUAGE_MODES as OBS_MODES  # an arm's observation: a language mode
 EVALS = 10  # greedy evaluations during a run (plus the final one)
 GRID_START, GRID_PER_DOUBLING = 250, 4  # success-vs-steps points: 250 steps, then 4 per doubling
 
@@ -63,18 +63,20 @@ def parse_arm(name: str, language: str = "oracle") -> DeepArm:
     name = name.strip()
     head, _, tail = name.partition(":")
     if head in _builtin_names():
-        mode = tail or language
-        if mode not in OBS_MODES:
-            raise ValueError(f"arm {name!r}: observation mode must be one of {', '.join(OBS_MODES)}")
-        return DeepArm(name, head, None, mode)
+        return DeepArm(name, head, None, _check_mode(name, tail or language))
     if not tail:
         raise ValueError(f"unknown arm {name!r}")
     attr, _, mode = tail.partition(":")
-    if mode and mode not in OBS_MODES:
-        raise ValueError(f"arm {name!r}: observation mode must be one of {', '.join(OBS_MODES)}")
+    mode = _check_mode(name, mode or language)
     if not attr.isidentifier():
         raise ValueError(f"arm {name!r}: expected package.module:factory, with a factory name after ':'")
-    return DeepArm(name, None, f"{head}:{attr}", mode or language)
+    return DeepArm(name, None, f"{head}:{attr}", mode)
+
+
+def _check_mode(name: str, mode: str) -> str:
+    if mode not in OBS_MODES:
+        raise ValueError(f"arm {name!r}: observation mode must be one of {', '.join(OBS_MODES)}")
+    return mode
 
 
 def is_deep_arm(name: str) -> bool:
