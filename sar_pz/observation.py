@@ -139,6 +139,12 @@ class Grounder:
         self._knowledge = None
         self._cache: dict[tuple[int, str], list[dict]] = {}
 
+    @classmethod
+    def for_trainers(cls, scenario: Any, language: str, extractor: Any) -> "Grounder":
+        """The batched trainer's grounder: without a built `extractor`, every mode but ``"none"``
+        grounds by the oracle (it never builds an extractor of its own)."""
+        return cls(scenario, "oracle" if extractor is None and language != "none" else language, extractor)
+
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
         state["_knowledge"] = None  # rebuilt on demand

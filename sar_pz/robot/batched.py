@@ -94,7 +94,9 @@ def heard_facts(scenario: Scenario, language: str = "oracle", extractor: Any = N
     from sar_pz.observation import Grounder
     from sar_pz.wrappers import InformantView, build_scripts, clean_utterance, script_seed
 
-    grounder = Grounder(scenario, "oracle" if extractor is None and language != "none" else language, extractor)
+    if language == "none":
+        return [[] for _ in scenario.informants]
+    grounder = Grounder.for_trainers(scenario, language, extractor)
     env = raw_env(scenario=scenario)
     env.reset(seed=seed)
     out = []

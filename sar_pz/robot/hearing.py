@@ -243,7 +243,7 @@ class Voices:
         self.mute = np.array([True] + [isinstance(script, Silent) for script in self.scripts[0]])
         from sar_pz.observation import Grounder
 
-        self.grounder = Grounder(scenario, "oracle" if extractor is None and language != "none" else language, extractor)
+        self.grounder = Grounder.for_trainers(scenario, language, extractor)
         n = scenario.n_informants
         self._asked = [[(None, 0)] * n for _ in self.seeds]  # per run and seat: (episode, questions so far)
         self._state = {seed: [(None, 0)] * n for seed in self.scripts}  # where each script stands
