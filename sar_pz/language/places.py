@@ -26,13 +26,15 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
+from sar_pz.language.index import vocabulary
 from sar_pz.language.knowledge import KnowledgeBase
 from sar_pz.language.text import normalize
 
 try:  # optional at import time; required by the embedded backend
     from rapidfuzz import fuzz, process
+    from rapidfuzz.distance import OSA
 except Exception:  # pragma: no cover
-    fuzz = process = None
+    fuzz = process = OSA = None
 
 
 @dataclass
@@ -154,6 +156,8 @@ def _variants(name: str) -> set[str]:
         last = toks[-1]
         if len(last) >= 3 and not last.endswith("s"):
             out.add(" ".join(toks[:-1] + [last + "s"]))
+        elif len(last) >= 5 and not last.endswith("ss") and last[:-1] not in vocabulary():  # "carrefour feuille"
+            out.add(" ".join(toks[:-1] + [last[:-1]]))
         if len(toks) > 1:
             compact = "".join(toks)
             if len(compact) >= 6:
@@ -188,8 +192,7 @@ class PlaceMatcher:
         if not variants:
             return None
         alts = sorted(variants, key=lambda v: (-len(v), v))
-        return re.compile(r"(?<![^\W_])(?:" + "|".join(r"(?:\.?\s+|,\s*)".join(map(re.escape, v.split())) for v in alts)
-                          + r")(?![^\W_])")
+        return re.compile(r"(?<![^\W_])(?:" + "|".join(_pattern(v) for v in alts) + r")(?![^\W_])")
 
     def _partials(self, entries: list[tuple[str, str]]) -> None:
         heads: dict[str, set[str]] = {}
@@ -234,10 +237,12 @@ class PlaceMatcher:
             out.append(m)
         taken = [(m.start, m.end) for m in out]
         self._scan(s, self.regex, out, taken)
+        out += self._glued(s, taken)
         for m in self._fuzzy(s, taken):
             out.append(m)
             taken.append((m.start, m.end))
         self._scan(s, self.regex_partial, out, taken)
+        out += self._number_lists(s, out, taken)
         out.sort(key=lambda m: m.start)
         keep = []
         far = max(3, round(0.08 * max(self.kb.rows, self.kb.cols)))
@@ -265,7 +270,7 @@ class PlaceMatcher:
             a, b = m.start(), m.end()
             if _overlaps(a, b, taken):
                 continue
-            key = " ".join(m.group().replace(".", " ").replace(",", " ").split())
+            key = _key(m.group())
             if key not in self.table:
                 continue
             name, quality = self.table[key]
@@ -277,6 +282,56 @@ class PlaceMatcher:
             how = ("name", "variant", "partial")[quality]
             out.append(Mention(a, b, name, tuple(self.kb.places[name]), how, (1.0, 1.0, 0.95)[quality]))
             taken.append((a, b))
+
+    def _glued(self, s: str, taken: list[tuple[int, int]]) -> list[Mention]:
+        """Names glued to the word before or after them: "incarrefour", "pointe a
+        raquettecommunity" (the glued token itself is no English word)."""
+        out: list[Mention] = []
+        vocab = vocabulary()
+        for t in re.finditer(r"[a-z]{8,}", s):
+            a, b, tok = t.start(), t.end(), t.group()
+            if tok in vocab or tok in self.table or _overlaps(a, b, taken):
+                continue
+            hit: tuple[int, int, str] | None = None
+            for p in _GLUED_BEFORE:
+                rest = tok[len(p):]
+                if tok.startswith(p) and len(rest) >= 5 and self.table.get(rest, ("", 9))[1] <= 1:
+                    hit = (a + len(p), b, rest)
+                    break
+            for k in range(len(tok) - 2, 4, -1):
+                if hit is not None or self.regex is None:
+                    break
+                if tok[k:] in vocab or tok[k:] in _GLUED_AFTER:  # the regex sees the text end where the name does
+                    ends = [m for m in self.regex.finditer(s, max(0, a - 60), a + k) if m.end() == a + k]
+                    key = _key(ends[-1].group()) if ends else ""
+                    if self.table.get(key, ("", 9))[1] <= 1 and not _overlaps(ends[-1].start(), a, taken):
+                        hit = (ends[-1].start(), a + k, key)
+            if hit is not None:
+                name = self.table[hit[2]][0]
+                out.append(Mention(hit[0], hit[1], name, tuple(self.kb.places[name]), "variant", 0.95))
+                taken.append((hit[0], hit[1]))
+        return out
+
+    def _number_lists(self, s: str, found: list[Mention], taken: list[tuple[int, int]]) -> list[Mention]:
+        """The other numbers of a list after a numbered name: "Delmas 33 and 41" names Delmas 41
+        too, when the map has it."""
+        out: list[Mention] = []
+        for m in found:
+            toks = (m.name or "").split()
+            if m.how not in ("name", "variant", "fuzzy") or len(toks) < 2 or not toks[-1].isdigit():
+                continue
+            base = " ".join(_key(normalize(m.name)).split()[:-1])
+            tail = _NUMBER_LIST.match(s, m.end)
+            if tail is None:
+                continue
+            for num in re.finditer(r"\d+", tail.group()):
+                a, b = m.end + num.start(), m.end + num.end()
+                hit = self.table.get(f"{base} {num.group()}")
+                if hit is not None and not _overlaps(a, b, taken):
+                    name = hit[0]
+                    out.append(Mention(a, b, name, tuple(self.kb.places[name]), m.how, m.factor))
+                    taken.append((a, b))
+        return out
 
     def _coords(self, s: str) -> list[Mention]:
         out: list[Mention] = []
@@ -305,13 +360,21 @@ class PlaceMatcher:
                 grams = [t[2] for t in toks[i:i + n]]
                 if (grams[0] in _SMALL_STOP and not (grams[0] == "the" and n > 1)) or grams[-1] in _SMALL_STOP:
                     continue
-                if n == 1 and (len(grams[0]) < 5 or grams[0] in self.stop or grams[0] in GENERIC_HEADS
+                if n == 1 and (len(grams[0]) < 4 or grams[0] in self.stop or grams[0] in GENERIC_HEADS
                                or grams[0].isdigit()):  # "airport" alone is not "Airport Road"
                     continue
                 if any(g.isdigit() for g in grams[:-1]):
                     continue
                 text = " ".join(grams)
-                if len(text.replace(" ", "")) < 5:
+                if len(text.replace(" ", "")) < 4:
+                    continue
+                if len(text) == 4:  # four letters: only a five-letter name with one letter dropped ("sano", "mehr")
+                    short = [k for k in self._fuzzy_keys if len(k) == 5 and k[0] == text[0] and " " not in k]
+                    hit = self._one_typo(text, grams, short) if short else None
+                    if hit is not None:
+                        name = self.table[hit[0]][0]
+                        out.append(Mention(a, b, name, tuple(self.kb.places[name]), "fuzzy", 0.9 * hit[1] / 100.0))
+                        used.append((a, b))
                     continue
                 if grams[0] == "the":  # "the chruch" only against "the <head>" forms, by the head
                     if len(grams[1]) < 5 or (grams[1].endswith("s") and grams[1][:-1] in GENERIC_HEADS):
@@ -325,6 +388,8 @@ class PlaceMatcher:
                 if not cands:
                     continue
                 hit = process.extractOne(text, cands, scorer=fuzz.ratio, score_cutoff=85 if len(text) <= 8 else 82)
+                if hit is None:
+                    hit = self._one_typo(text, grams, cands)
                 if hit is None and n == 1 and len(text) >= 5:  # a cut-short name: "bolos" for Bolosse
                     pre = [k for k in cands if " " not in k and k.startswith(text) and len(k) - len(text) <= 2]
                     hit = (pre[0], 85.0, 0) if len(pre) == 1 else None
@@ -337,6 +402,26 @@ class PlaceMatcher:
                 out.append(Mention(a, b, name, tuple(self.kb.places[name]), "fuzzy", 0.9 * hit[1] / 100.0))
                 used.append((a, b))
         return out
+
+    def _one_typo(self, text: str, grams: list[str], cands: list[str]) -> tuple[str, float, int] | None:
+        """The one name `text` misses by a single typo (a letter dropped, added, changed, or two
+        swapped; two typos in a name of 10+ letters), when the changed words are no English words
+        ("jacmul", "gaboyn" are typos; "buyer" is a word, not Boyer): fuzz.ratio counts a swap or a
+        changed letter as two edits, which rejects them in short names."""
+        vocab = vocabulary()
+        limit = 1 if len(text) < 10 else 2
+        best: dict[str, int] = {}
+        for k in cands:
+            d = OSA.distance(text, k, score_cutoff=limit)
+            if d > limit or any(g in vocab and g not in k.split() for g in grams):
+                continue
+            name = self.table[k][0]
+            best[name] = min(d, best.get(name, d))
+        if len(best) != 1:  # none, or two names equally close: no guess
+            return None
+        name, d = next(iter(best.items()))
+        key = next(k for k in cands if self.table[k][0] == name and OSA.distance(text, k) == d)
+        return key, 100.0 * (1.0 - d / max(len(text), len(key))), 0
 
     def _directed(self, s: str, m: Mention) -> Mention | None:
         if m.how == "coords":
@@ -361,6 +446,32 @@ class PlaceMatcher:
             return Mention(start, m.end, m.name, m.cell, "near", _NEAR_FACTOR.get(w, 0.8) * m.factor,
                            anchor_start=m.start)
         return m
+
+
+_WORD_GAP = r"(?:\.?\s+|,\s*)"
+_NUMBER_GAP = r"(?:\s*[#-]\s*|\.?\s+(?:no|nr|number|num)\s*\.?\s*#?\s*|\.?\s+|,\s*)"  # "delmas #33", "santo-15"
+_NUMBER_SEP = re.compile(r"\s*[#-]\s*|\s+(?:no|nr|number|num)\s*\.?\s*#?\s*(?=\d+$)")
+
+
+_GLUED_BEFORE = ("in", "at", "to", "from", "on", "near")
+_GLUED_AFTER = {"is", "in", "at", "to", "of", "we", "on", "my", "us"}
+_NUMBER_LIST = re.compile(  # a list ends the place phrase: "delmas 33 and 41, ..." but not "and 2 children"
+    r"(?:\s*(?:,|&|/|and|or)\s*(?:#\s*)?\d{1,3}(?![\w]))+"
+    r"(?=\s*(?:$|[.,;:!?)\n-]|(?:and|or|in|at|of|near|street|road|avenue|area|zone|district|please)(?![\w])))")
+
+
+def _pattern(variant: str) -> str:
+    """The regex of one spelling: words apart by spaces (a full stop or comma allowed), a final
+    number also by '#', '-' or 'no.'."""
+    toks = variant.split()
+    if len(toks) > 1 and toks[-1].isdigit():
+        return _WORD_GAP.join(map(re.escape, toks[:-1])) + _NUMBER_GAP + re.escape(toks[-1])
+    return _WORD_GAP.join(map(re.escape, toks))
+
+
+def _key(matched: str) -> str:
+    """The table key of a regex match: "Delmas No. 33" -> "delmas 33"."""
+    return " ".join(_NUMBER_SEP.sub(" ", matched).replace(".", " ").replace(",", " ").split())
 
 
 def _overlaps(a: int, b: int, spans: list[tuple[int, int]]) -> bool:
