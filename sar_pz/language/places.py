@@ -184,8 +184,16 @@ class PlaceMatcher:
         self._partials(entries)
         self.regex = self._compile([v for v, (_, q) in self.table.items() if q <= 1])
         self.regex_partial = self._compile([v for v, (_, q) in self.table.items() if q == 2])
+        self._distinctive = []  # (the distinctive words of a name, the name): "magloire ambroise"
+        for label, name in entries:
+            words = [w for w in re.sub(r"[^\w\s]", " ", normalize(label)).split()
+                     if len(w) >= 4 and not w.isdigit() and w not in self.stop and w not in GENERIC_HEADS
+                     and w not in _STREET_FIRST and w not in _STREET_LAST]
+            if len(words) >= 2 and len(set(words)) == len(words):
+                self._distinctive.append((words, name))
         self._fuzzy_keys = [v for v in self.table if len(v.replace(" ", "")) >= 5
                             and (self.table[v][1] <= 1 or v.startswith("the "))]
+        self._sound_keys = [(sound(v), v) for v in self._fuzzy_keys if not v.startswith("the ")]
 
     @staticmethod
     def _compile(variants: list[str]) -> "re.Pattern[str] | None":
@@ -238,6 +246,7 @@ class PlaceMatcher:
         taken = [(m.start, m.end) for m in out]
         self._scan(s, self.regex, out, taken)
         out += self._glued(s, taken)
+        out += self._scattered(s, taken)
         for m in self._fuzzy(s, taken):
             out.append(m)
             taken.append((m.start, m.end))
@@ -282,6 +291,27 @@ class PlaceMatcher:
             how = ("name", "variant", "partial")[quality]
             out.append(Mention(a, b, name, tuple(self.kb.places[name]), how, (1.0, 1.0, 0.95)[quality]))
             taken.append((a, b))
+
+    def _scattered(self, s: str, taken: list[tuple[int, int]]) -> list[Mention]:
+        """A name of two or more distinctive words said in another order or with a word between
+        them: "Magloire ave. Ambroise" for Magloire Ambroise Avenue, "Titus Bertin" for Bertin Titus."""
+        out: list[Mention] = []
+        toks = [(m.start(), m.end(), m.group()) for m in re.finditer(r"[^\W_]+", s)]
+        where: dict[str, list[int]] = {}
+        for i, (_, _, w) in enumerate(toks):
+            where.setdefault(w, []).append(i)
+        for words, name in self._distinctive:
+            if not all(w in where for w in words):
+                continue
+            for i in where[words[0]]:
+                span = [i] + [min(where[w], key=lambda j: abs(j - i)) for w in words[1:]]
+                lo, hi = min(span), max(span)
+                a, b = toks[lo][0], toks[hi][1]
+                if hi - lo <= len(words) and not _overlaps(a, b, taken) and not re.search(r"[\n!?;]", s[a:b]):
+                    out.append(Mention(a, b, name, tuple(self.kb.places[name]), "variant", 0.95))
+                    taken.append((a, b))
+                    break
+        return out
 
     def _glued(self, s: str, taken: list[tuple[int, int]]) -> list[Mention]:
         """Names glued to the word before or after them: "incarrefour", "pointe a
@@ -370,29 +400,25 @@ class PlaceMatcher:
                     continue
                 if len(text) == 4:  # four letters: only a five-letter name with one letter dropped ("sano", "mehr")
                     short = [k for k in self._fuzzy_keys if len(k) == 5 and k[0] == text[0] and " " not in k]
-                    hit = self._one_typo(text, grams, short) if short else None
-                    if hit is not None:
-                        name = self.table[hit[0]][0]
-                        out.append(Mention(a, b, name, tuple(self.kb.places[name]), "fuzzy", 0.9 * hit[1] / 100.0))
-                        used.append((a, b))
-                    continue
-                if grams[0] == "the":  # "the chruch" only against "the <head>" forms, by the head
+                    hit = self._one_typo(text, grams, short)
+                elif grams[0] == "the":  # "the chruch" only against "the <head>" forms, by the head
                     if len(grams[1]) < 5 or (grams[1].endswith("s") and grams[1][:-1] in GENERIC_HEADS):
                         continue  # "the hospitals" are not the one hospital
                     cands = [k for k in self._fuzzy_keys if k.startswith("the ") and len(k.split()) == n
                              and k.split()[1][0] == grams[1][0] and abs(len(k) - len(text)) <= 2]
+                    hit = process.extractOne(text, cands, scorer=fuzz.ratio, score_cutoff=85) if cands else None
                 else:
                     slack = 3 if len(text) >= 12 else 2  # "cois de bouquet" for Croix des Bouquets
                     cands = [k for k in self._fuzzy_keys if k[0] == text[0] and abs(len(k) - len(text)) <= slack
                              and abs(len(k.split()) - n) <= 1 and not k.startswith("the ")]
-                if not cands:
-                    continue
-                hit = process.extractOne(text, cands, scorer=fuzz.ratio, score_cutoff=85 if len(text) <= 8 else 82)
-                if hit is None:
-                    hit = self._one_typo(text, grams, cands)
-                if hit is None and n == 1 and len(text) >= 5:  # a cut-short name: "bolos" for Bolosse
-                    pre = [k for k in cands if " " not in k and k.startswith(text) and len(k) - len(text) <= 2]
-                    hit = (pre[0], 85.0, 0) if len(pre) == 1 else None
+                    hit = process.extractOne(text, cands, scorer=fuzz.ratio, score_cutoff=85 if len(text) <= 8 else 82)
+                    if hit is None:
+                        hit = self._one_typo(text, grams, cands)
+                    if hit is None and n == 1:  # a cut-short name: "bolos" for Bolosse
+                        pre = [k for k in cands if " " not in k and k.startswith(text) and len(k) - len(text) <= 2]
+                        hit = (pre[0], 85.0, 0) if len(pre) == 1 else None
+                    if hit is None:
+                        hit = self._sounds_like(text, grams)
                 if hit is None or hit[0] == text:
                     continue
                 if grams[-1].isdigit() and hit[0].split()[-1] != grams[-1]:  # "snato 15" is Santo 15, not Santo 17
@@ -402,6 +428,22 @@ class PlaceMatcher:
                 out.append(Mention(a, b, name, tuple(self.kb.places[name]), "fuzzy", 0.9 * hit[1] / 100.0))
                 used.append((a, b))
         return out
+
+    def _sounds_like(self, text: str, grams: list[str]) -> tuple[str, float, int] | None:
+        """The one name `text` sounds like, by `sound` keys one typo apart (two for 10+ letters):
+        Kreyol and phonetic spellings ("matisan" for Martissant, "leyogann" for Leogane), when no
+        word of `text` is an English word."""
+        vocab = vocabulary()
+        if any(g in vocab for g in grams):
+            return None
+        key = sound(text)
+        limit = 1 if len(key) < 10 else 2
+        names = {self.table[k][0]: k for sk, k in self._sound_keys
+                 if abs(len(sk) - len(key)) <= limit and OSA.distance(key, sk, score_cutoff=limit) <= limit}
+        if len(names) != 1:
+            return None
+        k = next(iter(names.values()))
+        return k, 85.0, 0
 
     def _one_typo(self, text: str, grams: list[str], cands: list[str]) -> tuple[str, float, int] | None:
         """The one name `text` misses by a single typo (a letter dropped, added, changed, or two
@@ -472,6 +514,21 @@ def _pattern(variant: str) -> str:
 def _key(matched: str) -> str:
     """The table key of a regex match: "Delmas No. 33" -> "delmas 33"."""
     return " ".join(_NUMBER_SEP.sub(" ", matched).replace(".", " ").replace(",", " ").split())
+
+
+_SOUNDS = [(re.compile(a), b) for a, b in (
+    (r"eaux?|aux?", "o"), (r"oi", "wa"), (r"qu|ck|c(?![eiyh])", "k"), (r"c(?=[eiy])", "s"), (r"ph", "f"),
+    (r"gn", "ny"), (r"y", "i"), (r"(?<![cs])h", ""), (r"([a-z])\1+", r"\1"), (r"(?<=[aeiou])r(?![aeiou])", ""),
+    (r"(?<=[a-z]{3})(?:es|e|s|t|d|x)\b", ""))]
+
+
+def sound(text: str) -> str:
+    """A rough key of how a French or Kreyol place name sounds: hard c and qu are k, eau and au
+    are o, oi is wa, y is i; double letters, a silent h, an r after a vowel and silent final
+    letters dropped ("Martissant" and "Matisan" both give "matisan")."""
+    for rx, repl in _SOUNDS:
+        text = rx.sub(repl, text)
+    return text
 
 
 def _overlaps(a: int, b: int, spans: list[tuple[int, int]]) -> bool:
