@@ -100,6 +100,34 @@ def test_discourse_and_place_forms(exs, map_name, text, expected):
     assert got(exs[map_name], text) == expected
 
 
+@pytest.mark.parametrize("text, victims", [
+    # one typo: a letter changed, two swapped, dropped (also from a five-letter name), a name's number kept
+    ("We need water in Jacmul.", {"Jacmel"}),
+    ("We need water in Gaboyn.", {"Gabyon"}),
+    ("We need food in Sano 15.", {"Santo 15"}),
+    # English words are no typos of a name ("buyer" is not Boyer, "santa" is not Santo)
+    ("The buyer needs water.", set()),
+    ("Santa needs water.", set()),
+    # numbered names: '#', 'no.', '-' before the number, and lists of numbers
+    ("We need help in Delmas #33.", {"Delmas 33"}),
+    ("We need help in Delmas no. 41 and 60.", {"Delmas 41", "Delmas 60"}),
+    ("We need help at Santo-15.", {"Santo 15"}),
+    ("We are 33 people in Delmas 33 and 2 children need food.", {"Delmas 33"}),  # a count, not Delmas 2
+    # a singular form, a name glued to a word, words in another order or with a word between
+    ("We need help in Carrefour-Feuille.", {"Carrefour-Feuilles"}),
+    ("We need food incarrefour.", {"Carrefour"}),
+    ("We are in Jacmelplease help.", {"Jacmel"}),
+    ("We need help in Magloire ave. Ambroise.", {"Magloire Ambroise Avenue"}),
+    ("We need help in Titus Bertin.", {"Bertin Titus"}),
+    # sound-alike (Kreyol) spellings
+    ("We need help in Matisan.", {"Martissant"}),
+    ("Help us at Leyogann.", {"Leogane"}),
+])
+def test_place_spellings(exs, text, victims):
+    ex = exs["real_haiti"]
+    assert got(ex, text) == {(tuple(ex.knowledge.places[n]), "victim") for n in victims}
+
+
 def test_alias_of_a_knowledge_file(exs):
     assert got(exs["real_haiti"], "We need food in Kwadebouke.") == {((73, 78), "victim")}
 
@@ -217,3 +245,20 @@ def test_quick_benchmark_leaves_the_test_part_alone(monkeypatch):
     with pytest.raises(RuntimeError):
         bench.run(quick=True, sets=("real",))  # asked for by name, it is scored
     assert seen["which"] == ("real",)
+
+
+def test_spelling_stress_quick_form(monkeypatch):
+    from benchmarks import spelling
+
+    loaded = []
+    real_load = bench.load_sets
+    monkeypatch.setattr(spelling, "load_sets", lambda which: loaded.extend(which) or real_load(which))
+    res = spelling.run(quick=True, seed=1)
+    assert loaded == [bench.TUNED_ONLY]  # the tuned parts only: the held-out test part is never loaded
+    for part in ("train+dev", "extra"):
+        r = res["parts"][part]
+        assert r["messages"] == 20 and r["cases"] > 20 and 0.0 <= r["retained"] <= 1.0
+        assert set(r["kinds"]) <= set(spelling.KINDS)
+    assert "kreyol" in spelling.table(res)
+    rng = __import__("random").Random(0)
+    assert spelling.misspellings("carrefour", rng)["kreyol"] == "karrefour"
