@@ -170,10 +170,14 @@ def train_run(job: tuple, report: Callable[[int], None] | None = None) -> dict:
     t0 = time.perf_counter()
     env = make_env(scenario, reward=reward, language=arm.mode, seed=seed)
     log = env.get_wrapper_attr("log")
-    agent = load_factory(arm)(env, seed)
+    factory = load_factory(arm)
+    try:
+        agent = factory(env, seed)
+    except Exception as err:  # a plug-in's own failure, named as the arm's
+        raise RuntimeError(f"arm {arm.label}: make(env, seed) raised {type(err).__name__}: {err}") from err
     for method in ("learn", "predict"):
         if not callable(getattr(agent, method, None)):
-            raise TypeError(f"arm {arm.label}: the factory returned a {type(agent).__name__} without {method}(); "
+            raise TypeError(f"arm {arm.label}: the factory returned {type(agent).__name__!r}, which has no {method}(); "
                             "it must have SB3's learn(total_timesteps) and predict(observation, deterministic=True)")
     checkpoints = {"steps": [], "success": [], "return": []}
     every = max(1, int(budget) // max(1, evals))

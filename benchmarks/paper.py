@@ -496,7 +496,7 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
 def add_sb3_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sb3-steps", type=int, metavar="N",
                    help="environment steps per SB3 run (default: the mean steps of the flat arm's runs)")
-    p.add_argument("--sb3-runs", type=int, metavar="N", help="runs of each SB3 arm (default: --runs)")
+    p.add_argument("--sb3-runs", type=int, metavar="N", help="runs of each SB3 arm (default: --runs; 1 with --quick)")
 
 
 def add_backend_options(p: argparse.ArgumentParser) -> None:
@@ -508,9 +508,7 @@ def add_backend_options(p: argparse.ArgumentParser) -> None:
 def main_args(args: argparse.Namespace) -> dict:
     quick = args.quick
     runs, episodes = (min(args.runs, QUICK_RUNS), min(args.episodes, QUICK_EPISODES)) if quick else (args.runs, args.episodes)
-    sb3_runs = args.sb3_runs or runs
-    if quick:
-        sb3_runs = min(sb3_runs, QUICK_SB3_RUNS)
+    sb3_runs = args.sb3_runs or (min(runs, QUICK_SB3_RUNS) if quick else runs)  # an explicit --sb3-runs wins
     if runs < 1 or episodes < 1 or args.workers < 1 or args.shards < 1 or sb3_runs < 1:
         raise ValueError("--runs, --episodes, --workers, --shards and --sb3-runs must be at least 1")
     if args.sb3_steps is not None and args.sb3_steps < 1:

@@ -120,8 +120,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
     try:
         sc = scenarios.load_file(args.path)
         _check_kinds(sc)
-    except scenarios.ScenarioError as err:
-        raise UsageError(f"{args.path}: {err}") from None
+    except scenarios.ScenarioError as err:  # a file-level error names the file already
+        raise UsageError(str(err) if err.field == "file" else f"{args.path}: {err}") from None
     print(f"ok: {sc.name} ({sc.rows} x {sc.cols}, {sc.n_robots} robot(s), {len(sc.victims)} victim(s), "
           f"{sc.n_informants} informant(s), order {'-'.join(sc.info_order)})")
     return 0

@@ -144,7 +144,8 @@ def test_plug_in_arms_run_on_the_same_protocol(tmp_path, monkeypatch) -> None:
         "        self.masks = action_masks\n"
         "        return 0, None\n"
         "def make(env, seed): return Agent(env, seed)\n"
-        "def broken(env, seed): return object()\n")
+        "def broken(env, seed): return object()\n"
+        "def boom(env, seed): raise KeyError('no such key')\n")
     doc = run(["flat", "my_agent:make", "my_agent.py:make"], "dense", 2, 20,
               "paper", None, str(tmp_path / "out"), 1, 2, 0, "oracle", progress=False, sb3_steps=120, sb3_runs=2,
               log=lambda s: None)
@@ -159,8 +160,11 @@ def test_plug_in_arms_run_on_the_same_protocol(tmp_path, monkeypatch) -> None:
     assert (tmp_path / "out" / "success_steps_dense.png").exists()
     with pytest.raises(ValueError, match="cannot import"):
         run(["nosuchmodule_xyz:make"], "dense", 1, 5, "paper", progress=False, log=lambda s: None, sb3_steps=10)
-    with pytest.raises(TypeError, match="learn"):
+    with pytest.raises(TypeError, match="arm my_agent:broken: the factory returned 'object', which has no learn"):
         run(["my_agent:broken"], "dense", 1, 5, "paper", progress=False, log=lambda s: None, sb3_steps=10,
+            sb3_runs=1, workers=1)
+    with pytest.raises(RuntimeError, match="arm my_agent:boom: make.env, seed. raised KeyError"):
+        run(["my_agent:boom"], "dense", 1, 5, "paper", progress=False, log=lambda s: None, sb3_steps=10,
             sb3_runs=1, workers=1)
 
 
