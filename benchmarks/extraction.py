@@ -19,7 +19,7 @@ parts it was tuned on, and also as ``real_test_v1`` (the 83 test messages of the
 batch) and ``real_test_fresh`` (the 26 of the second batch, ``"batch2"``); see
 ``tests/data/real/README.md``): precision, recall and
 F1 over (cell, category) pairs, micro-averaged (summed over utterances), overall, per map and
-per phenomenon, plus the share of utterances whose facts are exactly right (``exact``; the only
+per phenomenon (with a 95% bootstrap interval of F1 over messages for the real parts), plus the share of utterances whose facts are exactly right (``exact``; the only
 meaningful number for phenomena whose gold is mostly "no fact", e.g. ``injection``). A
 phenomenon with no gold and no predicted pair has F1 1.0.
 
@@ -105,6 +105,21 @@ def score(items: list[dict], predictions: list[list[dict]]) -> dict[str, Any]:
         out[name] = {"n": len(idx), "precision": round(p, 4), "recall": round(r, 4), "f1": round(f1, 4),
                      "exact": round(exact / len(idx), 4), "tp": tp, "fp": fp, "fn": fn}
     return out
+
+
+def f1_interval(items: list[dict], predictions: list[list[dict]], reps: int = 2000, seed: int = 0) -> list[float]:
+    """A 95% bootstrap interval of the micro F1, resampling whole messages (a fixed seed, so the
+    same predictions give the same interval)."""
+    import numpy as np
+
+    counts = np.array([[len(g & p), len(p - g), len(g - p)] for g, p in
+                       ((pairs(it["facts"]), pairs(pr)) for it, pr in zip(items, predictions))], dtype=float)
+    if not len(counts):
+        return [1.0, 1.0]
+    idx = np.random.default_rng(seed).integers(0, len(counts), size=(reps, len(counts)))
+    tp, fp, fn = (counts[idx][:, :, k].sum(axis=1) for k in range(3))
+    f1 = np.where(2 * tp + fp + fn > 0, 2 * tp / np.maximum(2 * tp + fp + fn, 1), 1.0)
+    return [round(float(q), 3) for q in np.percentile(f1, [2.5, 97.5])]
 
 
 def errors(items: list[dict], predictions: list[list[dict]]) -> list[dict]:
@@ -245,10 +260,14 @@ def run(quick: bool = False, backend: str = "embedded", sets: tuple[str, ...] = 
         result["errors"][name] = [] if name == "real_test" else errors(items, preds)  # held out: scored, never read
         if name == "real_test":  # totals only: a small group (one map, one phenomenon) would show single messages
             result[name] = {"overall": result[name]["overall"]}
+        if name.startswith("real"):
+            result[name]["overall"]["f1_95"] = f1_interval(items, preds)
         if name == "real_test":  # the first labelled batch and the fresh second one, apart (totals only)
             for part, fresh in (("real_test_v1", False), ("real_test_fresh", True)):
                 idx = [i for i, it in enumerate(items) if ("batch2" in it.get("phenomena", ())) == fresh]
-                result[part] = {"overall": score([items[i] for i in idx], [preds[i] for i in idx])["overall"]}
+                sub_items, sub_preds = [items[i] for i in idx], [preds[i] for i in idx]
+                result[part] = {"overall": score(sub_items, sub_preds)["overall"]}
+                result[part]["overall"]["f1_95"] = f1_interval(sub_items, sub_preds)
                 result["real_sizes"][part] = len(idx)
             result["sets"] = [n for n in result["sets"] for n in ((n, "real_test_v1", "real_test_fresh")
                                                                   if n == "real_test" else (n,))]
@@ -266,7 +285,7 @@ def run(quick: bool = False, backend: str = "embedded", sets: tuple[str, ...] = 
 
 def _table(res: dict[str, Any]) -> str:
     lines = [f"backend: {res.get('backend', 'embedded')}",
-             f"{'set / group':34s} {'n':>4s} {'P':>6s} {'R':>6s} {'F1':>6s} {'exact':>6s}"]
+             f"{'set / group':34s} {'n':>4s} {'P':>6s} {'R':>6s} {'F1':>6s} {'exact':>6s}  F1 95% (bootstrap)"]
     labels = {"real_test": "real test (held out)", "real_tuned": "real train+dev (TUNED)",
               "real_extra": "real extra (TUNED)", "real_test_v1": "real test, batch 1",
               "real_test_fresh": "real test, batch 2 (fresh)"}
@@ -276,8 +295,9 @@ def _table(res: dict[str, Any]) -> str:
                 continue  # the same as overall
             if set_name.startswith("real_test") and name != "overall":
                 continue  # the held-out part: totals only (a small group would show single messages)
+            ci = f"  {s['f1_95'][0]:.3f}-{s['f1_95'][1]:.3f}" if "f1_95" in s else ""
             lines.append(f"{labels.get(set_name, set_name) + ' ' + name:34s} {s['n']:4d} {s['precision']:6.3f} "
-                         f"{s['recall']:6.3f} {s['f1']:6.3f} {s['exact']:6.3f}")
+                         f"{s['recall']:6.3f} {s['f1']:6.3f} {s['exact']:6.3f}{ci}")
     pe = res["paper_exact"]
     lines.append(f"paper exact: {'OK' if pe['ok'] else 'FAILED'} ({pe['n_facts']} facts)")
     if "latency" in res:
