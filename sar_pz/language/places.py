@@ -6,7 +6,13 @@ Precedence (longest match first at each position): a name or alias exactly; a ge
 <head>" for a generic head noun that only one place has ("the church" for "St. Mary's church"),
 or the distinctive part of a name ("Montana" for "Hotel Montana"); then fuzzy matching of typos
 (rapidfuzz, only for words of 5+ letters that are not common words or cue words, same first
-letter, similarity >= 85). Explicit coordinates ("(2, 3)", "row 1, column 4", "cell 2 3") are
+letter, similarity >= 85), or one typo off by edit distance (a letter dropped, added, changed or two
+swapped; two for 10+ letters; a four-letter word only for a five-letter name), or sounding alike by
+a French/Kreyol key (`sound`: "Matisan" for Martissant); a word of the embedding model's English
+vocabulary is never a typo of a name ("buyer" is not Boyer). Also: numbered names with "#", "no."
+or "-" and lists of numbers ("Delmas 33 and 41"), singular forms, names glued to the word before or
+after them ("incarrefour"), and a name's distinctive words in another order or with one word between
+("Magloire ave. Ambroise"). Explicit coordinates ("(2, 3)", "row 1, column 4", "cell 2 3") are
 (row, col), 0-based. "<k> cells/blocks <direction> of X" shifts X's cell (``north`` is row - 1);
 "near / next to / close to / beside / by / across (from) / in front of / facing / opposite X" is
 X's cell with lower confidence (after another place it is only that place's reference point).
