@@ -1,6 +1,6 @@
 """How well the extractor still finds a place when the place is misspelled.
 
-    python benchmarks/spelling.py [--quick] [--seed N] [--json FILE]
+    python benchmarks/spelling.py [--quick] [--seed N] [--json FILE] [--corpus CSV] [--show]
 
 Real messages write place names in many ways: typos, Kreyol spellings, words glued together.
 This stress test takes the real messages the extractor was tuned on (``train`` and ``dev`` of
@@ -16,6 +16,11 @@ Kinds of error (one edit each, at a random letter; ``--seed`` picks them):
   dropped (words of 6+ letters);
 * ``kreyol``: French spelling written the Kreyol way (qu, hard c -> k; oi -> wa; eau, au -> o;
   ph -> f; ille -> iy; a final e, s or t dropped).
+
+False alarms (``--corpus CSV``, by default the corpus file in ``../shared/data/disaster_response/``
+when it is there): the same matcher on the Haiti map over every message of the Disaster Response
+validation split that no labelled set holds (news and direct messages, no gold): how many place
+mentions each rule finds, and (``--show``) the typo matches themselves, to be read by eye.
 
 The ``extra`` part is reported apart: the one-typo and sound-alike rules of the place matcher
 were written while looking at the ``train+dev`` part's failures only, so ``extra`` is the
@@ -117,11 +122,42 @@ def run(quick: bool = False, seed: int = 2026) -> dict[str, Any]:
     return result
 
 
+CORPUS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "..", "shared", "data",
+                      "disaster_response", "disaster_response_validation.csv")
+
+
+def false_alarms(corpus: str = CORPUS) -> dict[str, Any]:
+    """Place mentions by rule (``how``) on the corpus messages that no labelled set holds, on the
+    Haiti map, with the typo matches (``fuzzy``) listed."""
+    import csv
+
+    from benchmarks.extraction import REAL, REAL_EXTRA, load_set
+    from sar_pz.language.text import normalize
+
+    labelled = {str(it["id"]) for path in (REAL, REAL_EXTRA) for it in load_set(path)}
+    with open(corpus, newline="", encoding="utf-8") as f:
+        rows = [r for r in csv.DictReader(f) if r["id"] not in labelled]
+    matcher = extractors(maps={"real_haiti"}, semantic=False)["real_haiti"].matcher
+    by_rule: dict[str, int] = defaultdict(int)
+    typos = []
+    for r in rows:
+        text = normalize(r["message"])
+        for m in matcher.find(text):
+            by_rule[m.how] += 1
+            if m.how == "fuzzy":
+                typos.append({"id": r["id"], "genre": r["genre"], "said": text[m.start:m.end], "place": m.name})
+    return {"messages": len(rows), "mentions": dict(sorted(by_rule.items())), "typo_matches": typos}
+
+
 def table(res: dict[str, Any]) -> str:
     lines = [f"{'part':10s} {'cases':>6s} {'kept':>6s} {'added':>6s}  " + "  ".join(f"{k:>8s}" for k in KINDS)]
     for part, r in res["parts"].items():
         kinds = "  ".join(f"{r['kinds'][k]['retained']:8.3f}" if k in r["kinds"] else f"{'-':>8s}" for k in KINDS)
         lines.append(f"{part:10s} {r['cases']:6d} {r['retained']:6.3f} {r['wrong_facts_added']:6d}  {kinds}")
+    fa = res.get("false_alarms")
+    if fa:
+        lines.append(f"unlabelled corpus messages on the Haiti map: {fa['messages']}; place mentions by rule: "
+                     + ", ".join(f"{k} {v}" for k, v in fa["mentions"].items()))
     return "\n".join(lines)
 
 
@@ -130,9 +166,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="the first 20 messages of each part")
     ap.add_argument("--seed", type=int, default=2026, help="picks the letters each misspelling changes")
     ap.add_argument("--json", help="write the result to this file")
+    ap.add_argument("--corpus", default=CORPUS,
+                    help="the Disaster Response validation CSV for the false-alarm count (default: ../shared/...; "
+                         "skipped when the file is not there)")
+    ap.add_argument("--show", action="store_true", help="list the typo matches on the unlabelled messages")
     args = ap.parse_args(argv)
     res = run(quick=args.quick, seed=args.seed)
+    if os.path.exists(args.corpus):
+        res["false_alarms"] = false_alarms(args.corpus)
+    else:
+        print(f"sar-pz: warning: {args.corpus} not found: no false-alarm count", file=sys.stderr)
     print(table(res))
+    if args.show and "false_alarms" in res:
+        for t in res["false_alarms"]["typo_matches"]:
+            print(f"  {t['id']} ({t['genre']}): {t['said']!r} -> {t['place']}")
     print(f"({res['seconds']} s; kept: share of found gold facts still found; added: wrong facts the misspellings "
           f"added)")
     if args.json:

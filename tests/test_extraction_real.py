@@ -108,6 +108,8 @@ def test_discourse_and_place_forms(exs, map_name, text, expected):
     # English words are no typos of a name ("buyer" is not Boyer, "santa" is not Santo)
     ("The buyer needs water.", set()),
     ("Santa needs water.", set()),
+    ("The quakes left us hungry, we need food.", set()),  # an inflection of a word: not Les Cayes
+    ("The corals and the borers need help.", set()),  # not Corail, not Boyer
     # numbered names: '#', 'no.', '-' before the number, and lists of numbers
     ("We need help in Delmas #33.", {"Delmas 33"}),
     ("We need help in Delmas no. 41 and 60.", {"Delmas 41", "Delmas 60"}),

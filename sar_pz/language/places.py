@@ -326,7 +326,7 @@ class PlaceMatcher:
         vocab = vocabulary()
         for t in re.finditer(r"[a-z]{8,}", s):
             a, b, tok = t.start(), t.end(), t.group()
-            if tok in vocab or tok in self.table or _overlaps(a, b, taken):
+            if _english(tok, vocab) or tok in self.table or _overlaps(a, b, taken):
                 continue
             hit: tuple[int, int, str] | None = None
             for p in _GLUED_BEFORE:
@@ -418,6 +418,8 @@ class PlaceMatcher:
                     cands = [k for k in self._fuzzy_keys if k[0] == text[0] and abs(len(k) - len(text)) <= slack
                              and abs(len(k.split()) - n) <= 1 and not k.startswith("the ")]
                     hit = process.extractOne(text, cands, scorer=fuzz.ratio, score_cutoff=85 if len(text) <= 8 else 82)
+                    if hit is not None and n == 1 and _english(text, vocabulary()):
+                        hit = None  # "coral" and "corals" are words, not Corail
                     if hit is None:
                         hit = self._one_typo(text, grams, cands)
                     if hit is None and n == 1:  # a cut-short name: "bolos" for Bolosse
@@ -436,14 +438,14 @@ class PlaceMatcher:
         return out
 
     def _sounds_like(self, text: str, grams: list[str]) -> tuple[str, float, int] | None:
-        """The one name `text` sounds like, by `sound` keys one typo apart (two for 10+ letters):
-        Kreyol and phonetic spellings ("matisan" for Martissant, "leyogann" for Leogane), when no
-        word of `text` is an English word."""
+        """The one name `text` sounds like, by `sound` keys of 5+ letters that are equal (one typo
+        apart for 7+ letters, two for 10+): Kreyol and phonetic spellings ("matisan" for Martissant,
+        "leyogann" for Leogane), when no word of `text` is an English word or an inflection of one."""
         vocab = vocabulary()
-        if any(g in vocab for g in grams):
-            return None
         key = sound(text)
-        limit = 1 if len(key) < 10 else 2
+        if len(key) < 5 or any(_english(g, vocab) for g in grams):  # a short key sounds like too much
+            return None
+        limit = 0 if len(key) < 7 else 1 if len(key) < 10 else 2
         names = {self.table[k][0]: k for sk, k in self._sound_keys
                  if abs(len(sk) - len(key)) <= limit and OSA.distance(key, sk, score_cutoff=limit) <= limit}
         if len(names) != 1:
@@ -453,15 +455,16 @@ class PlaceMatcher:
 
     def _one_typo(self, text: str, grams: list[str], cands: list[str]) -> tuple[str, float, int] | None:
         """The one name `text` misses by a single typo (a letter dropped, added, changed, or two
-        swapped; two typos in a name of 10+ letters), when the changed words are no English words
-        ("jacmul", "gaboyn" are typos; "buyer" is a word, not Boyer): fuzz.ratio counts a swap or a
-        changed letter as two edits, which rejects them in short names."""
+        swapped; two typos in a name of 10+ letters), when the changed words are no English words or
+        inflections of one ("jacmul", "gaboyn" are typos; "buyer" and "borers" are words, not
+        Boyer): fuzz.ratio counts a swap or a changed letter as two edits, which rejects them in
+        short names."""
         vocab = vocabulary()
         limit = 1 if len(text) < 10 else 2
         best: dict[str, int] = {}
         for k in cands:
             d = OSA.distance(text, k, score_cutoff=limit)
-            if d > limit or any(g in vocab and g not in k.split() for g in grams):
+            if d > limit or any(_english(g, vocab) and g not in k.split() for g in grams):
                 continue
             name = self.table[k][0]
             best[name] = min(d, best.get(name, d))
@@ -535,6 +538,20 @@ def sound(text: str) -> str:
     for rx, repl in _SOUNDS:
         text = rx.sub(repl, text)
     return text
+
+
+_INFLECTIONS = ("s", "es", "d", "ed", "ing", "er", "ers", "ly")
+
+
+def _english(word: str, vocab: frozenset[str]) -> bool:
+    """`word` is an English word or an inflection of one ("quakes", "borers", "diets")."""
+    if word in vocab:
+        return True
+    for suffix in _INFLECTIONS:
+        stem = word[:-len(suffix)]
+        if word.endswith(suffix) and len(stem) >= 3 and (stem in vocab or stem + "e" in vocab):
+            return True
+    return False
 
 
 def _overlaps(a: int, b: int, spans: list[tuple[int, int]]) -> bool:
