@@ -19,7 +19,7 @@ parts it was tuned on, and also as ``real_test_v1`` (the 83 test messages of the
 batch) and ``real_test_fresh`` (the 26 of the second batch, ``"batch2"``); see
 ``tests/data/real/README.md``): precision, recall and
 F1 over (cell, category) pairs, micro-averaged (summed over utterances), overall, per map and
-per phenomenon (with a 95% bootstrap interval of F1 over messages for the real parts), plus the share of utterances whose facts are exactly right (``exact``; the only
+per phenomenon (and, for each real part as a whole, a 95% bootstrap interval of F1 over its messages), plus the share of utterances whose facts are exactly right (``exact``; the only
 meaningful number for phenomena whose gold is mostly "no fact", e.g. ``injection``). A
 phenomenon with no gold and no predicted pair has F1 1.0.
 

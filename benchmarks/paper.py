@@ -508,7 +508,7 @@ def add_backend_options(p: argparse.ArgumentParser) -> None:
 def main_args(args: argparse.Namespace) -> dict:
     quick = args.quick
     runs, episodes = (min(args.runs, QUICK_RUNS), min(args.episodes, QUICK_EPISODES)) if quick else (args.runs, args.episodes)
-    sb3_runs = args.sb3_runs or (min(runs, QUICK_SB3_RUNS) if quick else runs)  # an explicit --sb3-runs wins
+    sb3_runs = args.sb3_runs if args.sb3_runs is not None else (min(runs, QUICK_SB3_RUNS) if quick else runs)
     if runs < 1 or episodes < 1 or args.workers < 1 or args.shards < 1 or sb3_runs < 1:
         raise ValueError("--runs, --episodes, --workers, --shards and --sb3-runs must be at least 1")
     if args.sb3_steps is not None and args.sb3_steps < 1:

@@ -11,8 +11,8 @@ is still found. It also counts the wrong facts that the misspelling adds.
 
 Kinds of error (one edit each, at a random letter; ``--seed`` picks them):
 
-* ``delete``: a letter dropped; ``double``: a letter doubled; ``undouble``: a double letter made
-  single; ``swap``: two letters swapped; ``vowel``: a vowel changed; ``cut``: the last letter
+* ``delete``: a letter dropped; ``double``: a letter doubled; ``undouble``: every double letter
+  made single; ``swap``: two letters swapped; ``vowel``: a vowel changed; ``cut``: the last letter
   dropped (words of 6+ letters);
 * ``kreyol``: French spelling written the Kreyol way (qu, hard c -> k; oi -> wa; eau, au -> o;
   ph -> f; ille -> iy; a final e, s or t dropped).

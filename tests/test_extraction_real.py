@@ -110,6 +110,10 @@ def test_discourse_and_place_forms(exs, map_name, text, expected):
     ("Santa needs water.", set()),
     ("The quakes left us hungry, we need food.", set()),  # an inflection of a word: not Les Cayes
     ("The corals and the borers need help.", set()),  # not Corail, not Boyer
+    ("We need food and water for de ma family.", set()),  # "de ma" is not Delma(s)
+    ("Titus said Bertin is fine, we need food.", set()),  # a verb between: not Bertin Titus
+    ("We are in Delmas 33 and 2 of my children are hurt.", {"Delmas 33"}),
+    ("We are in Delmas - 33 people died, we need help.", {"Delmas"}),
     # numbered names: '#', 'no.', '-' before the number, and lists of numbers
     ("We need help in Delmas #33.", {"Delmas 33"}),
     ("We need help in Delmas no. 41 and 60.", {"Delmas 41", "Delmas 60"}),
@@ -128,6 +132,18 @@ def test_discourse_and_place_forms(exs, map_name, text, expected):
 def test_place_spellings(exs, text, victims):
     ex = exs["real_haiti"]
     assert got(ex, text) == {(tuple(ex.knowledge.places[n]), "victim") for n in victims}
+
+
+@pytest.mark.parametrize("map_name, text", [
+    ("paper", "Many schoolchildren are trapped, please help."),  # glued English compounds are no names
+    ("paper", "The stationmaster is hurt."),
+    ("town", "The millstone fell on a man, he is injured."),
+    ("town", "A man is trapped under the bridgehead."),
+    ("town", "The town has no water, the people need help."),  # another word: no typo of Town Hall
+    ("town", "The power stations are down, we need help."),  # nor of the police station
+])
+def test_english_words_are_no_misspelled_names(exs, map_name, text):
+    assert got(exs[map_name], text) == set()
 
 
 def test_alias_of_a_knowledge_file(exs):

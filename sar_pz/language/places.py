@@ -162,7 +162,7 @@ def _variants(name: str) -> set[str]:
         last = toks[-1]
         if len(last) >= 3 and not last.endswith("s"):
             out.add(" ".join(toks[:-1] + [last + "s"]))
-        elif len(last) >= 5 and not last.endswith("ss") and last[:-1] not in vocabulary():  # "carrefour feuille"
+        elif len(last) >= 5 and not last.endswith("ss") and not _english(last[:-1], vocabulary()):  # "carrefour feuille"
             out.add(" ".join(toks[:-1] + [last[:-1]]))
         if len(toks) > 1:
             compact = "".join(toks)
@@ -190,7 +190,7 @@ class PlaceMatcher:
         self._partials(entries)
         self.regex = self._compile([v for v, (_, q) in self.table.items() if q <= 1])
         self.regex_partial = self._compile([v for v, (_, q) in self.table.items() if q == 2])
-        self._distinctive = []  # (the distinctive words of a name, the name): "magloire ambroise"
+        self._distinctive: list[tuple[list[str], str]] = []  # (a name's distinctive words, the name)
         for label, name in entries:
             words = [w for w in re.sub(r"[^\w\s]", " ", normalize(label)).split()
                      if len(w) >= 4 and not w.isdigit() and w not in self.stop and w not in GENERIC_HEADS
@@ -199,7 +199,11 @@ class PlaceMatcher:
                 self._distinctive.append((words, name))
         self._fuzzy_keys = [v for v in self.table if len(v.replace(" ", "")) >= 5
                             and (self.table[v][1] <= 1 or v.startswith("the "))]
-        self._sound_keys = [(sound(v), v) for v in self._fuzzy_keys if not v.startswith("the ")]
+        self._sound_keys: dict[tuple[str, int], list[tuple[str, str]]] = {}  # (first letter, length) -> keys
+        for v in self._fuzzy_keys:
+            sk = sound(v)
+            if sk and not v.startswith("the "):
+                self._sound_keys.setdefault((sk[0], len(sk)), []).append((sk, v))
 
     @staticmethod
     def _compile(variants: list[str]) -> "re.Pattern[str] | None":
@@ -298,9 +302,15 @@ class PlaceMatcher:
             out.append(Mention(a, b, name, tuple(self.kb.places[name]), how, (1.0, 1.0, 0.95)[quality]))
             taken.append((a, b))
 
+    def _mention(self, a: int, b: int, name: str, how: str, factor: float, taken: list[tuple[int, int]]) -> Mention:
+        """A mention of `name` at s[a:b], its span taken."""
+        taken.append((a, b))
+        return Mention(a, b, name, tuple(self.kb.places[name]), how, factor)
+
     def _scattered(self, s: str, taken: list[tuple[int, int]]) -> list[Mention]:
-        """A name of two or more distinctive words said in another order or with a word between
-        them: "Magloire ave. Ambroise" for Magloire Ambroise Avenue, "Titus Bertin" for Bertin Titus."""
+        """A name of two or more distinctive words said in another order, or with a street word or
+        particle between them: "Magloire ave. Ambroise" for Magloire Ambroise Avenue, "Titus Bertin"
+        for Bertin Titus (not "Titus said Bertin", not "Ambroise and Magloire")."""
         out: list[Mention] = []
         toks = [(m.start(), m.end(), m.group()) for m in re.finditer(r"[^\W_]+", s)]
         where: dict[str, list[int]] = {}
@@ -313,15 +323,17 @@ class PlaceMatcher:
                 span = [i] + [min(where[w], key=lambda j: abs(j - i)) for w in words[1:]]
                 lo, hi = min(span), max(span)
                 a, b = toks[lo][0], toks[hi][1]
-                if hi - lo <= len(words) and not _overlaps(a, b, taken) and not re.search(r"[\n!?;]", s[a:b]):
-                    out.append(Mention(a, b, name, tuple(self.kb.places[name]), "variant", 0.95))
-                    taken.append((a, b))
+                gap = {toks[j][2] for j in range(lo, hi + 1)} - set(words)
+                if (hi - lo <= len(words) and gap <= _NAME_GAP and not _overlaps(a, b, taken)
+                        and not re.search(r"[\n!?;]", s[a:b])):
+                    out.append(self._mention(a, b, name, "variant", 0.95, taken))
                     break
         return out
 
     def _glued(self, s: str, taken: list[tuple[int, int]]) -> list[Mention]:
         """Names glued to the word before or after them: "incarrefour", "pointe a
-        raquettecommunity" (the glued token itself is no English word)."""
+        raquettecommunity", when neither the glued token nor the name's glued word is an English
+        word ("schoolchildren" is not the school, "millstone" not the mill)."""
         out: list[Mention] = []
         vocab = vocabulary()
         for t in re.finditer(r"[a-z]{8,}", s):
@@ -331,21 +343,22 @@ class PlaceMatcher:
             hit: tuple[int, int, str] | None = None
             for p in _GLUED_BEFORE:
                 rest = tok[len(p):]
-                if tok.startswith(p) and len(rest) >= 5 and self.table.get(rest, ("", 9))[1] <= 1:
+                if (tok.startswith(p) and len(rest) >= 5 and self.table.get(rest, ("", 9))[1] <= 1
+                        and not _english(rest, vocab)):
                     hit = (a + len(p), b, rest)
                     break
-            for k in range(len(tok) - 2, 4, -1):
+            for k in range(5, len(tok) - 1):  # the shortest name first
                 if hit is not None or self.regex is None:
                     break
-                if tok[k:] in vocab or tok[k:] in _GLUED_AFTER:  # the regex sees the text end where the name does
-                    ends = [m for m in self.regex.finditer(s, max(0, a - 60), a + k) if m.end() == a + k]
-                    key = _key(ends[-1].group()) if ends else ""
-                    if self.table.get(key, ("", 9))[1] <= 1 and not _overlaps(ends[-1].start(), a, taken):
-                        hit = (ends[-1].start(), a + k, key)
+                if _english(tok[:k], vocab) or not (tok[k:] in vocab or tok[k:] in _GLUED_AFTER):
+                    continue
+                # the regex sees the text end where the name does
+                ends = [m for m in self.regex.finditer(s, max(0, a - 60), a + k) if m.end() == a + k]
+                key = _key(ends[-1].group()) if ends else ""
+                if self.table.get(key, ("", 9))[1] <= 1 and not _overlaps(ends[-1].start(), a, taken):
+                    hit = (ends[-1].start(), a + k, key)
             if hit is not None:
-                name = self.table[hit[2]][0]
-                out.append(Mention(hit[0], hit[1], name, tuple(self.kb.places[name]), "variant", 0.95))
-                taken.append((hit[0], hit[1]))
+                out.append(self._mention(hit[0], hit[1], self.table[hit[2]][0], "variant", 0.95, taken))
         return out
 
     def _number_lists(self, s: str, found: list[Mention], taken: list[tuple[int, int]]) -> list[Mention]:
@@ -360,13 +373,13 @@ class PlaceMatcher:
             tail = _NUMBER_LIST.match(s, m.end)
             if tail is None:
                 continue
+            named = {m.name}
             for num in re.finditer(r"\d+", tail.group()):
                 a, b = m.end + num.start(), m.end + num.end()
                 hit = self.table.get(f"{base} {num.group()}")
-                if hit is not None and not _overlaps(a, b, taken):
-                    name = hit[0]
-                    out.append(Mention(a, b, name, tuple(self.kb.places[name]), m.how, m.factor))
-                    taken.append((a, b))
+                if hit is not None and hit[0] not in named and not _overlaps(a, b, taken):
+                    named.add(hit[0])
+                    out.append(self._mention(a, b, hit[0], m.how, m.factor, taken))
         return out
 
     def _coords(self, s: str) -> list[Mention]:
@@ -418,11 +431,11 @@ class PlaceMatcher:
                     cands = [k for k in self._fuzzy_keys if k[0] == text[0] and abs(len(k) - len(text)) <= slack
                              and abs(len(k.split()) - n) <= 1 and not k.startswith("the ")]
                     hit = process.extractOne(text, cands, scorer=fuzz.ratio, score_cutoff=85 if len(text) <= 8 else 82)
-                    if hit is not None and n == 1 and _english(text, vocabulary()):
-                        hit = None  # "coral" and "corals" are words, not Corail
+                    if hit is not None and _other_words(grams, hit[0].split()):
+                        hit = None  # "coral" is a word, not Corail; "town has" is no typo of Town Hall
                     if hit is None:
                         hit = self._one_typo(text, grams, cands)
-                    if hit is None and n == 1:  # a cut-short name: "bolos" for Bolosse
+                    if hit is None and n == 1 and not _english(text, vocabulary()):  # cut short: "bolos" for Bolosse
                         pre = [k for k in cands if " " not in k and k.startswith(text) and len(k) - len(text) <= 2]
                         hit = (pre[0], 85.0, 0) if len(pre) == 1 else None
                     if hit is None:
@@ -431,44 +444,45 @@ class PlaceMatcher:
                     continue
                 if grams[-1].isdigit() and hit[0].split()[-1] != grams[-1]:  # "snato 15" is Santo 15, not Santo 17
                     continue
-                # a real word that merely resembles a name (e.g. "baker") must share most letters
-                name = self.table[hit[0]][0]
-                out.append(Mention(a, b, name, tuple(self.kb.places[name]), "fuzzy", 0.9 * hit[1] / 100.0))
-                used.append((a, b))
+                out.append(self._mention(a, b, self.table[hit[0]][0], "fuzzy", 0.9 * hit[1] / 100.0, used))
         return out
 
     def _sounds_like(self, text: str, grams: list[str]) -> tuple[str, float, int] | None:
-        """The one name `text` sounds like, by `sound` keys of 5+ letters that are equal (one typo
-        apart for 7+ letters, two for 10+): Kreyol and phonetic spellings ("matisan" for Martissant,
-        "leyogann" for Leogane), when no word of `text` is an English word or an inflection of one."""
+        """The one name `text` sounds like, by `sound` keys of 5+ letters with the same first letter
+        that are equal (one typo apart for keys of 7+ letters, two for 10+): Kreyol and phonetic
+        spellings ("matisan" for Martissant, "leyogann" for Leogane), when no word of `text` is an
+        English word, an inflection of one, or a word of one or two letters."""
         vocab = vocabulary()
         key = sound(text)
-        if len(key) < 5 or any(_english(g, vocab) for g in grams):  # a short key sounds like too much
+        if len(key) < 5 or any(len(g) <= 2 or _english(g, vocab) for g in grams):  # a short key sounds like too much
             return None
         limit = 0 if len(key) < 7 else 1 if len(key) < 10 else 2
-        names = {self.table[k][0]: k for sk, k in self._sound_keys
-                 if abs(len(sk) - len(key)) <= limit and OSA.distance(key, sk, score_cutoff=limit) <= limit}
-        if len(names) != 1:
+        names = {self.table[k][0]: k for n in range(len(key) - limit, len(key) + limit + 1)
+                 for sk, k in self._sound_keys.get((key[0], n), ())
+                 if OSA.distance(key, sk, score_cutoff=limit) <= limit}
+        if len(names) != 1:  # none, or sounding like two names: no guess
             return None
         k = next(iter(names.values()))
         return k, 85.0, 0
 
     def _one_typo(self, text: str, grams: list[str], cands: list[str]) -> tuple[str, float, int] | None:
         """The one name `text` misses by a single typo (a letter dropped, added, changed, or two
-        swapped; two typos in a name of 10+ letters), when the changed words are no English words or
+        swapped; two typos when `text` has 10+ characters), when the changed words are no English words or
         inflections of one ("jacmul", "gaboyn" are typos; "buyer" and "borers" are words, not
         Boyer): fuzz.ratio counts a swap or a changed letter as two edits, which rejects them in
         short names."""
         vocab = vocabulary()
         limit = 1 if len(text) < 10 else 2
         best: dict[str, int] = {}
+        if any(len(g) <= 2 for g in grams):  # "de ma" is not Delma(s): a space made a letter is one edit
+            return None
         for k in cands:
             d = OSA.distance(text, k, score_cutoff=limit)
             if d > limit or any(_english(g, vocab) and g not in k.split() for g in grams):
                 continue
             name = self.table[k][0]
             best[name] = min(d, best.get(name, d))
-        if len(best) != 1:  # none, or two names equally close: no guess
+        if len(best) != 1:  # none, or two names within reach: no guess
             return None
         name, d = next(iter(best.items()))
         key = next(k for k in cands if self.table[k][0] == name and OSA.distance(text, k) == d)
@@ -500,15 +514,17 @@ class PlaceMatcher:
 
 
 _WORD_GAP = r"(?:\.?\s+|,\s*)"
-_NUMBER_GAP = r"(?:\s*[#-]\s*|\.?\s+(?:no|nr|number|num)\s*\.?\s*#?\s*|\.?\s+|,\s*)"  # "delmas #33", "santo-15"
-_NUMBER_SEP = re.compile(r"\s*[#-]\s*|\s+(?:no|nr|number|num)\s*\.?\s*#?\s*(?=\d+$)")
+_NUMBER_GAP = r"(?:\s*#\s*|-|\.?\s+(?:no|nr|number|num)\s*\.?\s*#?\s*|\.?\s+|,\s*)"  # "delmas #33", "santo-15"
+_NUMBER_SEP = re.compile(r"\s*#\s*|-|\s+(?:no|nr|number|num)\s*\.?\s*#?\s*(?=\d+$)")
 
 
 _GLUED_BEFORE = ("in", "at", "to", "from", "on", "near")
 _GLUED_AFTER = {"is", "in", "at", "to", "of", "we", "on", "my", "us"}
-_NUMBER_LIST = re.compile(  # a list ends the place phrase: "delmas 33 and 41, ..." but not "and 2 children"
+_NAME_GAP = {"ave", "avenue", "st", "street", "rue", "rd", "road", "route", "rte", "blvd", "boulevard", "zone",
+             "area", "de", "du", "des", "la", "le", "of"}  # what may stand between a name's words
+_NUMBER_LIST = re.compile(  # a list ends the place phrase: "delmas 33 and 41, ..." not "and 2 children", "and 2 of"
     r"(?:\s*(?:,|&|/|and|or)\s*(?:#\s*)?\d{1,3}(?![\w]))+"
-    r"(?=\s*(?:$|[.,;:!?)\n-]|(?:and|or|in|at|of|near|street|road|avenue|area|zone|district|please)(?![\w])))")
+    r"(?=\s*(?:$|[.,;:!?)\n-]|(?:and|or|near|street|road|avenue|area|zone|district|please)(?![\w])))")
 
 
 def _pattern(variant: str) -> str:
@@ -540,18 +556,29 @@ def sound(text: str) -> str:
     return text
 
 
-_INFLECTIONS = ("s", "es", "d", "ed", "ing", "er", "ers", "ly")
+_INFLECTIONS = ("s", "es", "d", "ed", "ing", "er", "ers", "ly")  # and "ies" for "y"
 
 
 def _english(word: str, vocab: frozenset[str]) -> bool:
     """`word` is an English word or an inflection of one ("quakes", "borers", "diets")."""
-    if word in vocab:
+    if word in vocab or (word.endswith("ies") and word[:-3] + "y" in vocab):  # "bakeries"
         return True
     for suffix in _INFLECTIONS:
         stem = word[:-len(suffix)]
         if word.endswith(suffix) and len(stem) >= 3 and (stem in vocab or stem + "e" in vocab):
             return True
     return False
+
+
+def _other_words(grams: list[str], name: list[str]) -> bool:
+    """Some word of `grams` is an English word that is not the name's word in its place, nor one
+    typo from it ("has" for "hall" is another word; "bouquet" for "bouquets" is a typo)."""
+    vocab = vocabulary()
+    if len(grams) == 1:
+        return grams[0] not in name and _english(grams[0], vocab)
+    if len(grams) != len(name):
+        return False
+    return any(g != w and _english(g, vocab) and OSA.distance(g, w, score_cutoff=1) > 1 for g, w in zip(grams, name))
 
 
 def _overlaps(a: int, b: int, spans: list[tuple[int, int]]) -> bool:
