@@ -32,14 +32,17 @@ import re
 from typing import Iterable
 
 _W = r"[a-z0-9]+"
-_NEEDS = (r"water|food|foods|medicine|medicines|medication|medical (?:help|care|attention|supplies)|help|aid|"
-          r"assistance|rescue|rescuers|doctor|doctors|nurse|nurses|ambulance|ambulances|supplies|tents?|"
-          r"blankets?|shelter|clothes|clothing|insulin|oxygen|milk|formula|diapers|fuel|gas|money|"
-          r"evacuation|someone|somebody|people|a truck|trucks|transport|a boat|boats|a helicopter|"
-          r"drinking water|clean water|something to eat|to eat|to drink|us|them|him|her|me")
-_SUPPLIES = (r"water|food|foods|medicine|medicines|medication|medical (?:help|care|supplies)|help|aid|assistance|"
-             r"doctors?|nurses?|supplies|tents?|blankets?|shelter|clothes|clothing|insulin|oxygen|milk|formula|"
-             r"diapers|fuel|money|electricity|power|drinking water|clean water|something to eat|anything to eat")
+# what people in need ask for, as they write it: typos and French or Kreyol words included
+# ("tente", "tant", "medecine", "medicament", "tempo" a plastic cover, "manje" food, "dlo" water)
+_GOODS = (r"water|food|foods|food aids?|medicines?|medication|medications|medecines?|medicaments?|medicins?|drugs|"
+          r"medical (?:help|care|attention|supplies)|help|aid|humanitarian (?:aid|help|assistance)|emergency (?:aid|help)|"
+          r"relief|assistance|doctors?|nurses?|supplies|tents?|tentes?|tants?|tarps?|tarpaulins?|tempos?|"
+          r"plastic (?:sheets?|sheeting|covers?|tarps?)|covers|mosquito nets?|blankets?|shelters?|clothes|clothing|"
+          r"insulin|oxygen|milk|formula|diapers|fuel|money|drinking water|potable water|clean water|treated water|"
+          r"manje|dlo|something to eat|anything to eat|a place to (?:sleep|stay|live)|housing|a house")
+_NEEDS = (_GOODS + r"|rescue|rescuers|ambulance|ambulances|gas|evacuation|someone|somebody|people|a truck|trucks|"
+          r"transport|a boat|boats|a helicopter|to eat|to drink|everything|us|them|him|her|me")
+_SUPPLIES = _GOODS + r"|electricity|power"
 _PEOPLE = (r"(?:(?:an? |the )?(?:elderly|old|young|little|small) (?:man|woman|person|lady|gentleman|boy|girl|child)|someone|somebody|some one|a person|people|persons|a man|men|a woman|women|a child|children|"
            r"kids?|a baby|babies|babys|an old man|an old woman|old people|elderly|family|families|"
            r"my (?:mother|father|mom|dad|brother|sister|son|daughter|wife|husband|family|friend|neighbou?r)s?|"
@@ -109,8 +112,14 @@ CUES: list[tuple[str, str, str]] = [
     (r"(?:waiting|wait|waits|hoping) (?:for|to be) (?:rescue|rescued|help|helped|evacuated|saved)|"
      r"needs? (?:to be )?(?:rescued|rescuing|evacuated|evacuation|saved|saving)|to be rescued|"
      r"rescue (?:us|them|him|her|me|needed|required|team needed)|(?:please )?evacuate us", "victim", "request"),
-    (r"(?:need|needs|needed|needing|require|requires|requiring|requesting|request|asking for|beg for|begging for)"
-     r" (?:any |enough |more |some |clean |drinking |urgent |urgently |immediate |a |an )*(?:" + _NEEDS + r")(?: (?:and|or) (?:" + _NEEDS + r"))*",
+    (r"(?:need|needs|needed|needing|in need of|need of|require|requires|requiring|requesting|request|asking for|ask for|"
+     r"ask you for|asking you for|beg for|begging for|beg you for|desperate for|(?:hope|hoping|waiting) to (?:get|receive|recieve|have)|"
+     r"(?:be |are |am )?happy to (?:receive|recieve|get|have)|would like(?: to (?:have|get|receive|recieve))?|"
+     r"(?:we|i) want(?: to (?:have|get|receive|recieve))?|"
+     r"(?:what|all) (?:we|i) (?:need|want|ask for|are asking for|am asking for|m asking for|re asking for) (?:is|are)|"
+     r"(?:here is|here are|this is) what (?:we|i) (?:need|want|am asking for|are asking for|m asking for|re asking for))"
+     r" (?:any |enough |more |some |clean |drinking |urgent |urgently |immediate |a |an |the |lots of |a lot of |many )*"
+     r"(?:" + _NEEDS + r")(?: (?:and|or) (?:" + _NEEDS + r"))*",
      "victim", "request"),
     (r"(?:lack|lacking|lacks|lack of|short of|shortage of|running out of|run out of|ran out of|out of|without|no|"
      r"dont have|do not have|dont have any|have no|has no|there is no|theres no|not enough|no more)"
@@ -127,10 +136,17 @@ CUES: list[tuple[str, str, str]] = [
     # needs as real people write them: nothing received, forgotten, waiting, asking
     (r"(?:we|i|they|people|the population|nobody|no one|everyone|everybody)(?: still| really| yet| have| has| had| did| do| does)*"
      r" (?:not|never|didnt|dont|doesnt|havent|hasnt|hadnt|cant|cannot|couldnt|can not)(?: yet| even| still| ever)?"
-     r" (?:get|got|gotten|receive|received|find|found|see|seen|had|have|reach|reached)(?: [a-z]+){0,2}?"
-     r" (?:anything|any (?:aid|help|food|water|assistance|tents?|support|form of aid|supplies|response)|nothing|aid|help|food|water|tents?|"
+     r" (?:get|got|gotten|receive|received|recieve|recieved|find|found|see|seen|had|have|reach|reached)(?: [a-z]+){0,2}?"
+     r" (?:anything|any (?:aid|help|food|water|assistance|tents?|support|form of aid|supplies|response)|nothing|" + _GOODS + r"|"
      r"coupons?|cards?|a thing|any thing)|"
-     r"(?:have|has|had|get|got|getting|received?|find|found|see|seen) (?:nothing|no (?:aid|help|food|water|response|assistance|tents?))|"
+     r"(?:here is|here are|this is|that is) what (?:we|i) (?:am |are |m |re )?(?:need|needs|want|asking for|ask for|asking|ask)|"
+     r"what (?:we|i) (?:need|want|ask for|are asking for|am asking for|m asking for) (?:is|are)|"
+     r"(?:have|has|had|get|got|gotten|getting|received?|find|found|see|seen) (?:nothing|no (?:aid|help|food|water|response|assistance|tents?))|"
+     r"no (?:aid|help|food|water|assistance|relief) (?:here|there|yet|so far|at all)|"
+     r"(?:(?:the )?(?:food|money|supplies|provisions|rations?)|(?:what|all|everything) (?:we|i|they) had(?: to eat)?) "
+     r"(?:is |are |was |has |have )?(?:all )?(?:done|finished|gone|run out|used up|exhausted|over)|"
+     r"(?:the )?(?:situation|things|life) (?:is |are )?(?:getting |becoming |very |really |so )*(?:critical|desperate|dire|unbearable)|"
+     r"(?:we|i) (?:are |am )?(?:begging|beg you|implore you)|"
      r"(?:we|i) (?:dont|do not) (?:have )?anything|never (?:got|get|received|receive|found|find|had|reached) (?:any|anything|aid|help)|"
      r"(?:(?:has|have|had|did|do|does)(?: still| yet)? (?:not|never)|hasnt|havent|hadnt|didnt|doesnt)(?: yet| still)?"
      r" (?:received?|got|gotten|get|seen) (?:any|anything|aid|help|food|water|assistance|nothing)|"
@@ -176,6 +192,9 @@ CUES: list[tuple[str, str, str]] = [
      r"(?:looking|searching) for (?:my|our|his|her)", "victim", "strong"),
     (r"stranded|isolated|cut off|marooned|homeless|displaced|sleeping (?:in the street|outside|on the street|in the streets)",
      "victim", "strong"),
+    # the writer's own home destroyed: its people are homeless (the damage itself stays a hazard cue of its own)
+    (r"(?:our|my) (?:house|houses|home|homes)(?= (?:is |are |was |were |has |have |had |got )?(?:been |all |completely |totally |also )*"
+     r"(?:destroyed|collapsed|crashed|broken|broke|fell|fallen|down|flattened|gone|damaged|cracked)(?![a-z0-9]))", "victim", "strong"),
     (r"hungry|starving|starvation|thirsty|dehydrated|famine|nothing to eat|nothing to drink|havent eaten|have not eaten|"
      r"(?:hasnt|has not) eaten|malnourished", "victim", "strong"),
     (r"sick|ill\b|illness|fever|cholera|diarrh(?:o)?ea|infection|infected|pregnant woman|in labou?r|giving birth|"

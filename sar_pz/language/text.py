@@ -13,14 +13,16 @@ MAX_CHARS = 4000
 """Only the first `MAX_CHARS` characters of an utterance are read (longer text is cut)."""
 
 _APOS = re.compile(r"(?<=[^\W_])['\u2019\u02bc`](?=[^\W_])")
+_WILL = re.compile(r"(?<=[^\W\d_])['`]ll(?![^\W_])")  # "we'll" is not "well", "i'll" is not "ill"
 _HYPHEN = re.compile(r"(?<=[^\W\d_])[-\u2010\u2011](?=[^\W\d_])")
 _SPACES = re.compile(r"[ \t\u00a0]+")
 
 
 def normalize(text: object) -> str:
     """Lower case, accents stripped, control characters and symbols other than the punctuation
-    the parser uses made spaces, apostrophes inside words deleted, hyphens between letters made
-    spaces, runs of spaces squeezed; cut to `MAX_CHARS` characters first."""
+    the parser uses made spaces, "'ll" made " will", other apostrophes inside words deleted,
+    hyphens between letters made spaces, runs of spaces squeezed; cut to `MAX_CHARS` characters
+    first."""
     try:
         s = text if isinstance(text, str) else ("" if text is None else str(text))
     except Exception:  # a __str__ that raises
@@ -55,6 +57,7 @@ def normalize(text: object) -> str:
         else:
             out.append(" ")
     s = "".join(out).lower()
+    s = _WILL.sub(" will", s)
     s = _APOS.sub("", s)
     s = s.replace("'", " ").replace("`", " ")
     s = _HYPHEN.sub(" ", s)
