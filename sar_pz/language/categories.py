@@ -66,6 +66,11 @@ CUES: list[tuple[str, str, str]] = [
     (r"rescued (?:people|persons|victims|survivors|children|families)", "none", "none"),  # still there, still in need
     (r"(?:were |was |have been |has been )?(?:distributed|given|sent|brought|delivered|handed out) to (?:us|me)", "none", "none"),
     (r"(?:where|wherever|anywhere) (?:you |they )?needs? help", "none", "none"),  # a helper offering: not a need
+    # asking for messages, phone minutes or an answer is not asking for help
+    (r"send (?:me |us |to me |to us |them )?(?:the |this |that |these |those |some |a |an |my |our |your |more )?(?:[a-z]+ )?"
+     r"(?:messages?|sms|minutes|informations?|info|news|answers?|reply|replies|spelling|texts?|(?:phone )?cards?|cartes?|credit|"
+     r"numbers?|phone numbers?)", "none", "none"),
+    (r"urgent (?:information|informations|info|call|calls|message|messages|news|number)", "none", "none"),
     (r"(?:am|is|are|was|were|im|its|were|we re|i m)? ?going to (?:be|have|do|die|need|make|get|stay|live|eat|give|take|see|call|"
      r"start|try|continue|lose|sleep|rain|happen|work|pay|find|look|ask|tell|say|wait|send|open|close|build)", "none", "none"),  # future, not a move
     # a shop or a phone or money service that is open is not help on offer
@@ -165,7 +170,10 @@ CUES: list[tuple[str, str, str]] = [
      r"(?:health|medical|water|food) (?:issues?|problems?)|(?:real |big )?problem (?:for|of) (?:food|water)|"
      r"how (?:can|could|do|should|will|to) (?:we|i|they|people)? ?(?:find|get|receive|have)(?: some| any| the)? (?:food|water|help|aid|tents?|medicine|medical (?:care|help)|shelter|assistance|treated water)|"
      r"(?:sleep|sleeping|sleeps|slept|living|live) (?:outside|in the open|in the streets?|on the streets?|under the rain|in the rain)|"
-     r"(?:lost|lose) (?:our|my|their|are|his|her) (?:house|houses|home|homes)|"
+     r"(?:lost|lose) (?:our|my|their|are|his|her) (?:house|houses|home|homes|crops|harvests?|livestock|animals|cattle|belongings|"
+     r"possessions|things|everything)|lost everything|"
+     r"(?:has|have|had|did) (?:not|never) (?:yet )?(?:provided|given|sent|brought|delivered|offered)(?: us| them| me)?(?: with)?"
+     r"(?: any| anything| a single| the least)?(?: sort of| kind of| form of| type of)? (?:help|aid|assistance|support|food|water|relief|tents?)|"
      r"(?:is|are) (?:an )?emergency|(?:they|we|people) (?:are )?(?:dying|starving)|die (?:of|from) (?:hunger|thirst)|hunger|thirst|"
      r"no (?:shelter|tents?|food|water) (?:available|left)|shelterless|without (?:shelter|a shelter|tents?|houses?|homes?)|"
      r"(?:the )?(?:government|govt|gov t|gov\.t|gov|authorities|state|they|nobody|no one) (?:has |have |had |did )?(?:not|never) "
@@ -188,7 +196,9 @@ CUES: list[tuple[str, str, str]] = [
      r"(?:broke|broken|fractured|twisted|sprained) (?:his |her |my |their |our |a |an |the |both )?(?:legs?|arms?|bones?|back|neck|hips?|ankles?|wrists?|ribs?|skull)|"
      r"fractures?|fractured|unconscious|dying|in pain|burn victims?|badly burned", "victim", "strong"),
     (r"dead|died|deaths?|bodies|dead body|corpses?|killed|deceased|perished|lifeless", "victim", "strong"),
-    (r"missing|lost (?:child|children|person|people|my|our|his|her|contact)|disappeared|cant find (?:my|our)|"
+    (r"missing|lost (?:child|children|person|people|contact)|lost (?:my|our|his|her|their) (?:[a-z]+ )?(?:child|children|kids?|sons?|"
+     r"daughters?|mother|father|mom|dad|parents|brothers?|sisters?|wife|husband|family|families|baby|babies|friends?|relatives?|"
+     r"cousins?|uncles?|aunts?|grand ?(?:mother|father|parents|son|daughter|children))|disappeared|cant find (?:my|our)|"
      r"(?:looking|searching) for (?:my|our|his|her)", "victim", "strong"),
     (r"stranded|isolated|cut off|marooned|homeless|displaced|sleeping (?:in the street|outside|on the street|in the streets)",
      "victim", "strong"),
