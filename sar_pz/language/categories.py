@@ -81,7 +81,7 @@ CUES: list[tuple[str, str, str]] = [
     (r"any (?:news|information|info|word|update|updates|report|reports)(?: (?:on|about|from|of))?", "info", "strong"),
     (r"(?:does|do|did) (?:anyone|anybody|someone|you|somebody) (?:know|have (?:news|information|info))", "info", "strong"),
     (r"(?:anyone|anybody) (?:know|knows|heard from)", "info", "strong"),
-    (r"(?:i|we) (?:want|would like|wish|need|needs|am trying|are trying) to (?:know|find out|hear|learn)", "info", "strong"),
+    (r"(?:(?:i|we) (?:want|would like|wish|need|needs|am trying|are trying)|id like|wed like) to (?:know|find out|hear|learn)", "info", "strong"),
     (r"(?:need|needs|want|looking for) (?:information|info|news|an update|updates)", "info", "strong"),
     (r"(?:please )?(?:tell|let) (?:me|us) (?:know|if|whether|where|what|how)", "info", "strong"),
     (r"what (?:is|s|are) (?:the )?(?:situation|news|status)", "info", "strong"),
@@ -119,7 +119,7 @@ CUES: list[tuple[str, str, str]] = [
      r"rescue (?:us|them|him|her|me|needed|required|team needed)|(?:please )?evacuate us", "victim", "request"),
     (r"(?:need|needs|needed|needing|in need of|need of|require|requires|requiring|requesting|request|asking for|ask for|"
      r"ask you for|asking you for|beg for|begging for|beg you for|desperate for|(?:hope|hoping|waiting) to (?:get|receive|recieve|have)|"
-     r"(?:be |are |am )?happy to (?:receive|recieve|get|have)|would like(?: to (?:have|get|receive|recieve))?|"
+     r"(?:be |are |am )?happy to (?:receive|recieve|get|have)|(?:would|id|wed) like(?: to (?:have|get|receive|recieve))?|"
      r"(?:we|i) want(?: to (?:have|get|receive|recieve))?|"
      r"(?:what|all) (?:we|i) (?:need|want|ask for|are asking for|am asking for|m asking for|re asking for) (?:is|are)|"
      r"(?:here is|here are|this is) what (?:we|i) (?:need|want|am asking for|are asking for|m asking for|re asking for))"
@@ -260,8 +260,10 @@ CUES: list[tuple[str, str, str]] = [
      r"head (?:to|for|towards|over to)|make your way to|meet (?:us |me )?at|you can use|use", "poi", "weak"),
     (r"open", "poi", "weak"),
     # -- hazards -------------------------------------------------------------------------
-    (r"(?:dont|do not|never|dont you|you shouldnt|you should not|must not|mustnt|cant|cannot) (?:go|enter|come|approach|walk|drive|pass|get)"
-     r"(?: in| into| to| near| close to| through| inside| there| by| past| around)?", "hazard", "strong"),
+    (r"(?:dont|do not|never|dont you|you shouldnt|you should not|must not|mustnt|cant|cannot) (?:go|enter|come|approach|walk|drive|pass)"
+     r"(?: in| into| to| near| close to| through| inside| there| by| past| around)?|"
+     r"(?:dont|do not|never|dont you|you shouldnt|you should not|must not|mustnt|cant|cannot) get"
+     r" (?:in|into|to|near|close to|through|inside|there|by|past|around|across|out)", "hazard", "strong"),
     (r"stay (?:away|out|clear)(?: from| of)?|keep (?:away|out|clear|off)(?: from| of)?|avoid|avoiding|steer clear|"
      r"do not enter|no (?:access|entry|entrance|passage|go zone|go area|through road|way through)(?: allowed)?|"
      r"off limits|(?:is|are) (?:forbidden|prohibited|not allowed)|restricted(?: area| zone| access)?", "hazard", "strong"),

@@ -427,7 +427,9 @@ class EmbeddedExtractor(Extractor):
                         targets += clauses[j].mentions
                         clauses[j].assigned.append((clauses[j].mentions[0], "_linked", "none", 0.0))
                         j += 1
-                else:  # "We are at X. We have no food, no water." / "Two people are under the rubble. We live in X."
+                elif any(c.kind != "weak" or c.category == "victim" for c in cl.cues):
+                    # "We are at X. We have no food, no water." / "Two people are under the rubble. We live in X.";
+                    # a weak poi or hazard cue ("go to", "open", "be careful") does not travel to another sentence
                     targets = _discourse_targets(clauses, k)
                 cues = cl.cues
                 if any(c.category == "hazard" and c.kind != "weak" for c in cues):
