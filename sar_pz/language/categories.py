@@ -39,6 +39,10 @@ _GOODS = (r"water|food|foods|food aids?|medicines?|medication|medications|medeci
           r"relief|assistance|doctors?|nurses?|supplies|tents?|tentes?|tants?|tarps?|tarpaulins?|tempos?|"
           r"plastic (?:sheets?|sheeting|covers?|tarps?)|covers|mosquito nets?|blankets?|shelters?|clothes|clothing|"
           r"insulin|oxygen|milk|formula|diapers|fuel|money|drinking water|potable water|clean water|treated water|"
+          r"vitamins?|vitamines?|antibiotics?|pills|serum|vaccines?|soap|hygiene (?:kits?|products)|toilet paper|"
+          r"sanitary (?:pads|napkins|towels)|mattress(?:es)?|beds?|cots?|sheets|generators?|batteries|flashlights?|lamps?|"
+          r"candles|kerosene|charcoal|cooking (?:oil|gas|pots?)|rice|beans|flour|bread|baby food|jerry ?cans?|buckets?|"
+          r"water (?:filters?|purification tablets|tablets)|chlorine|aquatabs|shoes|"
           r"manje|dlo|something to eat|anything to eat|a place to (?:sleep|stay|live)|housing|a house")
 _NEEDS = (_GOODS + r"|rescue|rescuers|ambulance|ambulances|gas|evacuation|someone|somebody|people|a truck|trucks|"
           r"transport|a boat|boats|a helicopter|to eat|to drink|everything|us|them|him|her|me")
@@ -65,7 +69,9 @@ CUES: list[tuple[str, str, str]] = [
     (r"as well(?: as)?|well (?:it|then|if|yes|no|ok|okay|so)|very well|doing well|well known", "none", "none"),  # not a water well
     (r"rescued (?:people|persons|victims|survivors|children|families)", "none", "none"),  # still there, still in need
     (r"(?:were |was |have been |has been )?(?:distributed|given|sent|brought|delivered|handed out) to (?:us|me)", "none", "none"),
-    (r"(?:where|wherever|anywhere) (?:you |they )?needs? help", "none", "none"),  # a helper offering: not a need
+    (r"(?:where|wherever|anywhere) (?:you |they )?needs? help|"
+     r"(?:for )?(?:anyone|anybody|everyone|everybody|those|whoever|all) (?:who|that)? ?(?:needs?|wants?|requires?)(?: [a-z]+){1,3}",
+     "none", "none"),  # a helper offering: not a need ("open for anyone who needs a bed")
     # asking for messages, phone minutes or an answer is not asking for help
     (r"send (?:me |us |to me |to us |them )?(?:the |this |that |these |those |some |a |an |my |our |your |more )?(?:[a-z]+ )?"
      r"(?:messages?|sms|minutes|informations?|info|news|answers?|reply|replies|spelling|texts?|(?:phone )?cards?|cartes?|credit|"
