@@ -84,7 +84,8 @@ def run(quick: bool = False, parts: tuple[str, ...] = ("tune", "hold"), corpus: 
     t0 = time.perf_counter()
     cases = load_cases(corpus, parts)
     if quick:
-        cases = [c for c in cases if int(c["id"]) % 5 == 0]
+        order = {m: i for i, m in enumerate(dict.fromkeys(c["id"] for c in cases))}
+        cases = [c for c in cases if order[c["id"]] % 5 == 0]
     from sar_pz.language.text import normalize
 
     exs = extractors(maps={c["map"] for c in cases})

@@ -280,3 +280,46 @@ def test_spelling_stress_quick_form(monkeypatch):
     assert "kreyol" in spelling.table(res)
     rng = __import__("random").Random(0)
     assert spelling.misspellings("carrefour", rng)["kreyol"] == "karrefour"
+
+
+@pytest.mark.parametrize("text, expected", [
+    # needs said the way real writers say them, carried to the writer's place in another sentence
+    ("I am in Jacmel. We are desperate for food and water.", {"victim"}),
+    ("I am in Jacmel. Please, we'll be happy to recieve some water.", {"victim"}),  # "we'll" is not a water well
+    ("I am in Jacmel. What I need is: food, tent.", {"victim"}),
+    ("I am in Jacmel. Here is what I'm asking for: tent, shelter, food.", {"victim"}),
+    ("I am in Jacmel. We need TENTE, food, everything.", {"victim"}),
+    ("I am in Jacmel. We did not get Tant.", {"victim"}),
+    ("I am in Jacmel. We need potable water and medecine for flu.", {"victim"}),  # a need, not a water point
+    ("I am in Jacmel. We've gotten no help here.", {"victim"}),  # no help is a need, not a retraction
+    ("I am in Jacmel. What we had to eat is all done.", {"victim"}),
+    ("I am in Jacmel. My house crashed while the earthquake.", {"victim"}),
+    ("I am in Jacmel. My house is destroyed and I need aid.", {"victim", "hazard"}),  # homeless; the damage stays
+    ("I am in Jacmel. The government has not provided any sort of help.", {"victim"}),
+    # what is no need at the writer's place
+    ("I am in Jacmel. Please send me some minutes for my phone.", set()),
+    ("I am in Jacmel. I lost my birth certificate, what can I do.", set()),  # a missing document, not a person
+    ("I am in Jacmel. I'd like to know which artist died.", set()),  # a request for information
+    ("I am in Jacmel. I need to go to school.", set()),  # a weak cue does not travel to another sentence
+    ("I am in Jacmel. What can I do so that I can't get sore eyes", set()),
+    ("I'll be in Jacmel tomorrow.", set()),  # "I'll" is not "ill"
+])
+def test_need_wording_of_real_writers(exs, text, expected):
+    ex = exs["real_haiti"]
+    assert {cat for cell, cat in got(ex, text) if cell == tuple(ex.knowledge.places["Jacmel"])} == expected
+
+
+def test_need_wording_stress_quick_form():
+    from benchmarks import needs
+
+    cases = needs.load_cases()
+    labelled = {str(it["id"]) for it in bench.load_set(bench.REAL) + bench.load_set(bench.REAL_EXTRA)}
+    assert cases and not {c["id"] for c in cases} & labelled  # no labelled message is reused
+    assert {c["part"] for c in cases} == {"tune", "hold"} and {c["kind"] for c in cases} == set(needs.KINDS)
+    assert all(c["part"] == needs.part_of(c["id"]) for c in cases)
+    res = needs.run(quick=True, parts=("tune",))
+    assert res["rows"] and {r["part"] for r in res["rows"]} == {"tune"}
+    for r in res["rows"]:
+        assert r["n"] > 0 and 0.0 <= r["share"] <= 1.0
+    assert "| tune |" in needs.render(res)
+    assert needs.main(["--corpus", "/nonexistent.csv"]) == 2
