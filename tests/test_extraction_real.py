@@ -88,6 +88,11 @@ def test_synthetic_heldout_and_real_floors(exs):
     ("real_haiti", "We live in Martissant. My name is Jean, I am a teacher. Nobody has come, we have no food.",
      {((74, 73), "victim")}),
     ("real_haiti", "We left Leogane and we have nothing. It would be better to go back to Leogane.", set()),
+    # a destination is not where the writer is; "refugees from X" names an origin
+    ("real_haiti", "I want to go to Jacmel, we need help.", set()),
+    ("real_haiti", "How can I get to Jacmel? We need food.", set()),
+    ("real_haiti", "We are in Leogane and want to go to Jacmel, we need food.", {((76, 64), "victim")}),
+    ("real_haiti", "We are refugees from Jacmel, we need tents.", set()),
     ("real_haiti", "We have not yet received any aid in Gressier.", {((74, 68), "victim")}),
     # real needs and offers, and what is neither
     ("real_haiti", "The people of Pernier have no electricity.", {((75, 78), "victim")}),

@@ -246,6 +246,8 @@ class EmbeddedExtractor(Extractor):
                    if _ORIGIN.search(" ".join(re.sub(r"[()]", " ", s[max(0, m.start - 40):m.start]).split()) + " ")}
         origin_names = {m.name for m in mentions if id(m) in origins}  # "we left X ... we would go back to X"
         origins |= {id(m) for m in mentions if m.name in origin_names}
+        origins |= {id(m) for m in mentions  # "I want to go to X, we need help": the writer is not at X
+                    if _DESTINATION.search(" ".join(s[max(0, m.start - 50):m.start].split()) + " ")}
         doc = _Doc(s, [], [])
         for si, (a, b) in enumerate(split_sentences(s, protected)):
             sent = s[a:b]
@@ -601,8 +603,17 @@ _ORIGIN = re.compile(r"(?<![a-z0-9])(?:(?:i|we|they|he|she|im|people|who|familie
                      r"(?:left|leave|leaves|leaving|fled|flee|flees|fleeing|escaped from|came from|come from|comes from|coming from|"
                      r"(?:came|come|comes|coming) out of|"
                      r"returned from|moved from|am from|are from|originally from|not from)|after leaving|(?:i|we|im|i m)(?: am| are)?"
-                     r"(?: originally)? from|(?:fled|escaped|returned|moved|displaced) from)\s+(?:the\s+)?"
+                     r"(?: originally)? from|(?:fled|escaped|returned|moved|displaced|refugees|evacuees) from)\s+(?:the\s+)?"
                      r"(?:(?:city|town|commune|area|zone|village|province|region)(?: of)?\s+)?(?:des\s+|de\s+|du\s+)?$")
+
+
+_SUBJECT = r"(?:i|we|im|were|i m|we re|they|he|she|my family|our family)(?: still| really| all| also)?"
+_MOTION = r"(?:go|get|travel|return|move|reach|come|walk|drive|flee|run)(?: back)?"
+_DESTINATION = re.compile(r"(?<![a-z0-9])(?:(?:" + _SUBJECT + r" )?(?:want|wants|wanted|would like|d like|wish|need|needs|have|has|"
+                          r"had|am trying|are trying|try|plan|am planning|are planning|hope|am hoping|are hoping|intend|decided) to "
+                          + _MOTION + r"|" + _SUBJECT + r" (?:am|are|is|was|were) (?:going|heading|moving|travelling|traveling|"
+                          r"on our way|on my way)|how (?:can|could|do|should|will) (?:i|we|they|people) " + _MOTION + r")"
+                          r" (?:to|towards|into) (?:the )?(?:(?:city|town|commune|area|zone|village|province|region) (?:of )?)?$")
 
 
 _DISTANCE = re.compile(r"(?:km|kms|kilomet(?:er|re)s?|miles?|minutes?|hours?)\s+(?:[a-z]+\s+)?(?:of|from)\s+(?:the\s+)?$")
