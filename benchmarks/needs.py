@@ -11,6 +11,10 @@ Carrefour."), and asks whether the extractor makes that place a ``victim``:
 * ``request`` messages (the corpus's ``request`` label): the place should become a victim place.
   The corpus's label is the truth, so a need asked only inside a question ("where can I find a
   tent?"), which our labelling rules give no fact, counts as a miss: 1.0 is not the ceiling.
+* ``offer`` messages (Sandy's direct messages that are aid-related but no request: people
+  offering goods, work or a car, as `sar_pz.language.train` reads them): the place should become
+  a ``poi`` place (help on offer) and not a victim place. A bare list of goods offered ("canned
+  food and non-perishables") is a miss.
 * ``unrelated`` messages (``related`` = 0): any fact at the place is a false alarm. The corpus
   calls some needs unrelated ("I need a lot of help"), so 0 is not the floor either.
 
@@ -47,7 +51,7 @@ PLACES = {"real_haiti": ("Carrefour", "Delmas 33", "Petionville", "Leogane", "Cr
           "real_pakistan": ("Sukkur", "Thatta", "Jacobabad"),
           "real_sandy": ("Staten Island", "Red Hook", "Brooklyn")}
 FORMS = {"before": "I am in {place}. {message}", "after": "{message} We are in {place}."}
-KINDS = ("request", "unrelated")
+KINDS = ("request", "offer", "unrelated")
 
 
 def part_of(message_id: str) -> str:
@@ -65,7 +69,8 @@ def load_cases(corpus: Path = CORPUS, parts: tuple[str, ...] = ("tune", "hold"))
         for row in csv.DictReader(fh):
             if row.get("genre") != "direct" or row["id"] in labelled or row.get("event") not in EVENT_MAP:
                 continue
-            kind = "request" if row.get("request") == "1" else "unrelated" if row.get("related") == "0" else None
+            kind = ("request" if row.get("request") == "1" else "unrelated" if row.get("related") == "0"
+                    else "offer" if row.get("event") == "usa_sandy" and row.get("aid_related") == "1" else None)
             part = part_of(row["id"])
             if kind is None or part not in parts:
                 continue
@@ -106,7 +111,7 @@ def run(quick: bool = False, parts: tuple[str, ...] = ("tune", "hold"), corpus: 
         facts = predicted[id(c)]
         cell = cells[(c["map"], c["place"])]
         at = {f["category"] for f in facts if tuple(f["cell"]) == tuple(cell)}
-        good = "victim" in at if c["kind"] == "request" else not at
+        good = {"request": "victim" in at, "offer": "poi" in at and "victim" not in at, "unrelated": not at}[c["kind"]]
         r = rows.setdefault((c["part"], c["kind"], c["form"]), [0, 0])
         r[0] += 1
         r[1] += good
@@ -121,7 +126,8 @@ def run(quick: bool = False, parts: tuple[str, ...] = ("tune", "hold"), corpus: 
 def render(res: dict[str, Any]) -> str:
     lines = ["| part | messages | kind | form | share right |", "|---|---|---|---|---|"]
     for r in res["rows"]:
-        what = "victim at the place" if r["kind"] == "request" else "no fact at the place"
+        what = {"request": "victim at the place", "offer": "poi, no victim, at the place",
+                "unrelated": "no fact at the place"}[r["kind"]]
         lines.append(f"| {r['part']} | {r['n']} | {r['kind']} ({what}) | {r['form']} | {r['share']:.3f} |")
     return "\n".join(lines)
 
