@@ -19,10 +19,12 @@ Carrefour."), and asks whether the extractor makes that place a ``victim``:
   calls some needs unrelated ("I need a lot of help"), so 0 is not the floor either.
 
 The figures compare versions of the extractor, not methods. The messages are split in two by a
-hash of their id (fixed before any result was looked at): ``tune`` (the rules may be written
-while reading its misses; ``--show`` prints only these) and ``hold`` (never read: its figures are
-the held-out check). Every message of a labelled set (``messages.jsonl``, ``extra.jsonl``) is
-left out. The category head was trained on all the corpus's messages, both halves included
+hash of their id: ``tune`` (the rules may be written while reading its misses; ``--show``
+prints only these) and ``hold`` (the held-out check). A first diagnostic, run before the halves
+were drawn, printed 95 misses of the extractor of that time (commit ``e94cb03``), 51 of them
+from what became the hold half: ``hold-unseen`` is the hold half without those
+(`SEEN_BEFORE_SPLIT`), never printed. Every message of a labelled set (``messages.jsonl``,
+``extra.jsonl``) is left out. The category head was trained on all the corpus's messages, both halves included
 (their corpus labels, not these sentences), so what the head decides is tuned on both.
 """
 
@@ -52,6 +54,13 @@ PLACES = {"real_haiti": ("Carrefour", "Delmas 33", "Petionville", "Leogane", "Cr
           "real_sandy": ("Staten Island", "Red Hook", "Brooklyn")}
 FORMS = {"before": "I am in {place}. {message}", "after": "{message} We are in {place}."}
 KINDS = ("request", "offer", "unrelated")
+# The hold half's messages that a first diagnostic printed (with the extractor of commit e94cb03)
+# before the two halves were drawn: the ``hold-unseen`` rows leave them out.
+SEEN_BEFORE_SPLIT = frozenset({"228", "508", "918", "1358", "1488", "1758", "2348", "2678", "2698", "2778",
+    "3088", "3098", "3128", "3208", "3488", "3698", "3878", "4028", "4058", "4478", "4768", "4848", "5298",
+    "5348", "5428", "5568", "5738", "6128", "6368", "6608", "6868", "6918", "7038", "7268", "7288", "7458",
+    "7728", "7998", "8018", "8208", "8368", "8558", "8788", "8908", "9138", "9208", "10068", "10188",
+    "10378", "10708", "10808"})
 
 
 def part_of(message_id: str) -> str:
@@ -112,9 +121,11 @@ def run(quick: bool = False, parts: tuple[str, ...] = ("tune", "hold"), corpus: 
         cell = cells[(c["map"], c["place"])]
         at = {f["category"] for f in facts if tuple(f["cell"]) == tuple(cell)}
         good = {"request": "victim" in at, "offer": "poi" in at and "victim" not in at, "unrelated": not at}[c["kind"]]
-        r = rows.setdefault((c["part"], c["kind"], c["form"]), [0, 0])
-        r[0] += 1
-        r[1] += good
+        unseen = c["part"] == "hold" and c["id"] not in SEEN_BEFORE_SPLIT
+        for part in (c["part"], "hold-unseen") if unseen else (c["part"],):
+            r = rows.setdefault((part, c["kind"], c["form"]), [0, 0])
+            r[0] += 1
+            r[1] += good
         if show and not good and c["part"] == "tune":
             misses.append(f"{c['kind']:9s} {c['form']:6s} {sorted(at) or '-'}  {c['text']}")
     table = [{"part": p, "kind": k, "form": f, "n": n, "share": round(g / n, 3) if n else None}

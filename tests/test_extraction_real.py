@@ -322,6 +322,7 @@ def test_need_wording_stress_quick_form():
     assert cases and not {c["id"] for c in cases} & labelled  # no labelled message is reused
     assert {c["part"] for c in cases} == {"tune", "hold"} and {c["kind"] for c in cases} == set(needs.KINDS)
     assert all(c["part"] == needs.part_of(c["id"]) for c in cases)
+    assert all(needs.part_of(i) == "hold" for i in needs.SEEN_BEFORE_SPLIT)  # hold-unseen = hold minus these
     res = needs.run(quick=True, parts=("tune",))
     assert res["rows"] and {r["part"] for r in res["rows"]} == {"tune"}
     for r in res["rows"]:
