@@ -329,3 +329,52 @@ def test_need_wording_stress_quick_form():
         assert r["n"] > 0 and 0.0 <= r["share"] <= 1.0
     assert "| tune |" in needs.render(res)
     assert needs.main(["--corpus", "/nonexistent.csv"]) == 2
+
+
+
+@pytest.mark.parametrize("map_name, text, category", [
+    # orders to the robot and what is at a destination still count; only the writer's own need is not there
+    ('paper', 'You need to go to the school, people are trapped there.', 'victim'),
+    ('paper', 'You have to go to the hospital, there is a fire.', 'hazard'),
+    ('paper', 'The robot has to go to the bank, two people are injured.', 'victim'),
+    ('paper', 'Rescuers need to get to the mall, a child is trapped under the rubble.', 'victim'),
+    ('paper', 'Someone has to go to the bank, there is a gas leak.', 'hazard'),
+    ('paper', 'How can I get to the school? My daughter is trapped there.', 'victim'),
+    ('paper', 'I am trying to get to the bank, my mother is stuck inside.', 'victim'),
+    ('paper', 'I want to go to the bakery but there is a fire there.', 'hazard'),
+    ('paper', 'How do we get to the hospital? It is the only one open.', 'poi'),
+    ('real_haiti', 'How can I get to Jacmel? My family there has no food.', 'victim'),
+    ('real_haiti', 'I need to go to Leogane, my children are under the rubble there.', 'victim'),
+    ('real_haiti', 'We had to flee to Jacmel, there is no food there.', 'victim'),
+    ('real_haiti', 'We had to run to Carrefour, we have nothing to eat.', 'victim'),
+    ('paper', 'We were going to the school when it collapsed.', 'hazard'),
+    ('paper', 'We are going to the school, it is a safe shelter.', 'poi'),
+    ('paper', 'We are on our way to the hospital, it is open and receiving injured people.', 'poi'),
+    ('real_haiti', 'I will go to Jacmel tomorrow.', ''),
+    ('paper', 'Everyone needs water at the school.', 'victim'),
+    ('paper', 'At the school, everybody needs medicine.', 'victim'),
+    ('real_haiti', 'Everybody needs help in Leogane.', 'victim'),
+    ('real_haiti', 'We are in Carrefour, all need tents.', 'victim'),
+    ('paper', 'There are 20 families at the school, all need food.', 'victim'),
+    ('paper', 'We want people to know the school is a safe place.', 'poi'),
+    ('real_haiti', 'We want the people of Carrefour to stay calm.', ''),
+    ('real_haiti', 'We want someone to repair the road in Leogane.', ''),
+    ('paper', 'We would be happy to receive people at the school, we have beds.', 'poi'),
+    ('paper', 'We are happy to have doctors at the hospital now.', 'poi'),
+    ('paper', 'Ask for water at the mall, they distribute it.', 'poi'),
+    ('paper', 'The food is over there, at the school.', ''),
+    ('paper', 'My house is down the street from the bank, there is a fire at the bank.', 'hazard'),
+    ('real_haiti', 'My house is down the hill from Petion-Ville.', ''),
+    ('real_haiti', 'My house in Delmas 33 is destroyed.', 'victim'),
+    ('paper', 'The bakery has no bread.', ''),
+    ('paper', 'The shop has no rice left.', ''),
+    ('paper', 'I lost my leg, I am at the school.', 'victim'),
+    ('paper', 'I lost my 3 children at the school.', 'victim'),
+    ('paper', "The ambulance can't get here, we are at the school.", 'hazard'),
+    ('paper', 'We are at the school. We took refuge with 50 families.', 'poi'),
+    ('paper', 'I am at the school. Be careful, the roof is cracking.', 'hazard'),
+])
+def test_need_rules_keep_what_the_scenario_says(exs, map_name, text, category):
+    """From a review of the need rules: each sentence gives a fact of `category` ("" for none)."""
+    cats = {cat for _, cat in got(exs[map_name], text)}
+    assert (category in cats) if category else not cats, cats

@@ -34,19 +34,20 @@ from typing import Iterable
 _W = r"[a-z0-9]+"
 # what people in need ask for, as they write it: typos and French or Kreyol words included
 # ("tente", "tant", "medecine", "medicament", "tempo" a plastic cover, "manje" food, "dlo" water)
-_GOODS = (r"water|food|foods|food aids?|medicines?|medication|medications|medecines?|medicaments?|medicins?|drugs|"
-          r"medical (?:help|care|attention|supplies)|help|aid|humanitarian (?:aid|help|assistance)|emergency (?:aid|help)|"
-          r"relief|assistance|doctors?|nurses?|supplies|tents?|tentes?|tants?|tarps?|tarpaulins?|tempos?|"
-          r"plastic (?:sheets?|sheeting|covers?|tarps?)|covers|mosquito nets?|blankets?|shelters?|clothes|clothing|"
-          r"insulin|oxygen|milk|formula|diapers|fuel|money|drinking water|potable water|clean water|treated water|"
-          r"vitamins?|vitamines?|antibiotics?|pills|serum|vaccines?|soap|hygiene (?:kits?|products)|toilet paper|"
-          r"sanitary (?:pads|napkins|towels)|mattress(?:es)?|beds?|cots?|sheets|generators?|batteries|flashlights?|lamps?|"
-          r"candles|kerosene|charcoal|cooking (?:oil|gas|pots?)|rice|beans|flour|bread|baby food|jerry ?cans?|buckets?|"
-          r"water (?:filters?|purification tablets|tablets)|chlorine|aquatabs|shoes|"
-          r"manje|dlo|something to eat|anything to eat|a place to (?:sleep|stay|live)|housing|a house")
+_BASICS = (r"water|food|foods|food aids?|medicines?|medication|medications|medecines?|medicaments?|medicins?|drugs|"
+           r"medical (?:help|care|attention|supplies)|help|aid|humanitarian (?:aid|help|assistance)|emergency (?:aid|help)|"
+           r"relief|assistance|doctors?|nurses?|supplies|tents?|tentes?|tants?|tarps?|tarpaulins?|tempos?|"
+           r"plastic (?:sheets?|sheeting|covers?|tarps?)|mosquito nets?|blankets?|shelters?|clothes|clothing|"
+           r"insulin|oxygen|milk|formula|diapers|fuel|money|drinking water|potable water|clean water|treated water|"
+           r"manje|dlo|something to eat|anything to eat|a place to (?:sleep|stay|live)|housing")
+# goods that make a need only when people ask for them ("the bakery has no bread" is a shop sold out)
+_GOODS = (_BASICS + r"|vitamins?|vitamines?|antibiotics?|pills|serum|vaccines?|soap|hygiene (?:kits?|products)|toilet paper|"
+          r"sanitary (?:pads|napkins|towels)|mattress(?:es)?|beds?|cots?|covers|sheets|generators?|batteries|flashlights?|"
+          r"lamps?|candles|kerosene|charcoal|cooking (?:oil|gas|pots?)|rice|beans|flour|bread|baby food|jerry ?cans?|"
+          r"buckets?|water (?:filters?|purification tablets|tablets)|chlorine|aquatabs|shoes|a house")
 _NEEDS = (_GOODS + r"|rescue|rescuers|ambulance|ambulances|gas|evacuation|someone|somebody|people|a truck|trucks|"
           r"transport|a boat|boats|a helicopter|to eat|to drink|everything|us|them|him|her|me")
-_SUPPLIES = _GOODS + r"|electricity|power"
+_SUPPLIES = _BASICS + r"|electricity|power"
 _PEOPLE = (r"(?:(?:an? |the )?(?:elderly|old|young|little|small) (?:man|woman|person|lady|gentleman|boy|girl|child)|someone|somebody|some one|a person|people|persons|a man|men|a woman|women|a child|children|"
            r"kids?|a baby|babies|babys|an old man|an old woman|old people|elderly|family|families|"
            r"my (?:mother|father|mom|dad|brother|sister|son|daughter|wife|husband|family|friend|neighbou?r)s?|"
@@ -70,7 +71,7 @@ CUES: list[tuple[str, str, str]] = [
     (r"rescued (?:people|persons|victims|survivors|children|families)", "none", "none"),  # still there, still in need
     (r"(?:were |was |have been |has been )?(?:distributed|given|sent|brought|delivered|handed out) to (?:us|me)", "none", "none"),
     (r"(?:where|wherever|anywhere) (?:you |they )?needs? help|"
-     r"(?:for )?(?:anyone|anybody|everyone|everybody|those|whoever|all) (?:who|that)? ?(?:needs?|wants?|requires?)(?: [a-z]+){1,3}",
+     r"for (?:anyone|anybody|everyone|everybody|all|those|people|whoever)(?: who| that)? (?:needs?|wants?|requires?)(?: [a-z]+){1,3}",
      "none", "none"),  # a helper offering: not a need ("open for anyone who needs a bed")
     # asking for messages, phone minutes or an answer is not asking for help
     (r"send (?:me |us |to me |to us |them )?(?:the |this |that |these |those |some |a |an |my |our |your |more )?(?:[a-z]+ )?"
@@ -123,14 +124,18 @@ CUES: list[tuple[str, str, str]] = [
     (r"(?:waiting|wait|waits|hoping) (?:for|to be) (?:rescue|rescued|help|helped|evacuated|saved)|"
      r"needs? (?:to be )?(?:rescued|rescuing|evacuated|evacuation|saved|saving)|to be rescued|"
      r"rescue (?:us|them|him|her|me|needed|required|team needed)|(?:please )?evacuate us", "victim", "request"),
-    (r"(?:need|needs|needed|needing|in need of|need of|require|requires|requiring|requesting|request|asking for|ask for|"
-     r"ask you for|asking you for|beg for|begging for|beg you for|desperate for|(?:hope|hoping|waiting) to (?:get|receive|recieve|have)|"
-     r"(?:be |are |am )?happy to (?:receive|recieve|get|have)|(?:would|id|wed) like(?: to (?:have|get|receive|recieve))?|"
-     r"(?:we|i) want(?: to (?:have|get|receive|recieve))?|"
+    (r"(?:need|needs|needed|needing|require|requires|requiring|requesting|request|asking for|beg for|begging for)"
+     r" (?:any |enough |more |some |clean |drinking |urgent |urgently |immediate |a |an )*(?:" + _NEEDS + r")(?: (?:and|or) (?:" + _NEEDS + r"))*",
+     "victim", "request"),
+    # the same, worded as real writers do; these frames take goods only ("we want people to know" is no need)
+    (r"(?:need|needs|needed|needing|in need of|need of|require|requires|requesting|asking for|(?:we|i|they) ask (?:you )?for|"
+     r"asking you for|beg for|begging for|beg you for|desperate for|(?:hope|hoping|waiting) to (?:get|receive|recieve)|"
+     r"(?:be |are |am )?happy to (?:receive|recieve|get)|(?:would|id|wed) like(?: to (?:get|receive|recieve))?|"
+     r"(?:we|i) want(?: to (?:get|receive|recieve))?|"
      r"(?:what|all) (?:we|i) (?:need|want|ask for|are asking for|am asking for|m asking for|re asking for) (?:is|are)|"
      r"(?:here is|here are|this is) what (?:we|i) (?:need|want|am asking for|are asking for|m asking for|re asking for))"
      r" (?:any |enough |more |some |clean |drinking |urgent |urgently |immediate |a |an |the |lots of |a lot of |many )*"
-     r"(?:" + _NEEDS + r")(?: (?:and|or) (?:" + _NEEDS + r"))*",
+     r"(?:" + _GOODS + r")(?: (?:and|or) (?:" + _GOODS + r"))*",
      "victim", "request"),
     (r"(?:lack|lacking|lacks|lack of|short of|shortage of|running out of|run out of|ran out of|out of|without|no|"
      r"dont have|do not have|dont have any|have no|has no|there is no|theres no|not enough|no more)"
@@ -140,7 +145,7 @@ CUES: list[tuple[str, str, str]] = [
     (r"send (?:us |them |over |in )?(?:a |an |some |more |any |urgent )?(?:help|water|food|aid|medicine|supplies|rescue|rescuers|doctors?|someone|somebody|people|an ambulance|"
      r"ambulances|tents|a team|a rescue team|us|the rescue|assistance|a boat|a helicopter|trucks?)", "victim", "request"),
     (r"send(?: [a-z0-9]+){1,3}", "victim", "request"),
-    (r"(?:bring|deliver|give|get) (?:us |them )?(?:the |some |any )?(?:water|food|medicine|aid|supplies|help|tents)", "victim", "request"),
+    (r"(?:bring|deliver|give|get) (?:us |them )?(?:the |some |any |a )?(?:water|food|medicine|aid|supplies|help|tents?)", "victim", "request"),
     (r"please help|help us|help me|help them|help him|help her|help please|help needed|sos|mayday|"
      r"(?:calling|crying|screaming|shouting|yelling|begging|asking) (?:for|out for) (?:help|rescue)|"
      r"we need help|cry for help|call for help", "victim", "request"),
@@ -155,7 +160,7 @@ CUES: list[tuple[str, str, str]] = [
      r"(?:have|has|had|get|got|gotten|getting|received?|find|found|see|seen) (?:nothing|no (?:aid|help|food|water|response|assistance|tents?))|"
      r"no (?:aid|help|food|water|assistance|relief) (?:here|there|yet|so far|at all)|"
      r"(?:(?:the )?(?:food|money|supplies|provisions|rations?)|(?:what|all|everything) (?:we|i|they) had(?: to eat)?) "
-     r"(?:is |are |was |has |have )?(?:all )?(?:done|finished|gone|run out|used up|exhausted|over)|"
+     r"(?:is |are |was |has |have )?(?:all )?(?:done|finished|gone|run out|used up|exhausted|over(?! (?:there|here|at|in|by|near|to)))|"
      r"(?:the )?(?:situation|things|life) (?:is |are )?(?:getting |becoming |very |really |so )*(?:critical|desperate|dire|unbearable)|"
      r"(?:we|i) (?:are |am )?(?:begging|beg you|implore you)|"
      r"(?:we|i) (?:dont|do not) (?:have )?anything|never (?:got|get|received|receive|found|find|had|reached) (?:any|anything|aid|help)|"
@@ -199,18 +204,20 @@ CUES: list[tuple[str, str, str]] = [
      r"under (?:the )?(?:rubble|rubbles|debris|ruins|collapsed|wreckage|concrete|building|house|houses|roof|a wall|the walls?)", "victim", "strong"),
     (r"victims?|casualt(?:y|ies)|survivors?|trapped|traps?|stuck|buried|pinned|crushed", "victim", "strong"),
     (r"injur(?:ed|ies|y)|wounded|wounds?|hurt|hurting|bleeding|blood|"
+     r"lost (?:my|his|her|their|a|an|both) (?:legs?|arms?|hands?|feet|foot|eyes?|fingers?)|"
      r"(?:broke|broken|fractured|twisted|sprained) (?:his |her |my |their |our |a |an |the |both )?(?:legs?|arms?|bones?|back|neck|hips?|ankles?|wrists?|ribs?|skull)|"
      r"fractures?|fractured|unconscious|dying|in pain|burn victims?|badly burned", "victim", "strong"),
     (r"dead|died|deaths?|bodies|dead body|corpses?|killed|deceased|perished|lifeless", "victim", "strong"),
-    (r"missing|lost (?:child|children|person|people|contact)|lost (?:my|our|his|her|their) (?:[a-z]+ )?(?:child|children|kids?|sons?|"
+    (r"missing|lost (?:child|children|person|people|contact)|lost (?:my|our|his|her|their) (?:[a-z0-9]+ )?(?:child|children|kids?|sons?|"
      r"daughters?|mother|father|mom|dad|parents|brothers?|sisters?|wife|husband|family|families|baby|babies|friends?|relatives?|"
      r"cousins?|uncles?|aunts?|grand ?(?:mother|father|parents|son|daughter|children))|disappeared|cant find (?:my|our)|"
      r"(?:looking|searching) for (?:my|our|his|her)", "victim", "strong"),
     (r"stranded|isolated|cut off|marooned|homeless|displaced|sleeping (?:in the street|outside|on the street|in the streets)",
      "victim", "strong"),
     # the writer's own home destroyed: its people are homeless (the damage itself stays a hazard cue of its own)
-    (r"(?:our|my) (?:house|houses|home|homes)(?= (?:is |are |was |were |has |have |had |got )?(?:been |all |completely |totally |also )*"
-     r"(?:destroyed|collapsed|crashed|broken|broke|fell|fallen|down|flattened|gone|damaged|cracked)(?![a-z0-9]))", "victim", "strong"),
+    (r"(?:our|my) (?:house|houses|home|homes)(?=(?:\s+(?:in|at)\s+)?\s+(?:is |are |was |were |has |have |had |got )?"
+     r"(?:been |all |completely |totally |also )*(?:destroyed|collapsed|crashed|broken|broke|fell|fallen|flattened|gone|damaged|"
+     r"cracked)(?![a-z0-9]))", "victim", "strong"),
     (r"hungry|starving|starvation|thirsty|dehydrated|famine|nothing to eat|nothing to drink|havent eaten|have not eaten|"
      r"(?:hasnt|has not) eaten|malnourished", "victim", "strong"),
     (r"sick|ill\b|illness|fever|cholera|diarrh(?:o)?ea|infection|infected|pregnant woman|in labou?r|giving birth|"
@@ -269,7 +276,7 @@ CUES: list[tuple[str, str, str]] = [
     (r"(?:dont|do not|never|dont you|you shouldnt|you should not|must not|mustnt|cant|cannot) (?:go|enter|come|approach|walk|drive|pass)"
      r"(?: in| into| to| near| close to| through| inside| there| by| past| around)?|"
      r"(?:dont|do not|never|dont you|you shouldnt|you should not|must not|mustnt|cant|cannot) get"
-     r" (?:in|into|to|near|close to|through|inside|there|by|past|around|across|out)", "hazard", "strong"),
+     r" (?:in|into|to|near|close to|through|inside|there|here|by|past|around|across|out|up|down|over|back)", "hazard", "strong"),
     (r"stay (?:away|out|clear)(?: from| of)?|keep (?:away|out|clear|off)(?: from| of)?|avoid|avoiding|steer clear|"
      r"do not enter|no (?:access|entry|entrance|passage|go zone|go area|through road|way through)(?: allowed)?|"
      r"off limits|(?:is|are) (?:forbidden|prohibited|not allowed)|restricted(?: area| zone| access)?", "hazard", "strong"),

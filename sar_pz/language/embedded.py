@@ -166,6 +166,7 @@ class _Doc:
     pending_place: list[tuple[_Clause, list[str]]] = field(default_factory=list)
     conflicts: list[tuple[tuple[int, int], str]] = field(default_factory=list)  # (cell, masked text): victim or poi?
     need: bool = False  # a need is stated somewhere (outside questions): places nothing else decides are victims
+    destinations: set[int] = field(default_factory=set)  # ids of mentions the writer is going to, not at
 
 
 class EmbeddedExtractor(Extractor):
@@ -246,9 +247,10 @@ class EmbeddedExtractor(Extractor):
                    if _ORIGIN.search(" ".join(re.sub(r"[()]", " ", s[max(0, m.start - 40):m.start]).split()) + " ")}
         origin_names = {m.name for m in mentions if id(m) in origins}  # "we left X ... we would go back to X"
         origins |= {id(m) for m in mentions if m.name in origin_names}
-        origins |= {id(m) for m in mentions  # "I want to go to X, we need help": the writer is not at X
-                    if _DESTINATION.search(" ".join(s[max(0, m.start - 50):m.start].split()) + " ")}
-        doc = _Doc(s, [], [])
+        # "I want to go to X, we need help": the writer is not at X (what is said to be there still counts)
+        destinations = {id(m) for m in mentions
+                        if _DESTINATION.search(" ".join(s[max(0, m.start - 50):m.start].split()) + " ")}
+        doc = _Doc(s, [], [], destinations=destinations)
         for si, (a, b) in enumerate(split_sentences(s, protected)):
             sent = s[a:b]
             masked_sent = _mask(s, a, b, mentions)
@@ -429,9 +431,11 @@ class EmbeddedExtractor(Extractor):
                         targets += clauses[j].mentions
                         clauses[j].assigned.append((clauses[j].mentions[0], "_linked", "none", 0.0))
                         j += 1
-                elif any(c.kind != "weak" or c.category == "victim" for c in cl.cues):
+                elif any(not (c.kind == "weak" and c.category == "poi" and _ADVICE.match(doc.text[c.start:c.end]))
+                         for c in cl.cues):
                     # "We are at X. We have no food, no water." / "Two people are under the rubble. We live in X.";
-                    # a weak poi or hazard cue ("go to", "open", "be careful") does not travel to another sentence
+                    # advice to go somewhere or that something is open ("go to", "open") does not travel to another
+                    # sentence's place ("I need to go to school. We are in X." says nothing about X)
                     targets = _discourse_targets(clauses, k)
                 cues = cl.cues
                 if any(c.category == "hazard" and c.kind != "weak" for c in cues):
@@ -563,7 +567,8 @@ class EmbeddedExtractor(Extractor):
                 st = doc.sentences[cl.sentence]
                 if not (cl.injection or st.question or st.info):
                     for m in cl.mentions:
-                        if id(m) not in decided and m.how != "near" and not _DISTANCE.search(doc.text[max(0, m.start - 40):m.start]):
+                        if (id(m) not in decided and id(m) not in doc.destinations and m.how != "near"
+                                and not _DISTANCE.search(doc.text[max(0, m.start - 40):m.start])):
                             cl.assigned.append((m, "victim", "strong", 0.7))
         items = []
         for cl in doc.clauses:
@@ -571,6 +576,9 @@ class EmbeddedExtractor(Extractor):
             for m, cat, kind, factor in cl.assigned:
                 if m.cell is None or cat not in ("hazard", "victim", "poi", "clear"):
                     continue
+                if id(m) in doc.destinations and ((cat == "poi" and kind == "weak" and m in cl.mentions) or (
+                        cat == "victim" and kind == "request" and _FIRST_PERSON.search(cl.masked))):
+                    continue  # "I want to go to X, we need food": the writer's need is not at X, nor is "go to X" advice
                 if kind == "semantic":
                     conf = factor
                 else:
@@ -607,13 +615,18 @@ _ORIGIN = re.compile(r"(?<![a-z0-9])(?:(?:i|we|they|he|she|im|people|who|familie
                      r"(?:(?:city|town|commune|area|zone|village|province|region)(?: of)?\s+)?(?:des\s+|de\s+|du\s+)?$")
 
 
-_SUBJECT = r"(?:i|we|im|were|i m|we re|they|he|she|my family|our family)(?: still| really| all| also)?"
-_MOTION = r"(?:go|get|travel|return|move|reach|come|walk|drive|flee|run)(?: back)?"
-_DESTINATION = re.compile(r"(?<![a-z0-9])(?:(?:" + _SUBJECT + r" )?(?:want|wants|wanted|would like|d like|wish|need|needs|have|has|"
-                          r"had|am trying|are trying|try|plan|am planning|are planning|hope|am hoping|are hoping|intend|decided) to "
-                          + _MOTION + r"|" + _SUBJECT + r" (?:am|are|is|was|were) (?:going|heading|moving|travelling|traveling|"
-                          r"on our way|on my way)|how (?:can|could|do|should|will) (?:i|we|they|people) " + _MOTION + r")"
+_SUBJECT = r"(?:i|we|im|were|i m|we re|my family|our family)(?: still| really| all| also)?"
+_MOTION = r"(?:go|get|travel|return|move|reach|come|walk|drive)(?: back)?"
+_DESTINATION = re.compile(r"(?<![a-z0-9])(?:" + _SUBJECT + r" (?:want|wanted|would like|d like|wish|need|have|am trying|are trying|"
+                          r"try|plan|am planning|are planning|hope|am hoping|are hoping|intend|decided|will|am going|are going) to "
+                          + _MOTION + r"|(?:and|but|so) (?:want|wanted|would like|d like|wish|need|have|try|plan|hope|intend|"
+                          r"decided) to " + _MOTION + r"|" + _SUBJECT + r" (?:will|ll) " + _MOTION + r"|" + _SUBJECT + r" (?:am |are )?"
+                          r"(?:going|heading|moving|travelling|traveling|on our way|on my way)|"
+                          r"how (?:can|could|do|should|will) (?:i|we) " + _MOTION + r")"
                           r" (?:to|towards|into) (?:the )?(?:(?:city|town|commune|area|zone|village|province|region) (?:of )?)?$")
+_ADVICE = re.compile(r"(?:go|head|run|move|get|come|walk|drive|evacuate|retreat|flee|escape|proceed|make|meet|you can use|use|"
+                     r"open)(?![a-z0-9])")
+_FIRST_PERSON = re.compile(r"(?<![a-z0-9])(?:we|i|us|me|im|were)(?![a-z0-9])")
 
 
 _DISTANCE = re.compile(r"(?:km|kms|kilomet(?:er|re)s?|miles?|minutes?|hours?)\s+(?:[a-z]+\s+)?(?:of|from)\s+(?:the\s+)?$")
