@@ -333,7 +333,8 @@ def test_need_wording_stress_quick_form():
 
 
 @pytest.mark.parametrize("map_name, text, category", [
-    # orders to the robot and what is at a destination still count; only the writer's own need is not there
+    # from two reviews of the need rules: orders to the robot, what is at a destination, offers and
+    # warnings keep their facts; only the writer's own need is not at a destination
     ('paper', 'You need to go to the school, people are trapped there.', 'victim'),
     ('paper', 'You have to go to the hospital, there is a fire.', 'hazard'),
     ('paper', 'The robot has to go to the bank, two people are injured.', 'victim'),
@@ -373,6 +374,26 @@ def test_need_wording_stress_quick_form():
     ('paper', "The ambulance can't get here, we are at the school.", 'hazard'),
     ('paper', 'We are at the school. We took refuge with 50 families.', 'poi'),
     ('paper', 'I am at the school. Be careful, the roof is cracking.', 'hazard'),
+    ('real_haiti', 'We are going to Jacmel, please send us food there.', 'victim'),
+    ('paper', 'We are heading to the bank, we need help there.', 'victim'),
+    ('real_haiti', 'I want to return to Leogane, my house there is destroyed, we need tents.', 'victim'),
+    ('paper', 'Please send me information about the school.', ''),
+    ('paper', 'I am at the school. Please send me minutes for my phone.', ''),
+    ('real_haiti', 'I am in Jacmel. Please send me the list of the dead.', ''),
+    ('paper', 'I beg you to go to the hospital, it is the safest place.', 'poi'),
+    ('paper', 'I am begging you to be careful at the mall, the floor is cracking.', 'hazard'),
+    ('paper', 'Here is what I want you to do: check the mall, it is on fire.', 'hazard'),
+    ('paper', 'What we want is the truth about the mall.', ''),
+    ('paper', 'There is a gas leak at the mall, the situation is getting critical.', 'hazard'),
+    ('paper', 'Anyone who would like water can come to the school, we distribute it.', 'poi'),
+    ('paper', 'Anyone who needs a bed should go to the hospital.', 'poi'),
+    ('real_haiti', 'I live in Leogane. My house is damaged but we are all fine.', 'hazard'),
+    ('paper', 'We are at the school. Our house was broken into last night.', ''),
+    ('paper', 'I lost my mum at the school.', 'victim'),
+    ('real_haiti', 'I lost my 2 nieces in Leogane.', 'victim'),
+    ('paper', 'I lost my eye glasses at the bank.', ''),
+    ('paper', 'The money is gone from the bank.', ''),
+    ('paper', "The old lady at the bank can't get up.", 'victim'),
 ])
 def test_need_rules_keep_what_the_scenario_says(exs, map_name, text, category):
     """From a review of the need rules: each sentence gives a fact of `category` ("" for none)."""

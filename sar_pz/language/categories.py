@@ -45,7 +45,7 @@ _GOODS = (_BASICS + r"|vitamins?|vitamines?|antibiotics?|pills|serum|vaccines?|s
           r"sanitary (?:pads|napkins|towels)|mattress(?:es)?|beds?|cots?|covers|sheets|generators?|batteries|flashlights?|"
           r"lamps?|candles|kerosene|charcoal|cooking (?:oil|gas|pots?)|rice|beans|flour|bread|baby food|jerry ?cans?|"
           r"buckets?|water (?:filters?|purification tablets|tablets)|chlorine|aquatabs|shoes|a house")
-_NEEDS = (_GOODS + r"|rescue|rescuers|ambulance|ambulances|gas|evacuation|someone|somebody|people|a truck|trucks|"
+_NEEDS = (_BASICS + r"|rescue|rescuers|ambulance|ambulances|gas|evacuation|someone|somebody|people|a truck|trucks|"
           r"transport|a boat|boats|a helicopter|to eat|to drink|everything|us|them|him|her|me")
 _SUPPLIES = _BASICS + r"|electricity|power"
 _PEOPLE = (r"(?:(?:an? |the )?(?:elderly|old|young|little|small) (?:man|woman|person|lady|gentleman|boy|girl|child)|someone|somebody|some one|a person|people|persons|a man|men|a woman|women|a child|children|"
@@ -71,12 +71,13 @@ CUES: list[tuple[str, str, str]] = [
     (r"rescued (?:people|persons|victims|survivors|children|families)", "none", "none"),  # still there, still in need
     (r"(?:were |was |have been |has been )?(?:distributed|given|sent|brought|delivered|handed out) to (?:us|me)", "none", "none"),
     (r"(?:where|wherever|anywhere) (?:you |they )?needs? help|"
-     r"for (?:anyone|anybody|everyone|everybody|all|those|people|whoever)(?: who| that)? (?:needs?|wants?|requires?)(?: [a-z]+){1,3}",
+     r"(?:for )?(?:anyone|anybody|whoever)(?: who| that)? (?:needs?|wants?|requires?|would like)(?: [a-z]+){1,3}|"
+     r"for (?:everyone|everybody|all|those|people)(?: who| that)? (?:needs?|wants?|requires?)(?: [a-z]+){1,3}",
      "none", "none"),  # a helper offering: not a need ("open for anyone who needs a bed")
     # asking for messages, phone minutes or an answer is not asking for help
     (r"send (?:me |us |to me |to us |them )?(?:the |this |that |these |those |some |a |an |my |our |your |more )?(?:[a-z]+ )?"
      r"(?:messages?|sms|minutes|informations?|info|news|answers?|reply|replies|spelling|texts?|(?:phone )?cards?|cartes?|credit|"
-     r"numbers?|phone numbers?)", "none", "none"),
+     r"numbers?|phone numbers?|lists?)(?: [a-z0-9]+){0,3}", "none", "none"),
     (r"urgent (?:information|informations|info|call|calls|message|messages|news|number)", "none", "none"),
     (r"(?:am|is|are|was|were|im|its|were|we re|i m)? ?going to (?:be|have|do|die|need|make|get|stay|live|eat|give|take|see|call|"
      r"start|try|continue|lose|sleep|rain|happen|work|pay|find|look|ask|tell|say|wait|send|open|close|build)", "none", "none"),  # future, not a move
@@ -130,11 +131,11 @@ CUES: list[tuple[str, str, str]] = [
     # the same, worded as real writers do; these frames take goods only ("we want people to know" is no need)
     (r"(?:need|needs|needed|needing|in need of|need of|require|requires|requesting|asking for|(?:we|i|they) ask (?:you )?for|"
      r"asking you for|beg for|begging for|beg you for|desperate for|(?:hope|hoping|waiting) to (?:get|receive|recieve)|"
-     r"(?:be |are |am )?happy to (?:receive|recieve|get)|(?:would|id|wed) like(?: to (?:get|receive|recieve))?|"
+     r"(?:be |are |am )?happy to (?:receive|recieve|get)|(?:(?:we|i|they) (?:would|d)|id|wed) like(?: to (?:get|receive|recieve))?|"
      r"(?:we|i) want(?: to (?:get|receive|recieve))?|"
-     r"(?:what|all) (?:we|i) (?:need|want|ask for|are asking for|am asking for|m asking for|re asking for) (?:is|are)|"
-     r"(?:here is|here are|this is) what (?:we|i) (?:need|want|am asking for|are asking for|m asking for|re asking for))"
-     r" (?:any |enough |more |some |clean |drinking |urgent |urgently |immediate |a |an |the |lots of |a lot of |many )*"
+     r"(?:what|all) (?:we|i|im) (?:need|want|ask for|are asking for|am asking for|m asking for|re asking for) (?:is|are):?|"
+     r"(?:here is|here are|this is) what (?:we|i|im|were) (?:need|want|am asking for|are asking for|m asking for|re asking for|asking for):?)"
+     r"(?: |(?<=:))(?:any |enough |more |some |clean |drinking |urgent |urgently |immediate |a |an |the |lots of |a lot of |many )*"
      r"(?:" + _GOODS + r")(?: (?:and|or) (?:" + _GOODS + r"))*",
      "victim", "request"),
     (r"(?:lack|lacking|lacks|lack of|short of|shortage of|running out of|run out of|ran out of|out of|without|no|"
@@ -155,14 +156,14 @@ CUES: list[tuple[str, str, str]] = [
      r" (?:get|got|gotten|receive|received|recieve|recieved|find|found|see|seen|had|have|reach|reached)(?: [a-z]+){0,2}?"
      r" (?:anything|any (?:aid|help|food|water|assistance|tents?|support|form of aid|supplies|response)|nothing|" + _GOODS + r"|"
      r"coupons?|cards?|a thing|any thing)|"
-     r"(?:here is|here are|this is|that is) what (?:we|i|im|were|we re|i m)(?: am| are)? (?:need|needs|want|asking for|ask for|asking|ask)|"
-     r"what (?:we|i|im|were|we re|i m)(?: am| are)? (?:need|want|ask for|asking for) (?:is|are)|"
+     r"(?:here is|here are|this is|that is) what (?:we|i|im|were|we re|i m)(?: am| are)? (?:asking for|ask for)|"
+     r"what (?:we|i|im|were|we re|i m)(?: am| are)? (?:ask for|asking for) (?:is|are)|"
      r"(?:have|has|had|get|got|gotten|getting|received?|find|found|see|seen) (?:nothing|no (?:aid|help|food|water|response|assistance|tents?))|"
-     r"no (?:aid|help|food|water|assistance|relief) (?:here|there|yet|so far|at all)|"
-     r"(?:(?:the )?(?:food|money|supplies|provisions|rations?)|(?:what|all|everything) (?:we|i|they) had(?: to eat)?) "
+     r"no (?:aid|help|food|water|assistance|relief) (?:here|yet|so far|at all)|"
+     r"(?:(?:the |our )?(?:food|supplies|provisions|rations?)|(?:what|all|everything) (?:we|i|they) had(?: to eat)?) "
      r"(?:is |are |was |has |have )?(?:all )?(?:done|finished|gone|run out|used up|exhausted|over(?! (?:there|here|at|in|by|near|to)))|"
-     r"(?:the )?(?:situation|things|life) (?:is |are )?(?:getting |becoming |very |really |so )*(?:critical|desperate|dire|unbearable)|"
-     r"(?:we|i) (?:are |am )?(?:begging|beg you|implore you)|"
+     r"(?:our|my) (?:situation|life|lives) (?:is |are )?(?:getting |becoming |very |really |so )*(?:critical|desperate|dire|unbearable)|"
+     r"(?:we|i) (?:are |am )?in (?:a |an )?(?:critical|desperate|dire|unbearable) situation|"
      r"(?:we|i) (?:dont|do not) (?:have )?anything|never (?:got|get|received|receive|found|find|had|reached) (?:any|anything|aid|help)|"
      r"(?:(?:has|have|had|did|do|does)(?: still| yet)? (?:not|never)|hasnt|havent|hadnt|didnt|doesnt)(?: yet| still)?"
      r" (?:received?|got|gotten|get|seen) (?:any|anything|aid|help|food|water|assistance|nothing)|"
@@ -204,20 +205,22 @@ CUES: list[tuple[str, str, str]] = [
      r"under (?:the )?(?:rubble|rubbles|debris|ruins|collapsed|wreckage|concrete|building|house|houses|roof|a wall|the walls?)", "victim", "strong"),
     (r"victims?|casualt(?:y|ies)|survivors?|trapped|traps?|stuck|buried|pinned|crushed", "victim", "strong"),
     (r"injur(?:ed|ies|y)|wounded|wounds?|hurt|hurting|bleeding|blood|"
-     r"lost (?:my|his|her|their|a|an|both) (?:legs?|arms?|hands?|feet|foot|eyes?|fingers?)|"
+     r"lost (?:my|his|her|their|a|an|both) (?:legs?|arms?|hands?|feet|foot|eyes?|fingers?)(?! ?(?:glasses|bags?|drops|cream|lotion|wear))|"
      r"(?:broke|broken|fractured|twisted|sprained) (?:his |her |my |their |our |a |an |the |both )?(?:legs?|arms?|bones?|back|neck|hips?|ankles?|wrists?|ribs?|skull)|"
      r"fractures?|fractured|unconscious|dying|in pain|burn victims?|badly burned", "victim", "strong"),
     (r"dead|died|deaths?|bodies|dead body|corpses?|killed|deceased|perished|lifeless", "victim", "strong"),
     (r"missing|lost (?:child|children|person|people|contact)|lost (?:my|our|his|her|their) (?:[a-z0-9]+ )?(?:child|children|kids?|sons?|"
-     r"daughters?|mother|father|mom|dad|parents|brothers?|sisters?|wife|husband|family|families|baby|babies|friends?|relatives?|"
-     r"cousins?|uncles?|aunts?|grand ?(?:mother|father|parents|son|daughter|children))|disappeared|cant find (?:my|our)|"
+     r"daughters?|mother|father|mum|mom|mommy|mama|dad|daddy|papa|parents|brothers?|sisters?|wife|husband|spouse|partner|"
+     r"fiancee?|girlfriend|boyfriend|family|families|baby|babies|friends?|relatives?|people|loved ones?|cousins?|uncles?|aunts?|"
+     r"nieces?|nephews?|god ?(?:mother|father|son|daughter|child)|grand ?(?:mother|father|ma|pa|parents|son|daughter|children)|"
+     r"granny|girl|boy|neighbou?rs?|in laws)|disappeared|cant find (?:my|our)|"
      r"(?:looking|searching) for (?:my|our|his|her)", "victim", "strong"),
     (r"stranded|isolated|cut off|marooned|homeless|displaced|sleeping (?:in the street|outside|on the street|in the streets)",
      "victim", "strong"),
     # the writer's own home destroyed: its people are homeless (the damage itself stays a hazard cue of its own)
-    (r"(?:our|my) (?:house|houses|home|homes)(?=(?:\s+(?:in|at)\s+)?\s+(?:is |are |was |were |has |have |had |got )?"
-     r"(?:been |all |completely |totally |also )*(?:destroyed|collapsed|crashed|broken|broke|fell|fallen|flattened|gone|damaged|"
-     r"cracked)(?![a-z0-9]))", "victim", "strong"),
+    (r"(?:our|my) (?:house|houses|home|homes)(?=(?:\s+(?:in|at)\s+)?(?:\s+there)?\s+(?:is |are |was |were |has |have |had |got )?"
+     r"(?:been |all |completely |totally |also )*(?:destroyed|collapsed|crashed|broken down|broke down|brake down|fell|fallen|"
+     r"flattened|gone)(?![a-z0-9]))", "victim", "strong"),
     (r"hungry|starving|starvation|thirsty|dehydrated|famine|nothing to eat|nothing to drink|havent eaten|have not eaten|"
      r"(?:hasnt|has not) eaten|malnourished", "victim", "strong"),
     (r"sick|ill\b|illness|fever|cholera|diarrh(?:o)?ea|infection|infected|pregnant woman|in labou?r|giving birth|"
@@ -276,7 +279,7 @@ CUES: list[tuple[str, str, str]] = [
     (r"(?:dont|do not|never|dont you|you shouldnt|you should not|must not|mustnt|cant|cannot) (?:go|enter|come|approach|walk|drive|pass)"
      r"(?: in| into| to| near| close to| through| inside| there| by| past| around)?|"
      r"(?:dont|do not|never|dont you|you shouldnt|you should not|must not|mustnt|cant|cannot) get"
-     r" (?:in|into|to|near|close to|through|inside|there|here|by|past|around|across|out|up|down|over|back)", "hazard", "strong"),
+     r" (?:in|into|to|near|close to|through|inside|there|here|by|past|around|across|over)", "hazard", "strong"),
     (r"stay (?:away|out|clear)(?: from| of)?|keep (?:away|out|clear|off)(?: from| of)?|avoid|avoiding|steer clear|"
      r"do not enter|no (?:access|entry|entrance|passage|go zone|go area|through road|way through)(?: allowed)?|"
      r"off limits|(?:is|are) (?:forbidden|prohibited|not allowed)|restricted(?: area| zone| access)?", "hazard", "strong"),

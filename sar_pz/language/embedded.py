@@ -577,7 +577,8 @@ class EmbeddedExtractor(Extractor):
                 if m.cell is None or cat not in ("hazard", "victim", "poi", "clear"):
                     continue
                 if id(m) in doc.destinations and ((cat == "poi" and kind == "weak" and m in cl.mentions) or (
-                        cat == "victim" and kind == "request" and _FIRST_PERSON.search(cl.masked))):
+                        cat == "victim" and kind == "request" and _FIRST_PERSON.search(cl.masked)
+                        and not _THERE.search(cl.masked))):
                     continue  # "I want to go to X, we need food": the writer's need is not at X, nor is "go to X" advice
                 if kind == "semantic":
                     conf = factor
@@ -626,6 +627,7 @@ _DESTINATION = re.compile(r"(?<![a-z0-9])(?:" + _SUBJECT + r" (?:want|wanted|wou
                           r" (?:to|towards|into) (?:the )?(?:(?:city|town|commune|area|zone|village|province|region) (?:of )?)?$")
 _ADVICE = re.compile(r"(?:go|head|run|move|get|come|walk|drive|evacuate|retreat|flee|escape|proceed|make|meet|you can use|use|"
                      r"open)(?![a-z0-9])")
+_THERE = re.compile(r"(?<![a-z0-9])there(?![a-z0-9])")  # "we are going to X, send us food there": the need is at X
 _FIRST_PERSON = re.compile(r"(?<![a-z0-9])(?:we|i|us|me|im|were)(?![a-z0-9])")
 
 

@@ -78,7 +78,7 @@ _ABBREV = {"st", "dr", "mr", "mrs", "ms", "mt", "ave", "rd", "no", "nr", "sr", "
            "blvd", "hwy", "approx", "vs", "etc", "e.g", "i.e", "co", "corp", "inc"}
 _SENT_END = re.compile(r"[.!?]+(?=\s|$|[\"')\]])|\n+|[;]+")
 _CLAUSE_SPLIT = re.compile(
-    r",|:(?!\d)|\s-\s|\(|\)"
+    r",|(?<!need is)(?<!need are)(?<!asking for):(?!\d)|\s-\s|\(|\)"  # "what i need is: food" stays one clause
     r"|(?<![a-z0-9])(?:but|however|although|though|whereas|while|and then|then|and|or|plus|also|so|(?<!not )(?<!nt )(?<!ever )yet|"
     r"otherwise|instead|because of that|which means)(?![a-z0-9])"
 )
