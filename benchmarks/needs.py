@@ -44,10 +44,9 @@ from typing import Any
 if __package__ in (None, ""):  # run as a script: make the repository importable
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from benchmarks.extraction import MAPS, REAL, REAL_EXTRA, extractors  # noqa: E402
+from benchmarks.extraction import REAL, REAL_EXTRA, extractors, load_set  # noqa: E402
+from sar_pz.language.train import DEFAULT_DATA as CORPUS, is_offer  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
-CORPUS = ROOT.parent / "shared" / "data" / "disaster_response" / "disaster_response_validation.csv"
 EVENT_MAP = {"haiti_earthquake": "real_haiti", "pakistan_floods": "real_pakistan", "usa_sandy": "real_sandy"}
 PLACES = {"real_haiti": ("Carrefour", "Delmas 33", "Petionville", "Leogane", "Croix-des-Bouquets", "Jacmel"),
           "real_pakistan": ("Sukkur", "Thatta", "Jacobabad"),
@@ -71,15 +70,14 @@ def part_of(message_id: str) -> str:
 
 def load_cases(corpus: Path = CORPUS, parts: tuple[str, ...] = ("tune", "hold")) -> list[dict[str, Any]]:
     """One case per (message, form): the text, its map, the place put next to it, the kind."""
-    labelled = {str(json.loads(line)["id"]) for path in (REAL, REAL_EXTRA)
-                for line in Path(path).read_text().splitlines() if line.strip()}
+    labelled = {str(it["id"]) for path in (REAL, REAL_EXTRA) for it in load_set(path)}
     cases = []
     with open(corpus, newline="", encoding="utf-8") as fh:
         for row in csv.DictReader(fh):
             if row.get("genre") != "direct" or row["id"] in labelled or row.get("event") not in EVENT_MAP:
                 continue
             kind = ("request" if row.get("request") == "1" else "unrelated" if row.get("related") == "0"
-                    else "offer" if row.get("event") == "usa_sandy" and row.get("aid_related") == "1" else None)
+                    else "offer" if is_offer(row) else None)
             part = part_of(row["id"])
             if kind is None or part not in parts:
                 continue

@@ -44,6 +44,7 @@ if __package__ in (None, ""):  # run as a script: make the repository importable
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from benchmarks.extraction import TUNED_ONLY, extractors, load_sets, pairs  # noqa: E402
+from sar_pz.language.train import DEFAULT_DATA  # noqa: E402
 
 KINDS = ("delete", "double", "undouble", "swap", "vowel", "cut", "kreyol")
 _GENERIC = {"street", "avenue", "route", "church", "market", "hospital", "road", "boulevard"}
@@ -122,8 +123,7 @@ def run(quick: bool = False, seed: int = 2026) -> dict[str, Any]:
     return result
 
 
-CORPUS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "..", "shared", "data",
-                      "disaster_response", "disaster_response_validation.csv")
+CORPUS = str(DEFAULT_DATA)
 
 
 def false_alarms(corpus: str = CORPUS) -> dict[str, Any]:

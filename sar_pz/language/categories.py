@@ -12,6 +12,8 @@ fire, e.g. "fire station" as a generic noun, "not sure"). Kinds:
 * ``strong``: a plain cue;
 * ``weak``: a cue that only counts when nothing stronger says something about the same place
   ("go to the mall", "be careful near the bank", "help at the school");
+* ``advice``: a weak cue that stays in its sentence: advice to go somewhere or that something
+  is open ("I need to go to school. We are in X." says nothing about X);
 * ``request``: a victim cue that states a need ("send water to", "we need food"); such cues
   still give a fact inside a question ("can someone send water to Carrefour?");
 * ``safe``: a poi cue whose negation is a hazard ("not safe", "isn't secure"); other negated
@@ -48,6 +50,8 @@ _GOODS = (_BASICS + r"|vitamins?|vitamines?|antibiotics?|pills|serum|vaccines?|s
 _NEEDS = (_BASICS + r"|rescue|rescuers|ambulance|ambulances|gas|evacuation|someone|somebody|people|a truck|trucks|"
           r"transport|a boat|boats|a helicopter|to eat|to drink|everything|us|them|him|her|me")
 _SUPPLIES = _BASICS + r"|electricity|power"
+_ASK = r"need|needs|needed|needing|require|requires|requesting|asking for|beg for|begging for"  # verbs of both need frames
+_DONT = r"(?:dont|do not|never|dont you|you shouldnt|you should not|must not|mustnt|cant|cannot)"
 _PEOPLE = (r"(?:(?:an? |the )?(?:elderly|old|young|little|small) (?:man|woman|person|lady|gentleman|boy|girl|child)|someone|somebody|some one|a person|people|persons|a man|men|a woman|women|a child|children|"
            r"kids?|a baby|babies|babys|an old man|an old woman|old people|elderly|family|families|"
            r"my (?:mother|father|mom|dad|brother|sister|son|daughter|wife|husband|family|friend|neighbou?r)s?|"
@@ -125,12 +129,12 @@ CUES: list[tuple[str, str, str]] = [
     (r"(?:waiting|wait|waits|hoping) (?:for|to be) (?:rescue|rescued|help|helped|evacuated|saved)|"
      r"needs? (?:to be )?(?:rescued|rescuing|evacuated|evacuation|saved|saving)|to be rescued|"
      r"rescue (?:us|them|him|her|me|needed|required|team needed)|(?:please )?evacuate us", "victim", "request"),
-    (r"(?:need|needs|needed|needing|require|requires|requiring|requesting|request|asking for|beg for|begging for)"
+    (r"(?:" + _ASK + r"|requiring|request)"
      r" (?:any |enough |more |some |clean |drinking |urgent |urgently |immediate |a |an )*(?:" + _NEEDS + r")(?: (?:and|or) (?:" + _NEEDS + r"))*",
      "victim", "request"),
     # the same, worded as real writers do; these frames take goods only ("we want people to know" is no need)
-    (r"(?:need|needs|needed|needing|in need of|need of|require|requires|requesting|asking for|(?:we|i|they) ask (?:you )?for|"
-     r"asking you for|beg for|begging for|beg you for|desperate for|(?:hope|hoping|waiting) to (?:get|receive|recieve)|"
+    (r"(?:" + _ASK + r"|in need of|need of|(?:we|i|they) ask (?:you )?for|"
+     r"asking you for|beg you for|desperate for|(?:hope|hoping|waiting) to (?:get|receive|recieve)|"
      r"(?:be |are |am )?happy to (?:receive|recieve|get)|(?:(?:we|i|they) (?:would|d)|id|wed) like(?: to (?:get|receive|recieve))?|"
      r"(?:we|i) want(?: to (?:get|receive|recieve))?|"
      r"(?:what|all) (?:we|i|im) (?:need|want|ask for|are asking for|am asking for|m asking for|re asking for) (?:is|are):?|"
@@ -273,13 +277,11 @@ CUES: list[tuple[str, str, str]] = [
     (r"helipad|landing (?:zone|site|pad)|(?:a |the )?trail|last known position|high probability area|regroup", "poi", "strong"),
     (r"take refuge|took refuge|hide|hiding|stay safe|(?:is|are) staying|people are using|being used as|used as", "poi", "weak"),
     (r"(?:go|head|run|move|get|come|walk|drive|evacuate|retreat|flee|escape|proceed)(?:ing)? (?:to|towards|toward|for|into)|"
-     r"head (?:to|for|towards|over to)|make your way to|meet (?:us |me )?at|you can use|use", "poi", "weak"),
-    (r"open", "poi", "weak"),
+     r"head (?:to|for|towards|over to)|make your way to|meet (?:us |me )?at|you can use|use", "poi", "advice"),
+    (r"open", "poi", "advice"),
     # -- hazards -------------------------------------------------------------------------
-    (r"(?:dont|do not|never|dont you|you shouldnt|you should not|must not|mustnt|cant|cannot) (?:go|enter|come|approach|walk|drive|pass)"
-     r"(?: in| into| to| near| close to| through| inside| there| by| past| around)?|"
-     r"(?:dont|do not|never|dont you|you shouldnt|you should not|must not|mustnt|cant|cannot) get"
-     r" (?:in|into|to|near|close to|through|inside|there|here|by|past|around|across|over)", "hazard", "strong"),
+    (_DONT + r" (?:go|enter|come|approach|walk|drive|pass)(?: in| into| to| near| close to| through| inside| there| by| past| around)?|"
+     + _DONT + r" get (?:in|into|to|near|close to|through|inside|there|here|by|past|around|across|over)", "hazard", "strong"),
     (r"stay (?:away|out|clear)(?: from| of)?|keep (?:away|out|clear|off)(?: from| of)?|avoid|avoiding|steer clear|"
      r"do not enter|no (?:access|entry|entrance|passage|go zone|go area|through road|way through)(?: allowed)?|"
      r"off limits|(?:is|are) (?:forbidden|prohibited|not allowed)|restricted(?: area| zone| access)?", "hazard", "strong"),

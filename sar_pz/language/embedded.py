@@ -130,6 +130,7 @@ class _Cue:
     end: int
     category: str
     kind: str
+    travels: bool = True  # may give its fact to another sentence's place (not ``advice`` cues)
 
 
 @dataclass
@@ -322,7 +323,7 @@ class EmbeddedExtractor(Extractor):
                     cat, kind = "hazard", "strong"
                 elif kind != "request":
                     cat, kind = "clear", "strong"
-            out.append(_Cue(offset + a, offset + b, cat, kind))
+            out.append(_Cue(offset + a, offset + b, cat, "weak" if kind == "advice" else kind, travels=kind != "advice"))
         return out
 
     def _assign(self, doc: _Doc) -> None:
@@ -431,11 +432,8 @@ class EmbeddedExtractor(Extractor):
                         targets += clauses[j].mentions
                         clauses[j].assigned.append((clauses[j].mentions[0], "_linked", "none", 0.0))
                         j += 1
-                elif any(not (c.kind == "weak" and c.category == "poi" and _ADVICE.match(doc.text[c.start:c.end]))
-                         for c in cl.cues):
-                    # "We are at X. We have no food, no water." / "Two people are under the rubble. We live in X.";
-                    # advice to go somewhere or that something is open ("go to", "open") does not travel to another
-                    # sentence's place ("I need to go to school. We are in X." says nothing about X)
+                elif any(c.travels for c in cl.cues):
+                    # "We are at X. We have no food, no water." / "Two people are under the rubble. We live in X."
                     targets = _discourse_targets(clauses, k)
                 cues = cl.cues
                 if any(c.category == "hazard" and c.kind != "weak" for c in cues):
@@ -625,8 +623,6 @@ _DESTINATION = re.compile(r"(?<![a-z0-9])(?:" + _SUBJECT + r" (?:want|wanted|wou
                           r"(?:going|heading|moving|travelling|traveling|on our way|on my way)|"
                           r"how (?:can|could|do|should|will) (?:i|we) " + _MOTION + r")"
                           r" (?:to|towards|into) (?:the )?(?:(?:city|town|commune|area|zone|village|province|region) (?:of )?)?$")
-_ADVICE = re.compile(r"(?:go|head|run|move|get|come|walk|drive|evacuate|retreat|flee|escape|proceed|make|meet|you can use|use|"
-                     r"open)(?![a-z0-9])")
 _THERE = re.compile(r"(?<![a-z0-9])there(?![a-z0-9])")  # "we are going to X, send us food there": the need is at X
 _FIRST_PERSON = re.compile(r"(?<![a-z0-9])(?:we|i|us|me|im|were)(?![a-z0-9])")
 

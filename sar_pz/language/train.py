@@ -60,11 +60,18 @@ def mask_names(text: str) -> str:
     return " ".join(_CAPS.sub("the place", text).split())
 
 
+def is_offer(row: dict[str, str]) -> bool:
+    """A direct Sandy message that is aid-related but no request: an offer of goods or work (the
+    corpus's ``offer`` column is empty in this split)."""
+    return (row.get("event") == "usa_sandy" and row.get("genre") == "direct" and row.get("request") == "0"
+            and row.get("aid_related") == "1")
+
+
 def targets(row: dict[str, str]) -> list[int]:
     on = lambda cols: any(row.get(c) == "1" for c in cols)  # noqa: E731
     direct = row.get("genre") == "direct"
     victim = on(_VICTIM) or (direct and on(("food", "water", "shelter")))
-    offer = row.get("event") == "usa_sandy" and direct and row.get("request") == "0" and row.get("aid_related") == "1"
+    offer = is_offer(row)
     poi = on(_POI) or offer
     return [int(victim and not offer), int(on(_HAZARD)), int(poi)]
 
