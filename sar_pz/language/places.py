@@ -299,8 +299,7 @@ class PlaceMatcher:
                 if prev and prev.group(1) in _COMPOUND:
                     continue
             how = ("name", "variant", "partial")[quality]
-            out.append(Mention(a, b, name, tuple(self.kb.places[name]), how, (1.0, 1.0, 0.95)[quality]))
-            taken.append((a, b))
+            out.append(self._mention(a, b, name, how, (1.0, 1.0, 0.95)[quality], taken))
 
     def _mention(self, a: int, b: int, name: str, how: str, factor: float, taken: list[tuple[int, int]]) -> Mention:
         """A mention of `name` at s[a:b], its span taken."""
@@ -473,7 +472,7 @@ class PlaceMatcher:
         short names."""
         vocab = vocabulary()
         limit = 1 if len(text) < 10 else 2
-        best: dict[str, int] = {}
+        best: dict[str, tuple[int, str]] = {}  # name -> (fewest typos, the first key that close)
         if any(len(g) <= 2 for g in grams):  # "de ma" is not Delma(s): a space made a letter is one edit
             return None
         for k in cands:
@@ -481,11 +480,11 @@ class PlaceMatcher:
             if d > limit or any(_english(g, vocab) and g not in k.split() for g in grams):
                 continue
             name = self.table[k][0]
-            best[name] = min(d, best.get(name, d))
+            if name not in best or d < best[name][0]:
+                best[name] = (d, k)
         if len(best) != 1:  # none, or two names within reach: no guess
             return None
-        name, d = next(iter(best.items()))
-        key = next(k for k in cands if self.table[k][0] == name and OSA.distance(text, k) == d)
+        d, key = next(iter(best.values()))
         return key, 100.0 * (1.0 - d / max(len(text), len(key))), 0
 
     def _directed(self, s: str, m: Mention) -> Mention | None:
