@@ -323,5 +323,33 @@ def episode_end(t: Any, event: Any, saved: Any, cycle: Any) -> tuple[Any, Any]:
     reached and it was not terminated; it then also earns ``timeout_reward``.
     """
     terminated = (event == EV_DITCH) | (saved == t.all_saved)
-    truncated = (cycle >= t.max_cycles) & (terminated == 0)
-    return terminated, truncated
+    return terminated, truncation(t, terminated, cycle)
+
+
+def truncation(t: Any, terminated: Any, cycle: Any) -> Any:
+    """Whether a robot that did (not) terminate in cycle `cycle` is truncated (see `episode_end`)."""
+    return (cycle >= t.max_cycles) & (terminated == 0)
+
+
+def step_table(t: Any, n_masks: int) -> SimpleNamespace:
+    """The batch form of a step: `transition` (and `episode_end`'s termination) evaluated once
+    at every (saved mask, state, action) of the NumPy tables `t` (a `World`'s, or stacked), so
+    that stepping a batch is one gather per field at ``x * N_ACTIONS + a``, where
+    ``x = saved * n_states + s`` is the state with the saved mask folded in (``n_states``: the
+    states of `t`; `n_masks`: ``2 ** victims``).
+
+    Fields: ``next`` (x after the step), ``event``, ``reward``, ``entered_hazard``,
+    ``collision``, ``asked``, ``terminated``; ``n_states``, ``all_saved``, ``max_cycles`` and
+    ``timeout_reward`` as in `t` (so `truncation` takes it)."""
+    n_states = t.next_state.size // N_ACTIONS
+    x = np.repeat(np.arange(n_masks * n_states), N_ACTIONS)
+    saved, s = np.divmod(x, n_states)
+    a = np.tile(np.arange(N_ACTIONS), n_masks * n_states)
+    s2, ev, r, saved2, entered, collision, asked = transition(t, s, a, saved)
+    terminated, _ = episode_end(t, ev, saved2, 1)
+    small = lambda v: np.asarray(v, np.int8)  # noqa: E731
+    return SimpleNamespace(next=(saved2 * n_states + s2).astype(np.int64),
+                           event=small(ev), reward=np.asarray(r, np.float64), entered_hazard=small(entered),
+                           collision=small(collision), asked=np.asarray(asked, np.int16), terminated=terminated,
+                           n_states=n_states, all_saved=t.all_saved, max_cycles=t.max_cycles,
+                           timeout_reward=t.timeout_reward)

@@ -1,8 +1,9 @@
 """The batched trainer: many independent runs (arms, reward modes, seeds) stepped at once.
 
-It steps the world with `sar_pz.world.transition` on the compiled NumPy tables, the same
-function the PettingZoo env uses on Python lists, so there is one copy of the dynamics. Each run
-is asynchronous: it resets when its own episode ends, until every run has done its episodes.
+It steps the world through `sar_pz.world.step_table`: `sar_pz.world.transition`, the function the
+PettingZoo env steps with on Python lists, evaluated once at every (saved mask, state, action) of
+the compiled NumPy tables, so a step of every run is one gather per field and there is one copy of
+the dynamics. Each run is asynchronous: it resets when its own episode ends, until every run has done its episodes.
 
 Language enters exactly as in the env: when a run asks an informant, the facts that informant's
 utterance grounds to (computed once by `heard_facts`, through the informant script and the
@@ -20,7 +21,7 @@ import numpy as np
 from sar_pz.robot.attention import AttentionSpace
 from sar_pz.robot.learner import ARMS, Hyperparameters, TabularLearner
 from sar_pz.scenarios import Scenario
-from sar_pz.world import World, episode_end, same_tables, stack_worlds, transition
+from sar_pz.world import N_ACTIONS, World, same_tables, stack_worlds, step_table, truncation
 
 
 @dataclass(frozen=True)
@@ -146,6 +147,7 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
     modes = list(copies)
     tables, offsets = stack_worlds(worlds)
     runs = len(specs)
+    steps_of = step_table(tables, 1 << worlds[0].n_victims)  # learner states are (saved mask, stacked state)
     rng = np.random.default_rng(seed) if streams is None else RunStreams(streams, runs)
     if streams is not None and any(ARMS[s.arm].manager == "smdp" for s in specs):
         raise ValueError("streams= cannot hold learned-manager (hrl-smdp) arms: train their batches apart")
@@ -168,9 +170,9 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
 
     start = worlds[0].start_states()[0] + offsets[copy_of]
     block = learner.block
+    n_held = worlds[0].n_held
     timeout = tables.timeout_reward[copy_of]
-    s = start.copy()
-    m = np.zeros(runs, np.int64)
+    x = start.copy()  # learner states: saved mask * block + stacked world state (start: nobody saved)
     t = np.zeros(runs, np.int64)
     ep = np.zeros(runs, np.int64)
     ret = np.zeros(runs)
@@ -185,43 +187,45 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
     active = np.ones(runs, bool)
     if hearing is not None:
         heard = hearing.greedy  # updated in place as the runs hear
-        hearing.start(active, ep, s)
+        hearing.start(active, ep, x)
     stops = sorted({int(c) for c in checkpoints if 0 < int(c) < hp.episodes}) + [hp.episodes]
     limit = stops.pop(0)
     evaluations: list[dict] = []
-    eval_args = lambda: (tables, start, timeout, shaping, speaking, shaped, copy_of, len(modes), attention)  # noqa: E731
+    eval_args = lambda: (steps_of, start, timeout, shaping, speaking, shaped, copy_of, len(modes), attention)  # noqa: E731
     while True:
-        x = m * block + s
         a, opts = learner.choose(x, greedy_only=heard & learner.att)
-        s2, ev, r, m2, _, _, asked = transition(tables, s, a, m)
+        i = x * N_ACTIONS + a
+        x2, r, terminated, asked = (steps_of.next.take(i), steps_of.reward.take(i), steps_of.terminated.take(i),
+                                    steps_of.asked.take(i))
         t += 1
-        terminated, truncated = episode_end(tables, ev, m2, t)
+        truncated = truncation(steps_of, terminated, t)
         r = r + truncated * timeout
-        x2 = m2 * block + s2
         learner.learn(x, a, r if hearing is None else hearing.shaped_rewards(r, x, x2, terminated), x2,
                       terminated, active, opts)
         env_steps += active
         ret += r
         if hearing is not None:
-            hearing.step(asked, s2, active, ep, t)
-        if speaking and asked.any():
+            hearing.step(asked, x2 % block, active, ep, t)
+        if speaking and np.count_nonzero(asked):
             for j in speaking:
-                hit = active & (asked == j + 1)
-                if hit.any():
-                    heard |= hit
-                    new = hit & ~shaped[:, j] & learner.att
-                    for c in range(len(modes)):
-                        sel = new & (copy_of == c)
+                hit = (active & (asked == j + 1)).nonzero()[0]
+                if hit.size:
+                    heard[hit] = True
+                    new = hit[~shaped[hit, j] & learner.att[hit]]
+                    for c in range(len(modes)) if new.size else ():
+                        sel = np.zeros(runs, bool)
+                        sel[new[copy_of[new] == c]] = True
                         if sel.any():
                             learner.attend(attention, shaping[(j, c)], sel)
-                    shaped[:, j] |= hit
+                    shaped[hit, j] = True
         done = (terminated | truncated) & active
-        if done.any():
-            idx = np.flatnonzero(done)
-            curves[idx, ep[idx]] = ret[idx]
-            lengths[idx, ep[idx]] = t[idx]
-            succeeded[idx, ep[idx]] = terminated[idx] & (m2[idx] == tables.all_saved)
-            held_end[idx, ep[idx]] = (s2[idx] - offsets[copy_of[idx]]) % worlds[0].n_held
+        idx = done.nonzero()[0]
+        if idx.size:
+            at = idx * hp.episodes + ep.take(idx)  # (run, episode) in the flat runs x episodes arrays
+            curves.reshape(-1)[at] = ret.take(idx)
+            lengths.reshape(-1)[at] = t.take(idx)
+            succeeded.reshape(-1)[at] = terminated.take(idx) & (x2.take(idx) // block == tables.all_saved)
+            held_end.reshape(-1)[at] = x2.take(idx) % n_held  # masks and copies are offset by whole states
             learner.end_episodes(done, heard)
             if hearing is not None:
                 hearing.record(done, ep)
@@ -234,12 +238,11 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
                 limit = stops.pop(0)
                 active = ep < limit
                 done = np.ones(runs, bool)  # every run resumes with a fresh episode
-            s = np.where(done, start, s2)
-            m = np.where(done, 0, m2)
-            t = np.where(done, 0, t)
-            ret = np.where(done, 0.0, ret)
+                idx = np.arange(runs)
+            x2[idx], t[idx], ret[idx] = start.take(idx), 0, 0.0
+            x = x2
             if hearing is not None:
-                hearing.start(done & active, ep, s)
+                hearing.start(done & active, ep, x % block)
             else:
                 heard &= ~done
             if progress is not None:
@@ -247,9 +250,9 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
                 progress(finished - done_episodes)
                 done_episodes = finished
         else:
-            s, m = s2, m2
+            x = x2
 
-    steps, collisions, success, greedy_ret, entries = _evaluate(learner, tables, start, timeout, shaping, speaking,
+    steps, collisions, success, greedy_ret, entries = _evaluate(learner, steps_of, start, timeout, shaping, speaking,
                                                                  shaped, copy_of, len(modes), attention, hearing)
     return BatchResult(list(specs), curves, steps, collisions, success, greedy_ret, learner,
                        copies=copies, env_steps=env_steps,
@@ -317,11 +320,11 @@ def _hearing(learner, specs, attention, copy_of, scenario, seed, facts, voices, 
     return BatchedHearing(learner, attentions, trusts, copy_of, voices, reshape_delta, learner.hp.episodes)
 
 
-def _evaluate(learner, tables, start, timeout, shaping, speaking, shaped, copy_of, n_copies, attention, hearing=None):
+def _evaluate(learner, steps_of, start, timeout, shaping, speaking, shaped, copy_of, n_copies, attention, hearing=None):
     """One greedy episode per run (attention arms still shape on hearing)."""
     runs = learner.runs
     block = learner.block
-    s, m = start.copy(), np.zeros(runs, np.int64)
+    x = start.copy()
     t = np.zeros(runs, np.int64)
     alive = np.ones(runs, bool)
     steps = np.zeros(runs, np.int64)
@@ -331,19 +334,19 @@ def _evaluate(learner, tables, start, timeout, shaping, speaking, shaped, copy_o
     total = np.zeros(runs)
     shaped = shaped.copy()
     if hearing is not None:
-        hearing.start(alive, np.full(runs, -1), s, new_episode=False)
+        hearing.start(alive, np.full(runs, -1), x, new_episode=False)
     while alive.any():
-        a = learner.greedy(m * block + s)
-        s2, ev, r, m2, entered, col, asked = transition(tables, s, a, m)
+        i = x * N_ACTIONS + learner.greedy(x)
+        x2, r, terminated, asked = steps_of.next[i], steps_of.reward[i], steps_of.terminated[i], steps_of.asked[i]
         t += 1
-        terminated, truncated = episode_end(tables, ev, m2, t)
+        truncated = truncation(steps_of, terminated, t)
         r = r + truncated * timeout
         steps += alive
-        collisions += np.where(alive, col, 0)
-        entries += np.where(alive, entered, 0)
+        collisions += np.where(alive, steps_of.collision[i], 0)
+        entries += np.where(alive, steps_of.entered_hazard[i], 0)
         total += np.where(alive, r, 0.0)
         if hearing is not None:
-            hearing.step(asked, s2, alive, -1, t)
+            hearing.step(asked, x2 % block, alive, -1, t)
         for j in speaking:
             new = alive & (asked == j + 1) & ~shaped[:, j] & learner.att
             for c in range(n_copies):
@@ -352,7 +355,7 @@ def _evaluate(learner, tables, start, timeout, shaping, speaking, shaped, copy_o
                     learner.attend(attention, shaping[(j, c)], sel)
             shaped[:, j] |= alive & (asked == j + 1)
         finished = alive & (terminated | truncated)
-        success |= finished & terminated & (m2 == tables.all_saved)
+        success |= finished & terminated & (x2 // block == steps_of.all_saved)
         alive &= ~finished
-        s, m = np.where(alive, s2, s), np.where(alive, m2, m)
+        x = np.where(alive, x2, x)
     return steps, collisions, success, total, entries

@@ -144,8 +144,11 @@ class TabularLearner:
         self.smdp = np.array([a.manager == "smdp" for a in self.arms])
         self.options = self._tile(rule_options(world))
         self._rows = np.arange(runs)
-        self._lo = np.array([a for a, _ in OPTION_ACTIONS])
-        self._width = np.array([b - a for a, b in OPTION_ACTIONS])
+        self._lo = np.array([0] + [a for a, _ in OPTION_ACTIONS])  # by option + 1 (0: flat)
+        self._width = np.array([N_ACTIONS] + [b - a for a, b in OPTION_ACTIONS])
+        self._row_starts = self._rows * N_ACTIONS
+        self._penalty_of: np.ndarray | None = None
+        self._penalty_rows = np.zeros((runs, N_ACTIONS))
         self.option = np.full(runs, -1)  # the learned manager's running option (-1: choose anew)
         self._any_smdp = bool(self.smdp.any())
         self._any_hier = bool(self.hier.any())
@@ -213,16 +216,28 @@ class TabularLearner:
         """Epsilon-greedy actions for learner states `x`; runs in `greedy_only` act greedily.
         Returns (actions, options)."""
         options = self.current_options(x, greedy_only)
-        q_rows = self.q.reshape(-1, N_ACTIONS)[self._flat_index + x]
-        greedy = (q_rows + _PENALTY[options + 1]).argmax(axis=1) if self._any_hier else q_rows.argmax(axis=1)
+        scores = self.q.reshape(-1, N_ACTIONS).take(self._flat_index + x, axis=0)
+        if self._any_hier:
+            scores += self._penalty(options)
+        greedy = scores.argmax(axis=1)
         eps = self.epsilon if greedy_only is None else np.where(greedy_only, 0.0, self.epsilon)
         explore = self.rng.random(self.runs) < eps
         u = self.rng.random(self.runs)
-        opt = np.maximum(options, 0)
-        lo = np.where(options >= 0, self._lo[opt], 0)
-        width = np.where(options >= 0, self._width[opt], N_ACTIONS)
-        random_a = lo + (u * width).astype(np.int64)
+        slot = options + 1  # 0: flat (all 14 actions), o + 1: option o's slice
+        random_a = self._lo.take(slot) + (u * self._width.take(slot)).astype(np.int64)
         return np.where(explore, random_a, greedy), options
+
+    def _penalty(self, options: np.ndarray) -> np.ndarray:
+        """(runs, 14): 0 for the actions of each run's option, -inf for the others (computed
+        once per step: `learn` reuses what `choose` computed for the same options)."""
+        if options is not self._penalty_of:
+            self._penalty_of, self._penalty_rows = options, _PENALTY.take(options + 1, axis=0)
+        return self._penalty_rows
+
+    def _row_max(self, scores: np.ndarray) -> np.ndarray:
+        """``scores.max(axis=1)`` of a (runs, 14) array (the same values, read at the argmax:
+        faster than NumPy's reduction over a short last axis)."""
+        return scores.reshape(-1).take(scores.argmax(axis=1) + self._row_starts)
 
     def greedy(self, x: np.ndarray) -> np.ndarray:
         """Greedy actions (no exploration), for evaluation and play. A learned manager's option
@@ -254,19 +269,20 @@ class TabularLearner:
     def learn(self, x, a, r, x2, terminated, active, options) -> None:
         """One Q-learning update per active run; workers bootstrap from their own slice (or, with
         ``bootstrap="next"``, from the option that runs at `x2`)."""
-        q_next = self.q.reshape(-1, N_ACTIONS)[self._flat_index + x2]
+        q_next = self.q.reshape(-1, N_ACTIONS).take(self._flat_index + x2, axis=0)
         if self._any_hier and self.hp.bootstrap == "next":
             nxt = np.where(self.hier & ~self.smdp, self.options[x2], -1)
             if self._any_smdp:
                 running = np.maximum(self.option, 0)
                 nxt = np.where(self.smdp & ~self._ends[x2, running], self.option, nxt)
-            q2 = (q_next + _PENALTY[nxt + 1]).max(axis=1)
-        else:
-            q2 = (q_next + _PENALTY[options + 1]).max(axis=1) if self._any_hier else q_next.max(axis=1)
+            q_next += _PENALTY.take(nxt + 1, axis=0)
+        elif self._any_hier:
+            q_next += self._penalty(options)
+        q2 = self._row_max(q_next)
         target = r + self.hp.gamma * np.where(terminated, 0.0, q2)
         flat = self.q.reshape(-1)
         i = (self._flat_index + x) * N_ACTIONS + a
-        old = flat[i]
+        old = flat.take(i)
         flat[i] = np.where(active, old + self.hp.alpha * (target - old), old)
         if self.hp.intra_option and self._any_hier:
             self._learn_levels(x, a, r, x2, terminated, active)
@@ -322,10 +338,12 @@ class TabularLearner:
         """Advance epsilon for the runs whose episode ended (`done`); `heard`: runs that heard
         the verbal input during it (attention arms then keep epsilon at its minimum)."""
         hp = self.hp
-        decayed = np.where(self.epsilon > hp.epsilon_floor, self.epsilon - hp.decay_rate / hp.episodes, hp.epsilon_min)
-        decayed = np.where(self.att & heard, hp.epsilon_min, decayed)
-        self.epsilon = np.where(done, decayed, self.epsilon)
-        self.option = np.where(done, -1, self.option)
+        idx = done.nonzero()[0]
+        eps = self.epsilon.take(idx)
+        decayed = np.where(eps > hp.epsilon_floor, eps - hp.decay_rate / hp.episodes, hp.epsilon_min)
+        self.epsilon[idx] = np.where(self.att.take(idx) & heard.take(idx), hp.epsilon_min, decayed)
+        if self._any_smdp:  # only learned managers run options of their own
+            self.option[idx] = -1
 
 
 __all__ = ["ARMS", "Arm", "COLLECT", "EXPLORE", "Hyperparameters", "OPERATE", "TabularLearner", "epsilon_schedule"]
