@@ -172,6 +172,10 @@ class raw_env(AECEnv):
             grids["position"].flags.writeable = False
         self._nobody_asked = np.zeros(self.n_robots, np.int8)
         self._nobody_asked.flags.writeable = False
+        self._clock = [np.array([c], np.int64) for c in range(self.max_cycles + 1)]  # informants' "time"
+        for clock in self._clock:
+            clock.flags.writeable = False
+        self._positions: tuple = ((), None)
         self.agents: list[str] = []
 
     # -- spaces -----------------------------------------------------------------------------
@@ -267,6 +271,7 @@ class raw_env(AECEnv):
         for i, agent in enumerate(self.robots):
             self.infos[agent] = self._robot_info(i)
         self._turn = 0
+        self._deaths = False  # set once any agent is terminated or truncated
         self.agent_selection = self.possible_agents[0]
         self._skip_agent_selection = None
 
@@ -314,17 +319,25 @@ class raw_env(AECEnv):
         return grid
 
     def _observe_informant(self, j: int) -> dict[str, Any]:
-        return {key: self.informant_obs_item(j, key) for key in INFORMANT_OBS_KEYS}
+        known = self._knowledge[j]
+        return {"hazards": known["hazards"], "victims": known["victims"], "safe_places": known["safe_places"],
+                "asked": self.informant_obs_item(j, "asked"), "time": self.informant_obs_item(j, "time"),
+                "position": known["position"], "robot_positions": self.informant_obs_item(j, "robot_positions")}
 
     def informant_obs_item(self, j: int, key: str) -> Any:
         """One entry of informant `j`'s observation (scripts read them lazily)."""
         if key == "asked":
             return np.array(self._asked[j], np.int8) if 1 in self._asked[j] else self._nobody_asked
         if key == "time":
-            return np.array([min(self.cycle, self.max_cycles)], np.int64)
+            return self._clock[min(self.cycle, self.max_cycles)]
         if key == "robot_positions":
-            w = self.world
-            return np.array([divmod(s // w.n_held, w.cols) for s in self.states], np.int64)
+            states = tuple(self.states)
+            if states != self._positions[0]:  # the informants of a cycle share one read-only array
+                w = self.world
+                grid = np.array([divmod(s // w.n_held, w.cols) for s in states], np.int64)
+                grid.flags.writeable = False
+                self._positions = (states, grid)
+            return self._positions[1]
         return self._knowledge[j][key]
 
     def robot_position(self, i: int) -> tuple[int, int]:
@@ -357,15 +370,21 @@ class raw_env(AECEnv):
             self._was_dead_step(action)
             return
         self._cumulative_rewards[agent] = 0.0
-        self._clear_rewards()
+        rewards = self.rewards
+        for a in rewards:  # AECEnv._clear_rewards, inline
+            rewards[a] = 0
         i = self._index[agent]
         if i < self.n_robots:
             self._robot_step(i, action)
         else:
             self._informant_step(i - self.n_robots, action)
         self._advance()
-        self._accumulate_rewards()
-        self._deads_step_first()
+        cumulative = self._cumulative_rewards
+        for a, r in rewards.items():  # AECEnv._accumulate_rewards (adding 0 changes nothing)
+            if r:
+                cumulative[a] += r
+        if self._deaths:  # someone is done since the last reset: select the dead first
+            self._deads_step_first()
 
     def _robot_step(self, i: int, action: Any) -> None:
         a = _robot_action(self.robots[i], action)
@@ -404,11 +423,13 @@ class raw_env(AECEnv):
         """Select the next live agent; at the end of a cycle deliver utterances and apply the
         step limit."""
         order = self.possible_agents
-        live = lambda a: a in self.terminations and not (self.terminations[a] or self.truncations[a])  # noqa: E731
+        terms, truncs = self.terminations, self.truncations
+        live = lambda a: a in terms and not (terms[a] or truncs[a])  # noqa: E731
         for k in range(self._turn + 1, len(order)):
-            if live(order[k]):
+            agent = order[k]
+            if agent in terms and not (terms[agent] or truncs[agent]):
                 self._turn = k
-                self.agent_selection = order[k]
+                self.agent_selection = agent
                 return
         self._end_cycle()
         for k, agent in enumerate(order):
@@ -443,6 +464,7 @@ class raw_env(AECEnv):
         _, truncated = episode_end(t, 0, self.saved, self.cycle)
         if not (everyone or truncated or self._ending):
             return
+        self._deaths = True
         running = [a for a in self.robots if a in self.terminations
                    and not (self.terminations[a] or self.truncations[a])] if self._team else []
         timeouts = 0
