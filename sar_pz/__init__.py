@@ -1,7 +1,9 @@
 """sar-pz: language-guided search and rescue as a PettingZoo environment.
 
 Importing `sar_pz` registers
-    * ``sar_pz/SAR-v0`` with Gymnasium: the single-agent env (`sar_pz.single_agent.SAREnv`);
+    * ``sar_pz/SAR-v0`` with Gymnasium: the single-agent env (`sar_pz.single_agent.SAREnv`), and
+      its native vector env (`sar_pz.vector.SARVectorEnv`, ``gymnasium.make_vec(...,
+      vectorization_mode="vector_entry_point")``);
     * ``sar_pz/SAR-v0`` (all agents) and ``sar_pz/SAR-scripted-v0`` (robots only, informants
       scripted) in PettingZoo's AEC and parallel registries, when the installed PettingZoo
       has them.
@@ -18,7 +20,8 @@ ENV_ID = "sar_pz/SAR-v0"
 SCRIPTED_ENV_ID = "sar_pz/SAR-scripted-v0"
 
 if ENV_ID not in gymnasium.registry:
-    gymnasium.register(id=ENV_ID, entry_point="sar_pz.single_agent:SAREnv")
+    gymnasium.register(id=ENV_ID, entry_point="sar_pz.single_agent:SAREnv",
+                       vector_entry_point="sar_pz.vector:SARVectorEnv")
 
 
 def _register_pettingzoo() -> None:

@@ -63,6 +63,8 @@ class VectorLayout:
         self._sensed = self.blocks["sensed"][0] if "sensed" in self.blocks else None
         self._saved_bits: dict[int, np.ndarray] = {}
         self._sensed_index: dict[int, np.ndarray] = {}
+        self._sensed_rows: np.ndarray | None = None  # the batch form's sensed block per cell
+        self._ranks = np.arange(max(world.n_held, world.n_victims + 1))
 
     def space(self) -> spaces.Box:
         return spaces.Box(0.0, 1.0, (self.size,), np.float32)
@@ -87,6 +89,32 @@ class VectorLayout:
                     out[self._others + s // w.n_held] = 1.0
         if self._sensed is not None:
             out[self._sensed_cells(cell)] = 1.0
+        return out
+
+    def batch(self, states: np.ndarray, saved: np.ndarray, told: np.ndarray | None) -> np.ndarray:
+        """The vectors of N one-robot worlds at once (``(N, size)`` float32, new): world ``i``'s
+        robot in world state ``states[i]`` with the victims ``saved[i]`` saved and ``told[i]``
+        (``(N, 3 C)``, or None) told; row ``i`` equals `vector` of that world."""
+        if self._others is not None:
+            raise ValueError("the batch form builds one-robot worlds' vectors")
+        w = self.world
+        n = len(states)
+        out = np.zeros((n, self.size), np.float32)
+        cell, held = np.divmod(states, w.n_held)
+        out[np.arange(n), cell] = 1.0
+        K = w.n_held - 1
+        if K:
+            out[:, self._held:self._held + K] = held[:, None] > self._ranks[:K]
+        if w.n_victims:
+            out[:, self._saved:self._saved + w.n_victims] = (saved[:, None] >> self._ranks[:w.n_victims]) & 1
+        if self._told is not None:
+            out[:, self._told[0]:self._told[1]] = told
+        if self._sensed is not None:
+            if self._sensed_rows is None:
+                self._sensed_rows = np.zeros((w.n_cells, self.size - self._sensed), np.float32)
+                for c in range(w.n_cells):
+                    self._sensed_rows[c, self._sensed_cells(c) - self._sensed] = 1.0
+            out[:, self._sensed:] = self._sensed_rows[cell]
         return out
 
     def _bits(self, saved: int) -> np.ndarray:
