@@ -1,6 +1,8 @@
 """Throughput of the sar-pz environments, next to reference environments measured in the same run.
 
-    python benchmarks/throughput.py [--quick] [--json FILE] [--seconds S]
+    sar-pz bench throughput [--quick] [--json FILE] [--seconds S] [--repeats N] [--check] [--floor F]
+
+(also ``python benchmarks/throughput.py ...``),
 
 or, from Python, ``from benchmarks.throughput import run; run(quick=True)`` (returns a dict).
 
@@ -17,6 +19,13 @@ Measured, on the paper scenario and on ``scenarios.generate(32, 32, seed=0)``:
 * ``robots_parallel``: cycles/s of the robots-only Parallel form as MARL libraries use it,
   ``sar_v0.scripted_parallel_env(scenario=..., observation="vector")`` (the scenario's scripts
   speak), on the paper map and on ``scenarios.generate(32, 32, seed=0, n_robots=4)``.
+* ``vector_paper``: env steps/s of the native vector env, ``gym.make_vec("sar_pz/SAR-v0",
+  num_envs=4096, vectorization_mode="vector_entry_point")`` (infos included), random moves, and
+  ``sync_paper``: the same through ``vectorization_mode="sync"`` (Gymnasium's loop over 4096
+  single envs); 256 worlds each with ``--quick``.
+* ``tabular_paper``: run-steps/s of the batched tabular trainer (`sar_pz.robot.batched`, the
+  engine of ``sar-pz bench paper``): the paper's four arms x two rewards x 25 runs (one shard of
+  ``bench paper``) for 300 episodes (100 with ``--quick``).
 
 References, with the same loop shapes:
 
@@ -29,9 +38,19 @@ References, with the same loop shapes:
   and observations, 0/1 rewards, 100-cycle episodes) wrapped as PettingZoo wraps its own envs
   (``AssertOutOfBoundsWrapper`` then ``OrderEnforcingWrapper``).
 
-Ratios: AEC (paper and 32x32) / minimal game, goal >= 1.0; single-agent / Taxi, goal >= 0.5;
-robots-only Parallel / rock-paper-scissors, goal >= 2.0 on the paper map and >= 1.0 on the 32x32
-world with 4 robots.
+Ratios (each figure over its reference, both measured in this run): AEC (paper and 32x32) /
+minimal game, goal >= 1.0; single-agent / Taxi, goal >= 0.5; robots-only Parallel /
+rock-paper-scissors, goal >= 2.0 on the paper map and >= 1.0 on the 32x32 world with 4 robots;
+native vector env / sync vector env of the same size, goal >= 30; batched tabular trainer / Taxi
+(Taxi as a measure of the machine's speed), goal >= 15: what the trainer measured when the goal was
+set (12.7-17.1 with ``--quick`` on a loaded machine); the trainer before issue 22's speed-ups ran
+about 1.5x slower, under the 0.7 floor. One absolute goal:
+the native vector env at >= 1,000,000 steps/s (4096 worlds; machine-dependent, reported, not
+checked).
+
+``--check`` exits with status 1 when a ratio falls under its floor: ``--floor`` (default 0.7)
+times its goal, generous so that noise on a shared machine does not trip it but a real regression
+does (CI runs ``sar-pz bench throughput --quick --check``).
 
 Every measurement warms up briefly, then runs its loop for a fixed wall time (2 s; 0.3 s with
 ``--quick``), three times (once with ``--quick``), and reports the median rate. Random actions
@@ -68,7 +87,7 @@ except ImportError:  # PettingZoo before 1.25
 import sar_pz  # noqa: F401  (registers sar_pz/SAR-v0)
 from sar_pz import sar_v0, scenarios
 
-__all__ = ["MinimalGame", "minimal_env", "run", "main", "GOALS", "GENERATED"]
+__all__ = ["MinimalGame", "minimal_env", "run", "main", "check", "GOALS", "GENERATED", "FLOOR"]
 
 SECONDS = 2.0
 QUICK_SECONDS = 0.3
@@ -81,8 +100,16 @@ SEED = 0
 GENERATED = (32, 32, 0)  # rows, cols, seed of the generated scenario
 MULTI_ROBOTS = 4  # robots of the generated world of the robots-only Parallel row
 
+VECTOR_ENVS = 4096  # worlds of the vector env rows
+QUICK_VECTOR_ENVS = 256
+TABULAR_EPISODES, QUICK_TABULAR_EPISODES = 300, 100
+FLOOR = 0.7  # --check: a ratio fails under FLOOR x its goal
+ABSOLUTE_GOALS = {"vector_paper": 1_000_000.0}  # result name -> rate goal (reported, not checked)
+
 # ratio name -> (numerator result, denominator result, goal)
 GOALS: dict[str, tuple[str, str, float]] = {
+    "vector_paper/sync": ("vector_paper", "sync_paper", 30.0),
+    "tabular_paper/taxi": ("tabular_paper", "taxi", 15.0),
     "aec_paper/minimal": ("aec_paper", "minimal_aec", 1.0),
     "aec_32x32/minimal": ("aec_32x32", "minimal_aec", 1.0),
     "single_paper/taxi": ("single_paper", "taxi", 0.5),
@@ -231,6 +258,53 @@ def _gym_loop(env: gym.Env, moves: Iterator[int], seconds: float) -> tuple[int, 
             return count, time.perf_counter() - start
 
 
+def _vector_loop(env: Any, actions: np.ndarray, seconds: float) -> tuple[int, float]:
+    """Env steps (worlds x vector steps) of a vector env; `actions`: pre-drawn rows, cycled."""
+    env.reset(seed=SEED)
+    count, k = 0, 0
+    start = time.perf_counter()
+    deadline = start + seconds
+    while True:
+        env.step(actions[k])
+        k = (k + 1) % len(actions)
+        count += env.num_envs
+        if time.perf_counter() >= deadline:
+            return count, time.perf_counter() - start
+
+
+def _tabular_loop(episodes: int, seconds: float) -> tuple[int, float]:
+    """Run-steps of the batched trainer on one `bench paper` shard (fixed work, not `seconds`)."""
+    from sar_pz.robot.batched import RunSpec, heard_facts, train_batched
+    from sar_pz.robot.learner import Hyperparameters
+
+    sc = scenarios.load("paper")
+    facts = heard_facts(sc)
+    specs = [RunSpec(arm, reward) for arm in ("flat", "flat-att", "hrl", "hrl-att") for reward in ("dense", "sparse")
+             for _ in range(25)]
+    start = time.perf_counter()
+    res = train_batched(sc, specs, Hyperparameters(episodes=episodes), seed=SEED, facts=facts)
+    return int(res.env_steps.sum()), time.perf_counter() - start
+
+
+class _NoEnv:
+    def close(self) -> None:
+        pass
+
+
+def _speed_cases(n_envs: int, episodes: int) -> list[tuple]:
+    """The vector env rows (native and sync, `n_envs` worlds each) and the tabular trainer's."""
+    moves = np.random.default_rng(50).integers(0, 4, (256, n_envs))
+    make = lambda mode: lambda: gym.make_vec(sar_pz.ENV_ID, num_envs=n_envs, vectorization_mode=mode)  # noqa: E731
+    return [
+        ("vector_paper", f"native vector env, {n_envs} worlds", "paper", "steps/s", make("vector_entry_point"),
+         lambda env, s: _vector_loop(env, moves, s)),
+        ("sync_paper", f"sync vector env, {n_envs} worlds", "paper", "steps/s", make("sync"),
+         lambda env, s: _vector_loop(env, moves, s)),
+        ("tabular_paper", f"batched tabular, 200 runs x {episodes} ep", "paper", "steps/s", _NoEnv,
+         lambda env, s: _tabular_loop(episodes, s)),
+    ]
+
+
 # -- measurements --------------------------------------------------------------------------------
 def _measure(name: str, kind: str, scenario: str, unit: str, make: Callable[[], Any],
              loop: Callable[[Any, float], tuple[int, float]], seconds: float, repeats: int) -> dict[str, Any]:
@@ -322,21 +396,27 @@ def _ratios(results: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
 
 
 def run(quick: bool = False, seconds: float | None = None, repeats: int | None = None,
-        verbose: bool = False) -> dict[str, Any]:
+        verbose: bool = False, vector_envs: int | None = None, tabular_episodes: int | None = None) -> dict[str, Any]:
     """Run every measurement; return ``{"results": [...], "ratios": {...}, "quick": bool, ...}``.
 
     `seconds` (wall time of one measurement) and `repeats` override the defaults (2.0 s x 3, or
-    0.3 s x 1 when `quick`). With `verbose`, each measurement is printed as it finishes."""
+    0.3 s x 1 when `quick`), `vector_envs` the worlds of the vector env rows (4096, or 256 when
+    `quick`) and `tabular_episodes` the trainer row's episodes. With `verbose`, each measurement
+    is printed as it finishes."""
     seconds = float(seconds if seconds is not None else (QUICK_SECONDS if quick else SECONDS))
     repeats = int(repeats if repeats is not None else (QUICK_REPEATS if quick else REPEATS))
-    if seconds <= 0 or repeats < 1:
-        raise ValueError("seconds must be > 0 and repeats >= 1")
+    n_envs = int(vector_envs if vector_envs is not None else (QUICK_VECTOR_ENVS if quick else VECTOR_ENVS))
+    episodes = int(tabular_episodes if tabular_episodes is not None
+                   else (QUICK_TABULAR_EPISODES if quick else TABULAR_EPISODES))
+    if seconds <= 0 or repeats < 1 or n_envs < 1 or episodes < 1:
+        raise ValueError("seconds must be > 0; repeats, vector_envs and tabular_episodes >= 1")
     rows, cols, gen_seed = GENERATED
     cases = (_reference_cases() + _sar_cases("paper", scenarios.load("paper"))
              + _sar_cases(f"{rows}x{cols}", scenarios.generate(rows, cols, seed=gen_seed))
              + [_robots_parallel_case("paper", scenarios.load("paper"), 40),
                 _robots_parallel_case(f"{rows}x{cols}_{MULTI_ROBOTS}r",
-                                      scenarios.generate(rows, cols, seed=gen_seed, n_robots=MULTI_ROBOTS), 41)])
+                                      scenarios.generate(rows, cols, seed=gen_seed, n_robots=MULTI_ROBOTS), 41)]
+             + _speed_cases(n_envs, episodes))
     results = []
     for name, kind, scenario, unit, make, loop in cases:
         result = _measure(name, kind, scenario, unit, make, loop, seconds, repeats)
@@ -349,10 +429,19 @@ def run(quick: bool = False, seconds: float | None = None, repeats: int | None =
         "quick": bool(quick),
         "seconds": seconds,
         "repeats": repeats,
+        "vector_envs": n_envs,
+        "tabular_episodes": episodes,
+        "absolute_goals": {name: {"goal": goal, "pass": next(r["rate"] for r in results if r["name"] == name) >= goal}
+                           for name, goal in ABSOLUTE_GOALS.items()},
         "generated": {"rows": rows, "cols": cols, "seed": gen_seed, "robots_parallel_robots": MULTI_ROBOTS},
         "python": platform.python_version(),
         "platform": platform.platform(),
     }
+
+
+def check(report: dict[str, Any], floor: float = FLOOR) -> list[str]:
+    """The ratios of `report` under `floor` times their goal (empty: the check passes)."""
+    return [key for key, v in report["ratios"].items() if v["value"] < floor * v["goal"]]
 
 
 def format_table(report: dict[str, Any]) -> str:
@@ -367,28 +456,61 @@ def format_table(report: dict[str, Any]) -> str:
             key, v = by_num[r["name"]]
             ratio, goal = f"{v['value']:.2f}", f">={v['goal']:g}"
             verdict = f"{'PASS' if v['pass'] else 'below'} (vs {v['denominator']})"
-        lines.append(f"{r['name']:<24} {r['kind']:<30} {r['rate']:>14,.0f}  {r['unit']:<9} {ratio:>7} {goal:>6}  {verdict}")
+        if r["name"] in report.get("absolute_goals", {}):
+            g = report["absolute_goals"][r["name"]]
+            verdict = (verdict + "; " if verdict else "") + f"{'PASS' if g['pass'] else 'below'} >= {g['goal']:,.0f} {r['unit']}"
+        lines.append(f"{r['name']:<24} {r['kind'][:30]:<30} {r['rate']:>14,.0f}  {r['unit']:<9} {ratio:>7} {goal:>6}  {verdict}")
     mode = "quick" if report["quick"] else "full"
     lines.append(f"({mode}: median of {report['repeats']} x {report['seconds']:g} s per row; "
                  f"Python {report['python']})")
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--quick", action="store_true", help=f"{QUICK_SECONDS} s x {QUICK_REPEATS} per measurement")
-    parser.add_argument("--json", metavar="FILE", help="also write the report as JSON to FILE")
-    parser.add_argument("--seconds", type=float, help="wall time of one measurement (overrides the default)")
-    parser.add_argument("--repeats", type=int, help="repeats per measurement (the median is kept)")
-    args = parser.parse_args(argv)
-    report = run(quick=args.quick, seconds=args.seconds, repeats=args.repeats, verbose=True)
+def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
+    p = parser or argparse.ArgumentParser(prog="sar-pz bench throughput", description=__doc__.split("\n\n")[0],
+                                          formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--quick", action="store_true",
+                   help=f"{QUICK_SECONDS} s x {QUICK_REPEATS} per measurement, {QUICK_VECTOR_ENVS} vector worlds")
+    p.add_argument("--json", metavar="FILE", help="also write the report as JSON to FILE")
+    p.add_argument("--seconds", type=float, help="wall time of one measurement (overrides the default)")
+    p.add_argument("--repeats", type=int, help="repeats per measurement (the median is kept)")
+    p.add_argument("--vector-envs", type=int, help=f"worlds of the vector env rows (default {VECTOR_ENVS})")
+    p.add_argument("--tabular-episodes", type=int,
+                   help=f"episodes of the trainer row (default {TABULAR_EPISODES}, {QUICK_TABULAR_EPISODES} quick)")
+    p.add_argument("--check", action="store_true", help="exit with status 1 when a ratio is under its floor")
+    p.add_argument("--floor", type=float, default=FLOOR,
+                   help=f"--check fails a ratio under FLOOR x its goal (default {FLOOR})")
+    return p
+
+
+def main_args(args: argparse.Namespace) -> int:
+    if not args.floor > 0:
+        raise ValueError("--floor must be > 0")
+    report = run(quick=args.quick, seconds=args.seconds, repeats=args.repeats, verbose=True,
+                 vector_envs=args.vector_envs, tabular_episodes=args.tabular_episodes)
     print(format_table(report))
     if args.json:
         with open(args.json, "w", encoding="utf-8") as f:
             json.dump(report, f, indent=2)
             f.write("\n")
+    if args.check:
+        failed = check(report, args.floor)
+        for key in failed:
+            v = report["ratios"][key]
+            print(f"throughput check: {key} = {v['value']:.2f}, under its floor {args.floor:g} x {v['goal']:g}",
+                  file=sys.stderr)
+        if failed:
+            return 1
+        print(f"throughput check: every ratio at or above {args.floor:g} x its goal", file=sys.stderr)
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        return main_args(build_parser().parse_args(argv))
+    except ValueError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

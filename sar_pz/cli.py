@@ -7,6 +7,7 @@
     sar-pz validate PATH
     sar-pz bench paper [...] | bench scale [...] | bench ladder [...] | bench trust [...] | bench fuzz [--n N]
     sar-pz bench all --out DIR [--quick] [--backend local|ray]
+    sar-pz bench throughput [--quick] [--check] [--floor 0.7]
     sar-pz bench tune --arm ppo|a2c|dqn|maskable-ppo [--world paper|generated] [--write]
     sar-pz extract [--scenario NAME|PATH | --knowledge FILE.json [--grid ROWS COLS]] [--backend embedded|ollama]
                    [--json] [TEXT]
@@ -224,6 +225,7 @@ BENCHMARKS = [
     ("fuzz", "fuzz", "random and hostile utterances through the extractor"),
     ("tune", "tune", "tune a deep arm with Optuna (RL Baselines3 Zoo style)"),
     ("explore", "exploration", "how far random exploration gets on the paper map"),
+    ("throughput", "throughput", "env and trainer speed, each as a ratio to a reference measured alongside"),
 ]
 
 

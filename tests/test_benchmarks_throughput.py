@@ -12,12 +12,13 @@ from benchmarks import throughput
 from benchmarks.throughput import GOALS, run
 
 NAMES = {"taxi", "minimal_aec", "rps_parallel", "aec_paper", "parallel_paper", "single_paper",
-         "aec_32x32", "parallel_32x32", "single_32x32", "robots_parallel_paper", "robots_parallel_32x32_4r"}
+         "aec_32x32", "parallel_32x32", "single_32x32", "robots_parallel_paper", "robots_parallel_32x32_4r",
+         "vector_paper", "sync_paper", "tabular_paper"}
 
 
 @pytest.fixture(scope="module")
 def report() -> dict:
-    return run(quick=True, seconds=0.02)
+    return run(quick=True, seconds=0.02, vector_envs=4, tabular_episodes=3)
 
 
 def test_structure(report: dict) -> None:
@@ -47,7 +48,8 @@ def test_rates_positive(report: dict) -> None:
 
 def test_table_and_cli(tmp_path, capsys) -> None:
     out = tmp_path / "bench.json"
-    assert throughput.main(["--quick", "--seconds", "0.01", "--json", str(out)]) == 0
+    assert throughput.main(["--quick", "--seconds", "0.01", "--vector-envs", "4", "--tabular-episodes", "3",
+                            "--json", str(out)]) == 0
     table = capsys.readouterr().out
     for name in NAMES:
         assert name in table
@@ -60,6 +62,23 @@ def test_minimal_game_passes_pettingzoo_api_test() -> None:
     from pettingzoo.test import api_test
 
     api_test(throughput.minimal_env(), num_cycles=50)
+
+
+def test_check_floor(report: dict) -> None:
+    assert throughput.check(report, floor=1e-9) == []
+    assert set(throughput.check(report, floor=1e9)) == set(GOALS)
+    low = {**report, "ratios": {k: {**v, "value": 0.69 * v["goal"]} for k, v in report["ratios"].items()}}
+    assert set(throughput.check(low)) == set(GOALS)  # the default floor is 0.7 x the goal
+    high = {**report, "ratios": {k: {**v, "value": 0.71 * v["goal"]} for k, v in report["ratios"].items()}}
+    assert throughput.check(high) == []
+
+
+def test_cli_check_exit_status(capsys) -> None:
+    quick = ["--quick", "--seconds", "0.01", "--vector-envs", "4", "--tabular-episodes", "3"]
+    assert throughput.main(quick + ["--check", "--floor", "1e-9"]) == 0
+    assert throughput.main(quick + ["--check", "--floor", "1e9"]) == 1
+    assert "under its floor" in capsys.readouterr().err
+    assert throughput.main(["--floor", "0"]) == 2
 
 
 def test_bad_arguments() -> None:
