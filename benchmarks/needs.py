@@ -44,7 +44,7 @@ from typing import Any
 if __package__ in (None, ""):  # run as a script: make the repository importable
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from benchmarks.extraction import REAL, REAL_EXTRA, extractors, load_set  # noqa: E402
+from sar_pz.bench.extraction import REAL, REAL_EXTRA, extractors, load_set  # noqa: E402
 from sar_pz.language.train import DEFAULT_DATA as CORPUS, is_offer  # noqa: E402
 
 EVENT_MAP = {"haiti_earthquake": "real_haiti", "pakistan_floods": "real_pakistan", "usa_sandy": "real_sandy"}

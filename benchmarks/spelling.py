@@ -43,7 +43,7 @@ from typing import Any
 if __package__ in (None, ""):  # run as a script: make the repository importable
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from benchmarks.extraction import TUNED_ONLY, extractors, load_sets, pairs  # noqa: E402
+from sar_pz.bench.extraction import TUNED_ONLY, extractors, load_sets, pairs  # noqa: E402
 from sar_pz.language.train import DEFAULT_DATA  # noqa: E402
 
 KINDS = ("delete", "double", "undouble", "swap", "vowel", "cut", "kreyol")
@@ -131,7 +131,7 @@ def false_alarms(corpus: str = CORPUS) -> dict[str, Any]:
     Haiti map, with the typo matches (``fuzzy``) listed."""
     import csv
 
-    from benchmarks.extraction import REAL, REAL_EXTRA, load_set
+    from sar_pz.bench.extraction import REAL, REAL_EXTRA, load_set
     from sar_pz.language.text import normalize
 
     labelled = {str(it["id"]) for path in (REAL, REAL_EXTRA) for it in load_set(path)}

@@ -11,9 +11,14 @@ Nothing heavy is imported here (no torch, chromadb, langchain or stable-baseline
 
 from __future__ import annotations
 
+from importlib import metadata
+
 import gymnasium
 
-__version__ = "0.1.0"
+try:
+    __version__ = metadata.version("sar-pz")
+except metadata.PackageNotFoundError:  # a source tree that was never installed
+    __version__ = "0+unknown"
 ENV_ID = "sar_pz/SAR-v0"
 SCRIPTED_ENV_ID = "sar_pz/SAR-scripted-v0"
 

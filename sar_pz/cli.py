@@ -4,8 +4,9 @@
     sar-pz play [--scenario NAME|PATH] [--seat J] [--checkpoint FILE.npz] [--language embedded|ollama]
     sar-pz scenario show NAME|PATH [--format json|ansi|png] [--out FILE]
     sar-pz scenario generate ROWS COLS [--seed N] [--victims N] [--informants N] [--robots N] [--out FILE]
-    sar-pz validate PATH
+    sar-pz validate PATH|NAME
     sar-pz bench paper [...] | bench scale [...] | bench ladder [...] | bench trust [...] | bench fuzz [--n N]
+    sar-pz bench extraction [--set all|dev|ood|heldout|synthetic|real|real_tuned] [--backend embedded|ollama]
     sar-pz bench all --out DIR [--quick] [--backend local|ray]
     sar-pz bench tune --arm ppo|a2c|dqn|maskable-ppo [--world paper|generated] [--write]
     sar-pz extract [--scenario NAME|PATH | --knowledge FILE.json [--grid ROWS COLS]] [--backend embedded|ollama]
@@ -25,6 +26,7 @@ from pathlib import Path
 from typing import Any, Iterator, Sequence
 
 from sar_pz import scenarios
+from sar_pz.extras import MissingExtra
 
 
 class UsageError(Exception):
@@ -71,17 +73,17 @@ def cmd_play(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    """``sar-pz bench paper | scale | ladder | trust | fuzz | all``: the module's `main_args`; bad input exits 2."""
+    """``sar-pz bench <name>``: the module's `main_args`; bad input exits 2."""
     import importlib
 
     module = {"explore": "exploration"}.get(args.bench, args.bench)
-    main_args = importlib.import_module(f"benchmarks.{module}").main_args
+    main_args = importlib.import_module(f"sar_pz.bench.{module}").main_args
     _check_outputs(getattr(args, "out", None), getattr(args, "json_path", None) or getattr(args, "json", None))
     try:
         result = main_args(args)
     except (ValueError, ImportError, scenarios.ScenarioError) as err:
         raise UsageError(" ".join(str(err).split())) from None
-    return result if isinstance(result, int) else 0  # the fuzz returns 1 when a case failed
+    return result if isinstance(result, int) else 0  # fuzz and extraction return 1 on a failure
 
 
 # -- sar-pz scenario ... ---------------------------------------------------------------------
@@ -117,8 +119,15 @@ def cmd_generate(args: argparse.Namespace) -> int:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
+    """Check a scenario file, or a built-in scenario by name (``sar-pz validate paper``)."""
     try:
-        sc = scenarios.load_file(args.path)
+        if not Path(args.path).exists():
+            if args.path not in scenarios.builtin_names():
+                raise UsageError(f"{args.path}: no such file, nor a built-in scenario "
+                                 f"({', '.join(scenarios.builtin_names())})")
+            sc = scenarios.load(args.path)
+        else:
+            sc = scenarios.load_file(args.path)
         _check_kinds(sc)
     except scenarios.ScenarioError as err:  # a file-level error names the file already
         raise UsageError(str(err) if err.field == "file" else f"{args.path}: {err}") from None
@@ -214,7 +223,7 @@ def _emit(text: str, out: str | None) -> None:
 
 # -- wiring ----------------------------------------------------------------------------------
 
-# `sar-pz bench <name>`: the module of `benchmarks/` whose build_parser() fills it, and its help.
+# `sar-pz bench <name>`: the module of `sar_pz.bench` whose build_parser() fills it, and its help.
 BENCHMARKS = [
     ("paper", "paper", "reproduce the paper's Table I and Fig. 2 (tabular and SB3 arms)"),
     ("trust", "trust", "attention arms against truthful, unreliable and lying informants"),
@@ -222,6 +231,7 @@ BENCHMARKS = [
     ("ladder", "ladder", "tabular (and deep) arms on generated worlds of growing size"),
     ("all", "all", "every benchmark in one report (markdown, PNGs, JSON)"),
     ("fuzz", "fuzz", "random and hostile utterances through the extractor"),
+    ("extraction", "extraction", "the extractor's accuracy on the labelled sets, its latency and cold start"),
     ("tune", "tune", "tune a deep arm with Optuna (RL Baselines3 Zoo style)"),
     ("explore", "exploration", "how far random exploration gets on the paper map"),
 ]
@@ -270,11 +280,11 @@ def build_parser() -> argparse.ArgumentParser:
     import importlib
 
     for name, module, help_text in BENCHMARKS:
-        fill = importlib.import_module(f"benchmarks.{module}").build_parser
+        fill = importlib.import_module(f"sar_pz.bench.{module}").build_parser
         fill(bsub.add_parser(name, help=help_text)).set_defaults(func=cmd_bench)
 
-    v = sub.add_parser("validate", help="check a scenario file (exit 0 valid, 2 not)")
-    v.add_argument("path")
+    v = sub.add_parser("validate", help="check a scenario file or built-in name (exit 0 valid, 2 not)")
+    v.add_argument("path", help="a scenario JSON file, or a built-in scenario's name")
     v.set_defaults(func=cmd_validate)
 
     x = sub.add_parser("extract", help="ground utterances into map facts (one JSON array per input line)")
@@ -313,7 +323,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
         with one_line_warnings():
             return int(args.func(args) or 0)
-    except UsageError as err:
+    except (UsageError, MissingExtra) as err:
         print(f"sar-pz: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

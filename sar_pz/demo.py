@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sar_pz.extras import MissingExtra, require
 from sar_pz.robot import checkpoint
 from sar_pz.robot.env_trainer import EnvTrainingResult, train_in_env
 from sar_pz.robot.learner import Hyperparameters
@@ -18,10 +19,17 @@ from sar_pz.scenarios import Scenario
 
 def run_demo(scenario: Scenario, reward: str = "dense", out: Path = Path("out/demo"), episodes: int = 1500,
              language: str = "embedded", seed: int = 0, arms: tuple[str, ...] = ("hrl-att", "hrl")) -> dict[str, EnvTrainingResult]:
-    """Train the arms through the env, print what they heard and how they did, save pictures."""
+    """Train the arms through the env, print what they heard and how they did, save pictures
+    (with the 'plots' extra; without it, the rest runs and one line says what to install)."""
     from sar_pz.render import save_gif
 
     out.mkdir(parents=True, exist_ok=True)
+    try:
+        require("plots", "PIL", "matplotlib")
+        pictures = True
+    except MissingExtra as err:
+        pictures = False
+        print(f"no GIFs or curves.png: {err}")
     print(f"scenario {scenario.name}: {scenario.rows} x {scenario.cols}, information order "
           f"{' -> '.join(scenario.info_order)}, {len(scenario.victims)} victim(s); reward {reward}; "
           f"{episodes} episodes per arm; language: {language}")
@@ -37,7 +45,7 @@ def run_demo(scenario: Scenario, reward: str = "dense", out: Path = Path("out/de
     for arm in arms:
         t0 = time.perf_counter()
         res = train_in_env(scenario, arm, reward, hp=Hyperparameters(episodes=episodes), seed=seed, language=language,
-                           extractor=extractor, record_frames=True)
+                           extractor=extractor, record_frames=pictures)
         results[arm] = res
         print(f"\n== {arm}: trained in {time.perf_counter() - t0:.1f} s ==")
         for h in res.heard:
@@ -46,20 +54,24 @@ def run_demo(scenario: Scenario, reward: str = "dense", out: Path = Path("out/de
                 print(f"    grounded: {f['category']:<6} {f.get('location') or '-':<15} {tuple(f['cell'])} "
                       f"confidence {f.get('confidence', 1.0):.2f}")
         g = res.greedy
-        gif = out / f"greedy_{arm}.gif"
-        save_gif(g.frames, gif)
+        if pictures:
+            gif = out / f"greedy_{arm}.gif"
+            save_gif(g.frames, gif)
         ckpt = checkpoint.save(out / arm, res.learner, reward, extra={"language": language, "trained_by": "sar-pz demo"})
         print(f"  saved the trained robot: {ckpt} (try: sar-pz play --checkpoint {ckpt})")
         print(f"  greedy route ({g.steps} steps): " + " ".join(f"{r},{c}" for r, c in g.route))
-        print(f"  return {g.reward:+.0f}, collisions {g.collisions}, {'victims saved' if g.success else 'FAILED'}; GIF: {gif}")
+        print(f"  return {g.reward:+.0f}, collisions {g.collisions}, {'victims saved' if g.success else 'FAILED'}"
+              + (f"; GIF: {gif}" if pictures else ""))
     curve_png = out / "curves.png"
-    _plot(results, curve_png)
+    if pictures:
+        _plot(results, curve_png)
     print(f"\n{'arm':<9} {'curve mean':>10} {'last 100':>9} {'steps':>6} {'collisions':>10} {'success':>8}")
     for arm, res in results.items():
         g = res.greedy
         print(f"{arm:<9} {res.curve.mean():>10.2f} {res.curve[-100:].mean():>9.1f} {g.steps:>6} "
               f"{g.collisions:>10} {str(g.success):>8}")
-    print(f"\nlearning curves: {curve_png}")
+    if pictures:
+        print(f"\nlearning curves: {curve_png}")
     return results
 
 

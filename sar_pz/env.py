@@ -99,7 +99,7 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from pettingzoo import AECEnv
 
-from informants.base import MAX_UTTERANCE
+from informants import MAX_UTTERANCE
 from sar_pz import scenarios
 from sar_pz.observation import (
     LANGUAGE_MODES,

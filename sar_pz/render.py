@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from sar_pz.extras import require
 from sar_pz.scenarios import Scenario
 
 Cell = tuple[int, int]
@@ -340,6 +341,7 @@ def _cell_size(sc: Scenario, cell_px: int, margin: int, below: int) -> int:
 def render_rgb(frame: Frame, cell_px: int = 48) -> np.ndarray:
     """The frame as a uint8 ``(H, W, 3)`` picture: the grid (cells shrink below `cell_px` so the
     grid stays within ~1600 px) with row/column indices, and status lines underneath."""
+    require("plots", "PIL")
     from PIL import Image, ImageDraw
 
     sc = frame.scenario
@@ -522,6 +524,7 @@ def render_rgb(frame: Frame, cell_px: int = 48) -> np.ndarray:
 def save_gif(frames: list[np.ndarray], path: str | os.PathLike, fps: int = 4) -> None:
     """Write `frames` (uint8 ``(H, W, 3)`` arrays) as an animated GIF that loops forever.
     Frames of different sizes are padded to the largest. Raises ValueError on an empty list."""
+    require("plots", "PIL")
     from PIL import Image
 
     frames = list(frames)

@@ -31,7 +31,7 @@ from typing import Any, Mapping
 import gymnasium as gym
 import numpy as np
 
-from informants.base import Informant
+from informants import Informant
 from sar_pz import scenarios
 from sar_pz.env import raw_env
 from sar_pz.observation import CHANNELS, LANGUAGE_MODES, check_mode

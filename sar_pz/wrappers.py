@@ -20,7 +20,7 @@ from typing import Any
 from pettingzoo import AECEnv
 
 import informants as informant_kinds
-from informants.base import MAX_UTTERANCE, Informant
+from informants import MAX_UTTERANCE, Informant
 from sar_pz.env import CHARSET, INFORMANT_OBS_KEYS, raw_env
 
 _PRINTABLE = frozenset(CHARSET)

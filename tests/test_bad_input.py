@@ -14,8 +14,6 @@ from __future__ import annotations
 
 import copy
 import json
-import math
-import os
 import subprocess
 import sys
 import warnings
@@ -33,7 +31,7 @@ from sar_pz.scenarios import Scenario, ScenarioError
 from sar_pz.world import World
 
 ROOT = Path(__file__).resolve().parent.parent
-TOWN = ROOT / "tests" / "data" / "town.json"
+TOWN = ROOT / "sar_pz" / "bench" / "data" / "town.json"
 PAPER = scenarios.load("paper")
 BASES = {"paper": PAPER.to_dict(), "town": scenarios.load(str(TOWN)).to_dict()}
 FUZZ = settings(max_examples=400, deadline=None, suppress_health_check=list(HealthCheck), derandomize=True)
@@ -326,7 +324,7 @@ def test_cli_subprocess_never_prints_a_traceback(garbage):
 
 # -- knowledge files ---------------------------------------------------------------------------
 
-KNOWLEDGE = json.loads((ROOT / "tests" / "data" / "haiti_knowledge.json").read_text())
+KNOWLEDGE = json.loads((ROOT / "sar_pz" / "bench" / "data" / "haiti_knowledge.json").read_text())
 LOC = "locations_in_the_map_and_the_corresponding_coordinates"
 
 

@@ -3,7 +3,7 @@
 import numpy as np
 from stable_baselines3 import PPO
 
-from baselines import make_env
+from sar_pz.baselines import make_env
 
 
 def test_ppo_learns_a_few_steps_and_predicts_valid_actions():

@@ -1,5 +1,5 @@
-"""The deep arms (`baselines.DEEP_ARMS`) train through the benchmark protocol
-(`benchmarks.deep.run_deep_arms`) on a tiny budget and give rows in the form of the tabular arms'."""
+"""The deep arms (`sar_pz.baselines.DEEP_ARMS`) train through the benchmark protocol
+(`sar_pz.bench.deep.run_deep_arms`) on a tiny budget and give rows in the form of the tabular arms'."""
 
 from __future__ import annotations
 
@@ -13,10 +13,10 @@ import pytest
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("sb3_contrib")
 
-from baselines import DEEP_ARMS, make_agent, make_env  # noqa: E402
-from baselines.sb3 import _policy_kwargs, hyperparams  # noqa: E402
-from benchmarks.deep import parse_arm, run_deep_arms, run_seed, success_by_steps  # noqa: E402
-from benchmarks.paper import summarize  # noqa: E402
+from sar_pz.baselines import DEEP_ARMS, make_agent, make_env  # noqa: E402
+from sar_pz.baselines.sb3 import _policy_kwargs, hyperparams  # noqa: E402
+from sar_pz.bench.deep import parse_arm, run_deep_arms, run_seed, success_by_steps  # noqa: E402
+from sar_pz.bench.paper import summarize  # noqa: E402
 
 EPISODES = 20
 
@@ -115,7 +115,8 @@ def test_language_none_drops_the_fact_channels() -> None:
 
 
 def test_baselines_do_not_import_benchmarks() -> None:
-    code = ("import sys, baselines, baselines.sb3, baselines.envs, baselines.attention, baselines.hrl, "
-            "baselines.exploration; assert not [m for m in sys.modules if m.split('.')[0] == 'benchmarks'], "
-            "[m for m in sys.modules if m.startswith('benchmarks')]")
+    code = ("import sys, sar_pz.baselines, sar_pz.baselines.sb3, sar_pz.baselines.envs, sar_pz.baselines.attention, "
+            "sar_pz.baselines.hrl, sar_pz.baselines.exploration; "
+            "assert not [m for m in sys.modules if m.startswith('sar_pz.bench')], "
+            "[m for m in sys.modules if m.startswith('sar_pz.bench')]")
     subprocess.run([sys.executable, "-c", code], check=True)

@@ -9,7 +9,7 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from benchmarks import all as bench_all  # noqa: E402
+from sar_pz.bench import all as bench_all  # noqa: E402
 from sar_pz.cli import main  # noqa: E402
 
 
@@ -27,8 +27,8 @@ def test_report_structure(tmp_path: Path) -> None:
 
 
 def test_a_missing_section_module_is_reported_not_raised() -> None:
-    res = bench_all._optional("benchmarks.no_such_bench", quick=True)
-    assert res == {"available": False, "missing": True, "reason": "benchmarks.no_such_bench does not exist yet"}
+    res = bench_all._optional("sar_pz.bench.no_such_bench", quick=True)
+    assert res == {"available": False, "missing": True, "reason": "sar_pz.bench.no_such_bench does not exist yet"}
 
 
 def test_unknown_section_is_a_usage_error(tmp_path: Path, capsys) -> None:

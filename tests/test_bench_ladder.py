@@ -8,8 +8,8 @@ import json
 import numpy as np
 import pytest
 
-from benchmarks import ladder
 from sar_pz import scenarios
+from sar_pz.bench import ladder
 from sar_pz.cli import main
 from sar_pz.robot.batched import RunSpec, train_batched
 from sar_pz.robot.learner import Hyperparameters, TabularLearner

@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from benchmarks.paper import run_tabular, summarize
 from sar_pz import scenarios
+from sar_pz.bench.paper import run_tabular, summarize
 from sar_pz.cli import main
 
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from benchmarks.backend import BackendError, map_jobs
-from benchmarks.paper import run_tabular
 from sar_pz import scenarios
+from sar_pz.bench.backend import BackendError, map_jobs
+from sar_pz.bench.paper import run_tabular
 
 
 @pytest.fixture(scope="module")
@@ -51,14 +51,14 @@ def test_tabular_shards_are_identical(ray_local) -> None:
 
 def test_deep_runs_are_identical_and_spread_over_tasks(ray_local) -> None:
     pytest.importorskip("stable_baselines3")
-    from benchmarks.deep import run_deep_arms
+    from sar_pz.bench.deep import run_deep_arms
 
     kw = dict(arms=["ppo"], rewards=["dense"], runs=2, episodes=10, seed=4, budget=128, progress=False, evals=2)
     _same(run_deep_arms("paper", **kw), run_deep_arms("paper", backend="ray", workers=2, **kw))
 
 
 def test_ladder_rows_are_identical(ray_local) -> None:
-    from benchmarks import ladder
+    from sar_pz.bench import ladder
 
     kw = dict(sizes=[7], maps_per_size=2, map_seed=4, arms=["flat", "hrl-att"], runs=2, progress=False,
               log=lambda s: None, episodes=30)

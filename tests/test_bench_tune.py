@@ -14,8 +14,8 @@ pytest.importorskip("stable_baselines3")
 def test_a_tiny_search_writes_zoo_format_settings(tmp_path, monkeypatch) -> None:
     import yaml
 
-    from baselines import sb3
-    from benchmarks import tune
+    from sar_pz.baselines import sb3
+    from sar_pz.bench import tune
 
     hp = tmp_path / "hyperparams.yml"
     shutil.copy(sb3.HYPERPARAMS, hp)
@@ -37,8 +37,8 @@ def test_a_tiny_search_writes_zoo_format_settings(tmp_path, monkeypatch) -> None
 
 
 def test_random_exploration_rarely_gets_far() -> None:
-    from benchmarks.exploration import no_start_ditch, random_policy
     from sar_pz import scenarios
+    from sar_pz.bench.exploration import no_start_ditch, random_policy
 
     paper = scenarios.load("paper")
     assert len(no_start_ditch().ditches) == len(paper.ditches) - 1 and (5, 1) not in no_start_ditch().ditches

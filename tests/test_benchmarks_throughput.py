@@ -1,4 +1,4 @@
-"""Smoke test of the throughput benchmark (`benchmarks/throughput.py`): structure only, no speed
+"""Smoke test of the throughput benchmark (`sar_pz.bench.throughput`): structure only, no speed
 thresholds."""
 
 from __future__ import annotations
@@ -8,8 +8,8 @@ import math
 
 import pytest
 
-from benchmarks import throughput
-from benchmarks.throughput import GOALS, run
+from sar_pz.bench import throughput
+from sar_pz.bench.throughput import GOALS, run
 
 NAMES = {"taxi", "minimal_aec", "rps_parallel", "aec_paper", "parallel_paper", "single_paper",
          "aec_32x32", "parallel_32x32", "single_32x32", "robots_parallel_paper", "robots_parallel_32x32_4r"}

@@ -147,7 +147,7 @@ def test_unwritable_output_paths_exit_2_before_any_work(capsys, tmp_path):
     (bench, ["--address", "127.0.0.1:1"], "--address needs --backend ray") for bench in ("paper", "scale", "ladder", "all")
 ] + [(bench, ["--arms", " , "], "--arms needs at least one arm") for bench in ("paper", "scale", "ladder")])
 def test_bench_option_errors_are_one_line(capsys, tmp_path, bench, bad, message):
-    """The benchmarks share their --backend/--address and --arms checks (benchmarks.backend)."""
+    """The benchmarks share their --backend/--address and --arms checks (sar_pz.bench.backend)."""
     out = ["--out", str(tmp_path)] if bench == "all" else []
     assert main(["bench", bench, "--quick", *out, *bad]) == 2
     err = capsys.readouterr().err.strip()

@@ -8,9 +8,9 @@ import pytest
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("sb3_contrib")
 
-from baselines import make_agent, make_env  # noqa: E402
-from baselines.attention import FactShaping, HazardMasks, hazard_mask  # noqa: E402
-from baselines.layout import ObsLayout  # noqa: E402
+from sar_pz.baselines import make_agent, make_env  # noqa: E402
+from sar_pz.baselines.attention import FactShaping, HazardMasks, hazard_mask  # noqa: E402
+from sar_pz.baselines.layout import ObsLayout  # noqa: E402
 
 # The paper route: X at (4,4), Y at (6,2), Z at (5,5), whose informant tells the facts.
 ROUTE = [3, 3, 3, 4, 1, 1, 2, 2, 5, 3, 3, 0, 3, 6]
@@ -115,7 +115,7 @@ def test_hrl_ppo_explore_bonus_is_beta_over_sqrt_visits() -> None:
 def test_count_bonus_is_beta_over_sqrt_n() -> None:
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from baselines.exploration import CountBonus
+    from sar_pz.baselines.exploration import CountBonus
 
     venv = CountBonus(DummyVecEnv([lambda: make_env("paper", seed=0)]), beta=2.0)
     venv.reset()
@@ -128,7 +128,7 @@ def test_count_bonus_is_beta_over_sqrt_n() -> None:
 
 
 def test_plug_in_arms_run_on_the_same_protocol(tmp_path, monkeypatch) -> None:
-    from benchmarks.paper import run
+    from sar_pz.bench.paper import run
 
     monkeypatch.chdir(tmp_path)
     (tmp_path / "my_agent.py").write_text(
@@ -171,7 +171,7 @@ def test_plug_in_arms_run_on_the_same_protocol(tmp_path, monkeypatch) -> None:
 def test_the_examples_plug_in(monkeypatch) -> None:
     from pathlib import Path
 
-    from benchmarks.deep import run_deep_arms
+    from sar_pz.bench.deep import run_deep_arms
 
     monkeypatch.chdir(Path(__file__).resolve().parents[1])
     out = run_deep_arms("paper", ["examples.own_agent:make", "examples.sb3_qrdqn:make"], ["dense"], 1, 10,

@@ -32,7 +32,7 @@ def test_stdin_one_line_out_per_line_in():
 
 
 def test_text_argument_and_knowledge_file():
-    res = run_cli(["--knowledge", os.path.join(ROOT, "tests", "data", "haiti_knowledge.json"),
+    res = run_cli(["--knowledge", os.path.join(ROOT, "sar_pz", "bench", "data", "haiti_knowledge.json"),
                    "We need water and food in Carrefour."])
     assert res.returncode == 0, res.stderr
     assert json.loads(res.stdout) == [{"location": "Carrefour", "cell": [12, 5], "category": "victim",

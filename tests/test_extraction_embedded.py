@@ -10,10 +10,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from benchmarks.extraction import DEV, MAPS, OOD, evaluate, load_set, paper_exact  # noqa: E402
-
-from sar_pz.language import load_knowledge, make_extractor  # noqa: E402
+from sar_pz.bench.extraction import DEV, MAPS, OOD, evaluate, load_set, paper_exact  # noqa: E402
 from sar_pz.language import index as index_mod  # noqa: E402
+from sar_pz.language import load_knowledge, make_extractor  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -150,7 +149,7 @@ def test_non_str_input(exs):
 
 
 def test_knowledge_file_with_grid(tmp_path):
-    kb = load_knowledge(os.path.join(os.path.dirname(__file__), "data", "haiti_knowledge.json"))
+    kb = load_knowledge(os.path.join(os.path.dirname(__file__), "..", "sar_pz", "bench", "data", "haiti_knowledge.json"))
     assert (kb.rows, kb.cols) == (20, 20)
     path = tmp_path / "kb.json"
     path.write_text(json.dumps({"locations_in_the_map_and_the_corresponding_coordinates": {"depot": [1, 1]},

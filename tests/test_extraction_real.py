@@ -6,18 +6,15 @@ from __future__ import annotations
 
 import csv
 import json
-import os
-import sys
 from pathlib import Path
 
 import pytest
+from repo_scripts import repo_script
+
+from sar_pz.bench import extraction as bench
+from sar_pz.language import make_extractor
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "tests"))
-from benchmarks import extraction as bench  # noqa: E402
-
-from sar_pz.language import make_extractor  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -52,7 +49,7 @@ def test_synthetic_heldout_and_real_floors(exs):
         assert synth[kind]["f1"] >= 0.95, (kind, synth[kind])
     tuned, _ = bench.evaluate(exs, sets["real_tuned"])
     assert tuned["overall"]["f1"] >= 0.93, tuned["overall"]
-    # The held-out test part is scored by `benchmarks/extraction.py --set real` only: a pass/fail
+    # The held-out test part is scored by `sar-pz bench extraction --set real` only: a pass/fail
     # floor on it here would feed back into every change, which a held-out part must not do.
 
 
@@ -271,7 +268,7 @@ def test_quick_benchmark_leaves_the_test_part_alone(monkeypatch):
 
 
 def test_spelling_stress_quick_form(monkeypatch):
-    from benchmarks import spelling
+    spelling = repo_script("spelling")
 
     loaded = []
     real_load = bench.load_sets
@@ -315,7 +312,7 @@ def test_need_wording_of_real_writers(exs, text, expected):
 
 
 def test_need_wording_stress_quick_form():
-    from benchmarks import needs
+    needs = repo_script("needs")
 
     cases = needs.load_cases()
     labelled = {str(it["id"]) for it in bench.load_set(bench.REAL) + bench.load_set(bench.REAL_EXTRA)}

@@ -1,7 +1,7 @@
 """Hostile and random utterances (issue 7): the embedded extractor never raises and every fact is
 on the grid and in the schema; the same strings spoken through the env (scripted informants, and
 SAR-v0 with ``language="embedded"``) break nothing. The 10,000-case run is ``python
-benchmarks/fuzz.py``; here a hypothesis property and a 1,500-case slice of the same fuzz."""
+sar_pz/bench/fuzz.py``; here a hypothesis property and a 1,500-case slice of the same fuzz."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from benchmarks import fuzz  # noqa: E402
+from sar_pz.bench import fuzz  # noqa: E402
 
 pytest.importorskip("chromadb")
 

@@ -8,7 +8,7 @@ import pytest
 
 import informants
 from informants import Informant
-from sar_pz import scenarios, sar_v0
+from sar_pz import sar_v0, scenarios
 
 PAPER_TEXT = (
     "Hey, there's a victim at the hospital. A fire was reported at the train station. There is a fire at "

@@ -7,7 +7,6 @@ from __future__ import annotations
 from collections import Counter
 
 import gymnasium
-import numpy as np
 import pytest
 
 import sar_pz  # noqa: F401  (registers sar_pz/SAR-v0)

@@ -5,8 +5,15 @@ import numpy as np
 import pytest
 
 from sar_pz import scenarios
-from sar_pz.robot import AttentionSpace, Context, Hyperparameters, InformationSpace, TabularLearner, epsilon_schedule
-from sar_pz.robot import checkpoint
+from sar_pz.robot import (
+    AttentionSpace,
+    Context,
+    Hyperparameters,
+    InformationSpace,
+    TabularLearner,
+    checkpoint,
+    epsilon_schedule,
+)
 from sar_pz.robot.batched import RunSpec, heard_facts, train_batched
 from sar_pz.robot.env_trainer import train_in_env
 from sar_pz.robot.manager import COLLECT, EXPLORE, OPERATE, rule_options

@@ -13,8 +13,15 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from sar_pz.scenarios import INFO_TYPES, Scenario, ScenarioError, generate, load, load_file
-from sar_pz.scenarios import model
+from sar_pz.scenarios import (
+    INFO_TYPES,
+    Scenario,
+    ScenarioError,
+    generate,
+    load,
+    load_file,
+    model,
+)
 
 DENSE = {"step": -1, "collect": 10, "wrong": -5, "ditch": -30, "save": 100, "timeout": -5}
 SPARSE = {**DENSE, "collect": 0}

@@ -206,7 +206,7 @@ TRUST_CASES = [  # (map, condition, arm, attention, trust)
 def test_batched_trainer_with_trust_agrees_with_the_env_trainer(map_name, condition, arm, attention, trust):
     """Same seed: same curves, Q-tables, greedy episodes and trust values, through the env (its
     informants speaking, sensing from its observations) and through the batched trainer."""
-    from benchmarks.trust import base_map, condition_scenario
+    from sar_pz.bench.trust import base_map, condition_scenario
     from sar_pz.robot.batched import RunSpec, train_batched
 
     sc = scenarios.Scenario.from_dict(condition_scenario(base_map(map_name), condition)[0])
@@ -229,7 +229,7 @@ def test_batched_trainer_with_trust_agrees_with_the_env_trainer(map_name, condit
 
 
 def test_runs_of_a_batch_hear_their_own_scripts_and_trust_on_their_own():
-    from benchmarks.trust import base_map, condition_scenario
+    from sar_pz.bench.trust import base_map, condition_scenario
     from sar_pz.robot.batched import RunSpec, train_batched
 
     sc = scenarios.Scenario.from_dict(condition_scenario(base_map("paper"), "unreliable")[0])
@@ -243,7 +243,7 @@ def test_runs_of_a_batch_hear_their_own_scripts_and_trust_on_their_own():
 def test_cells_trained_in_one_batch_equal_each_cell_alone():
     """Cells of one map in one batch (`streams`, `VoiceBlocks`, a `RunSpec.scenario` variant with
     its own collision table: ``mix``) train exactly as each in a batch of its own."""
-    from benchmarks.trust import base_map, condition_scenario
+    from sar_pz.bench.trust import base_map, condition_scenario
     from sar_pz.robot.batched import RunSpec, train_batched
     from sar_pz.robot.hearing import VoiceBlocks, Voices
 
@@ -297,7 +297,7 @@ def test_the_batched_trainer_refuses_informants_that_speak_between_questions():
 # -- the trust bench -----------------------------------------------------------------------------
 
 def test_liar_trust_collapses_in_the_mix_condition():
-    from benchmarks.trust import base_map, condition_scenario
+    from sar_pz.bench.trust import base_map, condition_scenario
 
     d, liars = condition_scenario(base_map("paper"), "mix")
     assert liars == ["informant_0"]
@@ -309,7 +309,7 @@ def test_liar_trust_collapses_in_the_mix_condition():
 
 
 def test_trust_bench_rows(tmp_path):
-    from benchmarks.trust import LIAR_SHARES, P_WRONGS, run
+    from sar_pz.bench.trust import LIAR_SHARES, P_WRONGS, run
 
     doc = run(arms=["hrl-att", "hrl-att-trust"], conditions=["none", "liar"], maps=["paper"], runs=2, episodes=40,
               workers=1, progress=False, out=str(tmp_path), json_path=str(tmp_path / "t.json"), sweep=True)
@@ -325,7 +325,7 @@ def test_trust_bench_rows(tmp_path):
 
 
 def test_sweep_conditions_set_the_share_and_p_wrong():
-    from benchmarks.trust import base_map, condition_scenario
+    from sar_pz.bench.trust import base_map, condition_scenario
 
     d, liars = condition_scenario(base_map("paper"), "liar", share=0.25)
     assert liars == ["informant_2"] and d["informants"][2]["params"] == {"share": 0.25}

@@ -41,9 +41,10 @@ from typing import Any
 
 from sar_pz.language.classifier import HEADS, WEIGHTS, CategoryHead
 
-ROOT = Path(__file__).resolve().parents[2]
-DEFAULT_DATA = ROOT.parent / "shared" / "data" / "disaster_response" / "disaster_response_validation.csv"
-DEFAULT_EXCLUDE = ROOT / "tests" / "data" / "real" / "messages.jsonl"
+ROOT = Path(__file__).resolve().parents[2]  # the repository, when run from a clone
+# The training corpus is kept in the repository (data/, with its licence), not in the wheel.
+DEFAULT_DATA = ROOT / "data" / "disaster_response" / "disaster_response_validation.csv"
+DEFAULT_EXCLUDE = Path(__file__).resolve().parents[1] / "bench" / "data" / "real" / "messages.jsonl"
 ATTRIBUTION = ("Trained on the validation split of the Disaster Response Messages corpus: Robert Munro, 2012, "
                "released under the Creative Commons Attribution 4.0 International license "
                "(https://creativecommons.org/licenses/by/4.0/). Cite: Robert Munro. 2012. Processing short message "

@@ -237,10 +237,11 @@ class Voices:
             if not script.speaks_only_when_asked:
                 raise ValueError(f"informant_{j} ({scenario.informants[j].kind}) speaks between questions; the batched "
                                  f"trainer hears answers to questions only: train it with sar_pz.robot.env_trainer")
-        from informants.silent import Silent
+        import informants
 
         # seat index + 1 -> never speaks (index 0: nobody asked), so the trainer can skip those questions
-        self.mute = np.array([True] + [isinstance(script, Silent) for script in self.scripts[0]])
+        silent = informants.lookup("silent")
+        self.mute = np.array([True] + [isinstance(script, silent) for script in self.scripts[0]])
         from sar_pz.observation import Grounder
 
         self.grounder = Grounder.for_trainers(scenario, language, extractor)

@@ -76,7 +76,7 @@ class Hyperparameters:
 
 
 # ``paper``: the paper's code, exactly. ``scaled``: what the hierarchy needs beyond the paper's map
-# (see benchmarks/ladder.py and the README): workers bootstrap across option boundaries, the
+# (see sar_pz/bench/ladder.py): workers bootstrap across option boundaries, the
 # EXPLORE worker learns every move at every level (intra-option), a larger step size (the world is
 # deterministic), and less random exploration at the start (zero-initialised Q with a step cost
 # already steers toward untried actions).

@@ -3,12 +3,12 @@ Stable-Baselines3's interface (``learn(total_timesteps)``, ``predict(observation
 deterministic=True, action_masks=None) -> (action, state)``).
 
 * ``ppo``, ``a2c``, ``dqn``, ``maskable-ppo``: SB3 / sb3-contrib with the settings of
-  ``baselines/hyperparams.yml`` (`baselines.sb3`);
+  ``baselines/hyperparams.yml`` (`sar_pz.baselines.sb3`);
 * ``ppo-att``: PPO with the grounded facts as potential-based shaping and masked moves into
-  known hazards (`baselines.attention`);
-* ``hrl-ppo``: the paper's rule-based manager over one PPO worker per option (`baselines.hrl`).
+  known hazards (`sar_pz.baselines.attention`);
+* ``hrl-ppo``: the paper's rule-based manager over one PPO worker per option (`sar_pz.baselines.hrl`).
 
-`make_env` builds the env they train on (`baselines.envs`). A user's own agent plugs in the same
+`make_env` builds the env they train on (`sar_pz.baselines.envs`). A user's own agent plugs in the same
 way, by a factory of the same signature (``--arms package.module:make`` of ``sar-pz bench``).
 This package imports nothing of ``benchmarks``; stable-baselines3, sb3-contrib and torch are
 imported only when an arm is built.
@@ -19,7 +19,8 @@ from __future__ import annotations
 import functools
 from typing import Any, Callable
 
-from baselines.envs import make_env, sar_env
+from sar_pz.baselines.envs import make_env, sar_env
+from sar_pz.extras import require
 
 __all__ = ["DEEP_ARMS", "SB3_ARMS", "factory", "make_agent", "make_env", "sar_env"]
 
@@ -29,14 +30,16 @@ DEEP_ARMS = SB3_ARMS + ("ppo-att", "hrl-ppo")
 
 def factory(arm: str) -> Callable[[Any, int], Any]:
     """The ``make(env, seed)`` of built-in arm `arm`."""
+    if arm in DEEP_ARMS:
+        require("sb3", "stable_baselines3", "sb3_contrib", "torch", "yaml")
     if arm in SB3_ARMS:
-        from baselines.sb3 import factory as sb3_factory
+        from sar_pz.baselines.sb3 import factory as sb3_factory
 
         return sb3_factory(arm)
     if arm == "ppo-att":
-        from baselines.attention import make
+        from sar_pz.baselines.attention import make
     elif arm == "hrl-ppo":
-        from baselines.hrl import make
+        from sar_pz.baselines.hrl import make
     else:
         raise ValueError(f"unknown deep arm {arm!r}; known: {', '.join(DEEP_ARMS)}")
     return functools.partial(make)

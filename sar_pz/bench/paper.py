@@ -6,7 +6,7 @@
                        [--workers N] [--seed S] [--language oracle|embedded|none] [--quick]
                        [--sb3-steps N] [--sb3-runs N] [--backend local|ray] [--address ADDR]
 
-(also ``python -m benchmarks.paper ...``). Every (arm, reward) pair is trained for ``--runs``
+(also ``python -m sar_pz.bench.paper ...``). Every (arm, reward) pair is trained for ``--runs``
 independent runs of ``--episodes`` episodes with the batched trainer (`sar_pz.robot.batched`),
 then each run's greedy policy plays one episode. Runs are split into a fixed number of shards
 (``--shards``, default 2), each with its own seed, so the results depend on the seed and the
@@ -16,7 +16,7 @@ a Ray task; ``--address`` joins a cluster, else a local Ray is started).
 The deep arms (``ppo``, ``a2c``, ``dqn``, ``maskable-ppo``, ``ppo-att``, ``hrl-ppo``; `baselines`)
 and plug-in agents (``--arms package.module:make``: any factory ``make(env, seed)`` returning an
 object with SB3's ``learn`` / ``predict``) are arms of the same command, run by the protocol of
-`benchmarks.deep`: each run trains for the environment steps the tabular ``flat`` arm took over
+`sar_pz.bench.deep`: each run trains for the environment steps the tabular ``flat`` arm took over
 the same number of episodes (``--sb3-steps`` overrides), logs its episode returns as the learning
 curve (the first ``--episodes`` of them), plays greedy episodes during and after training; every
 run is one unit (a process or a Ray task) with its own seed. They land in the same rows, table
@@ -43,7 +43,11 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from benchmarks.backend import check_backend, parse_arms
+from sar_pz.bench import deep
+from sar_pz.bench.backend import check_backend, init_ray, map_jobs, parse_arms
+from sar_pz.bench.options import add_backend_options, add_sb3_options
+from sar_pz.bench.stats import mean_ci95, steps_curve
+from sar_pz.extras import require
 
 DEFAULT_ARMS = ("flat", "flat-att", "hrl", "hrl-att")
 PAPER_TABLE = {  # the paper's Table I, for the report: collisions, steps, avg. reward
@@ -56,19 +60,8 @@ REPRODUCTION = {  # the authors' newest code rerun (shared/paper-scenario.md): c
 }
 
 
-def mean_ci95(values: np.ndarray) -> tuple[float, float]:
-    """Mean and half-width of a 95% confidence interval (Student's t) over runs."""
-    v = np.asarray(values, float)
-    if v.size < 2:
-        return float(v.mean()) if v.size else math.nan, 0.0
-    from scipy import stats
-
-    half = stats.t.ppf(0.975, v.size - 1) * v.std(ddof=1) / math.sqrt(v.size)
-    return float(v.mean()), float(half)
-
-
 def _train_shard(job: tuple, report: Callable[[int], None] | None = None) -> dict:
-    """One shard of tabular runs (a unit of `benchmarks.backend.map_jobs`); plain arrays back.
+    """One shard of tabular runs (a unit of `sar_pz.bench.backend.map_jobs`); plain arrays back.
 
     Besides the curves and the greedy metrics it returns ``env_steps``: the environment steps
     each run took over its training episodes (the budget the SB3 arms get)."""
@@ -92,8 +85,7 @@ def run_tabular(scenario: Any, arms: Sequence[str], rewards: Sequence[str], runs
     """Train and evaluate the tabular arms; returns per (arm, reward) the runs' arrays.
 
     The shards (and so the results) depend on `runs`, `shards` and `seed` only: not on
-    `workers` nor on `backend` (``local`` processes or ``ray`` tasks, see `benchmarks.backend`)."""
-    from benchmarks.backend import map_jobs
+    `workers` nor on `backend` (``local`` processes or ``ray`` tasks, see `sar_pz.bench.backend`)."""
     from sar_pz.robot.learner import Hyperparameters
 
     hp = Hyperparameters(episodes=episodes, **(hp_overrides or {}))
@@ -203,6 +195,7 @@ def _steps_cell(r: dict) -> str:
 def plot_curves(curves: dict[tuple[str, str], np.ndarray], out: Path, window: int = 10) -> list[Path]:
     """Learning curves as in the paper's Fig. 2: mean return per episode over runs with a 95%
     band, smoothed by a moving average of `window` episodes. Returns the files written."""
+    require("plots", "matplotlib")
     import matplotlib
 
     matplotlib.use("Agg")
@@ -260,10 +253,8 @@ def plot_curves(curves: dict[tuple[str, str], np.ndarray], out: Path, window: in
 
 
 def _add_steps_curves(rows: list[dict], data: dict) -> None:
-    """Each row's ``success_vs_steps`` (`benchmarks.deep.steps_curve`), on one step axis per
+    """Each row's ``success_vs_steps`` (`sar_pz.bench.stats.steps_curve`), on one step axis per
     reward: up to the largest training run of any arm, so tabular and deep arms line up."""
-    from benchmarks.deep import steps_curve
-
     for reward in {r["reward"] for r in rows}:
         mine = [r for r in rows if r["reward"] == reward and "episode_steps" in data[(r["arm"], reward)]]
         if not mine:
@@ -277,6 +268,7 @@ def plot_success_steps(rows: list[dict], out: Path) -> list[Path]:
     """``success_steps_<reward>.png``: training-episode success against environment steps
     (log scale), every arm on one axis; deep arms also show their greedy checkpoints (mean over
     runs, dashed). Returns the files written."""
+    require("plots", "matplotlib")
     import matplotlib
 
     matplotlib.use("Agg")
@@ -343,12 +335,12 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
         sb3_steps: int | None = None, sb3_runs: int | None = None, sb3_max_steps: int | None = None) -> dict:
     """Run the benchmark and write its outputs; returns the JSON document.
 
-    Deep arms (`baselines.DEEP_ARMS` or plug-ins ``package.module:make``; `benchmarks.deep`), optionally ``arm:none`` / ``arm:oracle`` for the observation
+    Deep arms (`sar_pz.baselines.DEEP_ARMS` or plug-ins ``package.module:make``; `sar_pz.bench.deep`), optionally ``arm:none`` / ``arm:oracle`` for the observation
     mode; bare arms take `language`) train `sb3_runs` runs (default `runs`) of `sb3_steps`
     environment steps each; by default the mean steps the tabular ``flat`` arm took over
     `episodes` episodes under the same reward (taken from this benchmark's own ``flat`` runs
     when it has them, else measured with a short batched training), capped at `sb3_max_steps`.
-    `backend`: ``local`` processes or ``ray`` tasks (`benchmarks.backend`); the same seeds give
+    `backend`: ``local`` processes or ``ray`` tasks (`sar_pz.bench.backend`); the same seeds give
     the same rows on both."""
     from sar_pz import scenarios
     from sar_pz.robot.batched import heard_facts
@@ -364,19 +356,16 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
         raise ValueError(f"--backend must be local or ray, got {backend!r}")
     tabular = [a for a in arms if a in ARMS]
     others = [a for a in arms if a not in ARMS]
-    unknown = [a for a in others if not _is_deep_arm(a)]
+    unknown = [a for a in others if not deep.is_deep_arm(a)]
     if unknown:
         known = list(ARMS) + _deep_arm_names()
         raise ValueError(f"unknown arm(s) {', '.join(unknown)}; known: {', '.join(known)} "
                          "(a deep arm may end in :none or :oracle, its observation mode), or your own agent "
                          "as package.module:make")
     if others:
-        from benchmarks.deep import resolve
-
         for a in others:  # a plug-in that cannot be imported fails here, before any training
-            resolve(a, language)
+            deep.resolve(a, language)
     if backend == "ray":
-        from benchmarks.backend import init_ray
 
         init_ray(workers, address)
     extractor = None
@@ -401,9 +390,7 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
             budget = {r: int(round(float(data[("flat", r)]["env_steps"].mean()))) for r in rewards}
             budget_source = f"mean training steps of this benchmark's flat runs ({episodes} episodes)"
         else:
-            from benchmarks.deep import measure_budget
-
-            budget = measure_budget(sc, rewards, episodes, seed=seed)
+            budget = deep.measure_budget(sc, rewards, episodes, seed=seed)
             budget_source = f"mean training steps of 4 flat runs of {episodes} episodes (measured)"
         if sb3_max_steps:
             budget = {r: min(b, int(sb3_max_steps)) for r, b in budget.items()}
@@ -447,25 +434,15 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
 
 def _deep_arm_names() -> list[str]:
     try:
-        from baselines import DEEP_ARMS
+        from sar_pz.baselines import DEEP_ARMS
     except ImportError:
         return []
     return list(DEEP_ARMS)
 
 
-def _is_deep_arm(name: str) -> bool:
-    try:
-        from benchmarks.deep import is_deep_arm
-    except ImportError:
-        return False
-    return is_deep_arm(name)
-
-
 def _run_sb3(scenario, arms, rewards, runs, episodes, seed, language, progress, **kwargs):
-    from benchmarks.deep import run_deep_arms
-
-    return run_deep_arms(scenario, arms, rewards, runs, episodes, seed=seed, language=language, progress=progress,
-                         **kwargs)
+    return deep.run_deep_arms(scenario, arms, rewards, runs, episodes, seed=seed, language=language,
+                              progress=progress, **kwargs)
 
 
 def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
@@ -491,18 +468,6 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     add_backend_options(p)
     p.add_argument("--no-progress", action="store_true")
     return p
-
-
-def add_sb3_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--sb3-steps", type=int, metavar="N",
-                   help="environment steps per SB3 run (default: the mean steps of the flat arm's runs)")
-    p.add_argument("--sb3-runs", type=int, metavar="N", help="runs of each SB3 arm (default: --runs; 1 with --quick)")
-
-
-def add_backend_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--backend", choices=("local", "ray"), default="local",
-                   help="run the independent runs as local processes or as Ray tasks (default: local)")
-    p.add_argument("--address", help="with --backend ray: the Ray cluster to join (default: start a local Ray)")
 
 
 def main_args(args: argparse.Namespace) -> dict:

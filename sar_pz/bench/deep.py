@@ -2,7 +2,7 @@
 evaluation, rows and plots as the tabular arms.
 
 An arm is
-* a built-in deep arm (`baselines.DEEP_ARMS`: ``ppo``, ``a2c``, ``dqn``, ``maskable-ppo``,
+* a built-in deep arm (`sar_pz.baselines.DEEP_ARMS`: ``ppo``, ``a2c``, ``dqn``, ``maskable-ppo``,
   ``ppo-att``, ``hrl-ppo``), optionally ``arm:<mode>`` for its observation (``none``, ``oracle``,
   ``embedded``, ``ollama``; default: the benchmark's ``--language``);
 * or a plug-in ``package.module:make`` (or ``path/to/file.py:make``), optionally followed by
@@ -17,7 +17,7 @@ factory builds the agent on it, ``learn(budget)`` trains it; the env records eve
 episode (return, length, success, environment steps so far), and every ``budget / evals`` steps
 (at an episode's end) and after training the agent plays one greedy episode
 (``deterministic=True``; ``action_masks`` is passed, the `useful` mask, when its ``predict``
-takes it). A run is one unit of `benchmarks.backend.map_jobs` (a process or a Ray task) and
+takes it). A run is one unit of `sar_pz.bench.backend.map_jobs` (a process or a Ray task) and
 depends only on its job, so results depend neither on the workers nor on the backend.
 """
 
@@ -36,9 +36,12 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from sar_pz.observation import LANGUAGE_MODES as OBS_MODES  # an arm's observation: a language mode
+from sar_pz.bench.backend import map_jobs, progress_bar
+from sar_pz.observation import (
+    LANGUAGE_MODES as OBS_MODES,  # an arm's observation: a language mode
+)
+
 EVALS = 10  # greedy evaluations during a run (plus the final one)
-GRID_START, GRID_PER_DOUBLING = 250, 4  # success-vs-steps points: 250 steps, then 4 per doubling
 
 
 @dataclass(frozen=True)
@@ -53,7 +56,7 @@ class DeepArm:
 
 
 def _builtin_names() -> tuple[str, ...]:
-    from baselines import DEEP_ARMS
+    from sar_pz.baselines import DEEP_ARMS
 
     return DEEP_ARMS
 
@@ -90,7 +93,7 @@ def is_deep_arm(name: str) -> bool:
 def load_factory(arm: DeepArm) -> Callable[[Any, int], Any]:
     """The ``make(env, seed)`` of an arm; a clear error when a plug-in cannot be found."""
     if arm.builtin is not None:
-        from baselines import factory
+        from sar_pz.baselines import factory
 
         return factory(arm.builtin)
     module, _, attr = arm.target.partition(":")
@@ -141,7 +144,7 @@ def _takes_masks(agent: Any) -> bool:
 
 def greedy_episode(agent: Any, scenario: Any, reward: str, language: str, seed: int) -> dict:
     """One deterministic episode of `agent` on a fresh env: steps, collisions, success, return."""
-    from baselines import sar_env
+    from sar_pz.baselines import sar_env
 
     env = sar_env(scenario, reward, language)
     obs, info = env.reset(seed=seed)
@@ -159,12 +162,12 @@ def greedy_episode(agent: Any, scenario: Any, reward: str, language: str, seed: 
 
 
 def train_run(job: tuple, report: Callable[[int], None] | None = None) -> dict:
-    """One run (a unit of `benchmarks.backend.map_jobs`):
+    """One run (a unit of `sar_pz.bench.backend.map_jobs`):
     ``job = (scenario, arm, reward, budget, episodes, seed, evals)``; returns plain arrays."""
     import torch
 
     torch.set_num_threads(1)
-    from baselines import make_env
+    from sar_pz.baselines import make_env
 
     scenario, arm, reward, budget, episodes, seed, evals = job
     t0 = time.perf_counter()
@@ -211,72 +214,16 @@ def train_run(job: tuple, report: Callable[[int], None] | None = None) -> dict:
             "checkpoints": checkpoints}
 
 
-def success_by_steps(lengths: Sequence[np.ndarray], success: Sequence[np.ndarray], grid: np.ndarray) -> np.ndarray:
-    """Per run, the success rate of the training episodes that ended in each interval of `grid`
-    (environment steps; NaN where a run ended none)."""
-    out = np.full((len(lengths), grid.size), np.nan)
-    edges = np.concatenate([[0], grid])
-    for i, (n, ok) in enumerate(zip(lengths, success)):
-        n, ok = np.asarray(n), np.asarray(ok, float)
-        if n.size == 0:
-            continue
-        ends = np.cumsum(n)
-        k = np.searchsorted(edges, ends, side="left") - 1
-        k = np.clip(k, 0, grid.size - 1)
-        inside = ends <= grid[-1]
-        tot = np.bincount(k[inside], minlength=grid.size)
-        hit = np.bincount(k[inside], weights=ok[inside], minlength=grid.size)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            out[i] = np.where(tot > 0, hit / np.maximum(tot, 1), np.nan)
-    return out
-
-
-def step_grid(max_steps: int) -> np.ndarray:
-    """The success-vs-steps grid: quarter-octave points from 250 steps up to `max_steps`."""
-    n = int(np.ceil(GRID_PER_DOUBLING * np.log2(max(max_steps, GRID_START) / GRID_START) - 1e-9)) + 1
-    return np.round(GRID_START * 2.0 ** (np.arange(n) / GRID_PER_DOUBLING))
-
-
-def steps_curve(data: dict, max_steps: int) -> dict:
-    """The success-vs-steps summary of one (arm, reward): training-episode success per interval
-    (mean over runs), and for deep arms the greedy checkpoints; plus ``steps_to_half``: the first
-    grid point where the mean training success reaches 50% (None if never).
-
-    The grid is fixed (``250 * 2 ** (k / 4)`` steps, to the first point at or past `max_steps`),
-    so an arm's ``steps_to_half`` does not depend on which other arms ran beside it."""
-    grid = step_grid(max_steps)
-    per_run = success_by_steps(list(data["episode_steps"]), list(data["episode_success"]), grid)
-    with np.errstate(invalid="ignore"):
-        import warnings
-
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            mean = np.nanmean(per_run, axis=0)
-    reach = np.flatnonzero(np.nan_to_num(mean, nan=0.0) >= 0.5)
-    out = {"steps": grid.round().astype(int).tolist(), "training_success": [None if np.isnan(v) else float(v) for v in mean],
-           "steps_to_half": int(grid[reach[0]]) if reach.size else None}
-    if "episode_held" in data:  # how far the training episodes got: the share holding >= k types
-        held = [np.asarray(h) for h in data["episode_held"]]
-        every = np.concatenate(held) if held else np.zeros(0)
-        if every.size:
-            out["held_at_least"] = [float((every >= k).mean()) for k in range(1, int(every.max(initial=0)) + 2)]
-    if "checkpoints" in data:
-        cps = data["checkpoints"]
-        out["greedy"] = [{"steps": [int(s) for s in c["steps"]], "success": [bool(v) for v in c["success"]]} for c in cps]
-    return out
-
-
 def run_deep_arms(scenario: Any, arms: Sequence[str], rewards: Sequence[str], runs: int, episodes: int, seed: int = 0,
                   language: str = "oracle", progress: bool = True, budget: int | dict | None = None,
                   workers: int = 1, backend: str = "local", address: str | None = None,
                   evals: int = EVALS) -> dict[tuple[str, str], dict]:
     """Train and evaluate deep arms: per (arm label, reward), the runs' arrays in the form of
-    `benchmarks.paper.run_tabular` (``curves`` runs x episodes, NaN past a run's completed
+    `sar_pz.bench.paper.run_tabular` (``curves`` runs x episodes, NaN past a run's completed
     episodes; ``steps``, ``collisions``, ``success``, ``greedy_return``, ``env_steps``,
     ``episodes_done``, ``train_s``) plus per-run lists ``episode_steps``, ``episode_success``
     and ``checkpoints``. `budget`: environment steps per run, one number or one per reward; by
     default the tabular ``flat`` learner's (`measure_budget`)."""
-    from benchmarks.backend import map_jobs, progress_bar
     from sar_pz import scenarios
 
     sc = scenarios.load(scenario)
@@ -322,34 +269,3 @@ def measure_budget(scenario: Any, rewards: Sequence[str], episodes: int, seed: i
     return {r: int(round(float(steps[j].mean()))) for j, r in enumerate(rewards)}
 
 
-def run_ladder_job(job: Any, report: Callable[[int], None] | None = None) -> list[dict]:
-    """The deep family of ``sar-pz bench ladder`` (`benchmarks.ladder.register_family`): every deep
-    arm and reward mode of `job` on its rung, ``job.runs`` runs each, through `train_run`; the
-    budget is ``job.options["sb3_steps"]`` or the tabular ``flat`` learner's steps over the rung's
-    episodes (`measure_budget`). Rows are `benchmarks.ladder.make_row`'s, with the greedy
-    checkpoints as ``evals``."""
-    from benchmarks.ladder import make_row
-
-    rung = job.rung
-    sc = rung.scenario()
-    opts = dict(job.options or {})
-    rows = []
-    for label in job.arms:
-        arm = resolve(label, opts.get("language", "oracle"))
-        for reward in job.rewards:
-            budget = int(opts.get("sb3_steps") or measure_budget(sc, [reward], rung.episodes, seed=job.seed)[reward])
-            t0 = time.perf_counter()
-            res = [train_run((sc, arm, reward, budget, rung.episodes, run_seed(job.seed, label, reward, i),
-                              job.checkpoints), report) for i in range(job.runs)]
-            n = min(len(r["checkpoints"]["steps"]) for r in res)
-            evals = [{"env_steps": float(np.mean([r["checkpoints"]["steps"][k] for r in res])),
-                      "success_rate": float(np.mean([r["checkpoints"]["success"][k] for r in res]))}
-                     for k in range(n - 1)]
-            evals.append({"env_steps": float(np.mean([r["env_steps"] for r in res])),
-                          "success_rate": float(np.mean([r["success"] for r in res]))})
-            rows.append(make_row(label, rung, reward, np.array([r["success"] for r in res]),
-                                 np.array([r["collisions"] for r in res]), np.array([r["steps"] for r in res]),
-                                 np.stack([r["curves"] for r in res]), evals, budget_steps=budget,
-                                 env_steps=float(np.mean([r["env_steps"] for r in res])),
-                                 max_cycles=int(sc.max_cycles), train_s=time.perf_counter() - t0))
-    return rows

@@ -28,7 +28,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from baselines.layout import ObsLayout
+from sar_pz.baselines.layout import ObsLayout
 
 __all__ = ["HierarchicalPPO", "make"]
 
@@ -55,7 +55,7 @@ class HierarchicalPPO:
     def __init__(self, env: gym.Env, seed: int, settings: dict) -> None:
         from stable_baselines3 import PPO
 
-        from baselines.sb3 import algo_kwargs
+        from sar_pz.baselines.sb3 import algo_kwargs
         from sar_pz.robot.manager import OPTION_ACTIONS, rule_options
 
         self.env = env
@@ -167,7 +167,7 @@ class HierarchicalPPO:
 
 
 def make(env: gym.Env, seed: int, overrides: dict | None = None) -> HierarchicalPPO:
-    """``hrl-ppo`` on `env` with its shipped settings (`baselines.sb3.hyperparams`)."""
-    from baselines.sb3 import hyperparams
+    """``hrl-ppo`` on `env` with its shipped settings (`sar_pz.baselines.sb3.hyperparams`)."""
+    from sar_pz.baselines.sb3 import hyperparams
 
     return HierarchicalPPO(env, seed, {**hyperparams("hrl-ppo", env.unwrapped.scenario), **(overrides or {})})

@@ -4,17 +4,17 @@
                      [--runs N] [--episodes N] [--sb3-runs N] [--sb3-steps N] [--workers N]
                      [--seed S] [--backend local|ray] [--address ADDR]
 
-(also ``python -m benchmarks.all ...``). Writes ``DIR/report.md`` (markdown), ``DIR/report.json``
+(also ``python -m sar_pz.bench.all ...``). Writes ``DIR/report.md`` (markdown), ``DIR/report.json``
 (every section's JSON document) and the PNGs (``DIR/paper/``, ``DIR/scale/``):
 
-* ``paper``: Table I and the Fig. 2 curves of `benchmarks.paper`, the four tabular arms and the
+* ``paper``: Table I and the Fig. 2 curves of `sar_pz.bench.paper`, the four tabular arms and the
   four SB3 arms (`baselines`), both reward modes;
 * ``scale``: the same arms on a generated 24 x 24 world with 3 victims and 4 informants
-  (`benchmarks.scale`), dense reward;
-* ``throughput``: env steps per second (`benchmarks.throughput`);
-* ``extraction``: extraction accuracy and latency (`benchmarks.extraction`, when present);
-* ``trust``: the trust experiment (`benchmarks.trust`, when present);
-* ``ladder`` (only when named): generated worlds of growing size (`benchmarks.ladder`).
+  (`sar_pz.bench.scale`), dense reward;
+* ``throughput``: env steps per second (`sar_pz.bench.throughput`);
+* ``extraction``: extraction accuracy and latency (`sar_pz.bench.extraction`, when present);
+* ``trust``: the trust experiment (`sar_pz.bench.trust`, when present);
+* ``ladder`` (only when named): generated worlds of growing size (`sar_pz.bench.ladder`).
 
 ``--quick`` runs a reduced budget (under two minutes on two cores; CI runs it): the tabular
 arms 10 runs x 300 episodes (paper) and 4 x 300 (scale), the SB3 arms 1 run of at most 3000
@@ -33,8 +33,8 @@ import traceback
 from pathlib import Path
 from typing import Any, Callable
 
-from benchmarks.backend import check_backend
-from benchmarks.jsonsafe import json_safe
+from sar_pz.bench.backend import check_backend
+from sar_pz.bench.jsonsafe import json_safe
 
 SECTIONS = ("paper", "scale", "throughput", "extraction", "trust")
 OPTIONAL_SECTIONS = ("ladder",)  # only when named in --sections (the ladder's quick form adds about 30 s)
@@ -47,7 +47,7 @@ def run(out: str, quick: bool = False, sections=SECTIONS, runs: int | None = Non
         backend: str = "local", address: str | None = None, progress: bool = True,
         log: Callable[[str], None] = print) -> dict:
     """Run the chosen sections and write ``report.md`` / ``report.json`` under `out`."""
-    from benchmarks import paper, scale
+    from sar_pz.bench import paper, scale
 
     unknown = [s for s in sections if s not in SECTIONS + OPTIONAL_SECTIONS]
     if unknown:
@@ -104,7 +104,7 @@ def run(out: str, quick: bool = False, sections=SECTIONS, runs: int | None = Non
                "", res["table"]]
         md += _images(out_dir, res, "scale")
     if "ladder" in sections:
-        from benchmarks import ladder
+        from sar_pz.bench import ladder
 
         lq = ladder.QUICK if quick else {"sizes": ladder.SIZES, "maps_per_size": 3, "runs": runs or 10}
         res = timed("ladder", lambda: ladder.run(lq["sizes"], lq["maps_per_size"], 0, ladder.TABULAR_ARMS,
@@ -117,13 +117,13 @@ def run(out: str, quick: bool = False, sections=SECTIONS, runs: int | None = Non
                f"{res['config']['budget_rule']}.", "", res["table"]]
         md += _images(out_dir, res, "ladder")
     if "throughput" in sections:
-        from benchmarks import throughput
+        from sar_pz.bench import throughput
 
         res = timed("throughput", lambda: throughput.run(quick=quick))
         doc["sections"]["throughput"] = res
         md += ["## Environment throughput", "", "```", throughput.format_table(res), "```", ""]
     if "extraction" in sections:
-        res = timed("extraction", lambda: _optional("benchmarks.extraction", quick))
+        res = timed("extraction", lambda: _optional("sar_pz.bench.extraction", quick))
         doc["sections"]["extraction"] = res
         md += ["## Extraction accuracy and latency", ""]
         if res.get("available") is False:
@@ -133,7 +133,7 @@ def run(out: str, quick: bool = False, sections=SECTIONS, runs: int | None = Non
     if "trust" in sections:
         argv = (["--quick"] if quick else []) + ["--workers", str(workers), "--seed", str(seed),
                                                  "--out", str(out_dir / "trust")] + ([] if progress else ["--no-progress"])
-        res = timed("trust", lambda: _optional("benchmarks.trust", quick, argv))
+        res = timed("trust", lambda: _optional("sar_pz.bench.trust", quick, argv))
         doc["sections"]["trust"] = res
         md += ["## The trust experiment", ""]
         if res.get("available") is False:
@@ -177,7 +177,7 @@ def _optional(module: str, quick: bool, argv: list[str] | None = None) -> dict:
 
 def _trust_markdown(res: dict) -> str:
     try:
-        from benchmarks.trust import markdown
+        from sar_pz.bench.trust import markdown
 
         return markdown(res)
     except Exception:
@@ -186,7 +186,7 @@ def _trust_markdown(res: dict) -> str:
 
 def _extraction_table(res: dict) -> str:
     try:
-        from benchmarks.extraction import _table
+        from sar_pz.bench.extraction import _table
 
         return _table(res)
     except Exception:
@@ -195,7 +195,7 @@ def _extraction_table(res: dict) -> str:
 
 
 def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
-    from benchmarks.paper import add_backend_options, add_sb3_options
+    from sar_pz.bench.options import add_backend_options, add_sb3_options
 
     p = parser or argparse.ArgumentParser(prog="sar-pz bench all", description=__doc__.split("\n\n")[0])
     p.add_argument("--out", required=True, help="directory of report.md, report.json and the PNGs")

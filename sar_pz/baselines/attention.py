@@ -24,7 +24,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from baselines.layout import ObsLayout
+from sar_pz.baselines.layout import ObsLayout
 
 __all__ = ["FactShaping", "HazardMasks", "make"]
 
@@ -104,7 +104,7 @@ class AttentionPPO:
     """PPO (or MaskablePPO with `mask_hazards`) trained with `FactShaping`; SB3's interface."""
 
     def __init__(self, env: gym.Env, seed: int, settings: dict) -> None:
-        from baselines.sb3 import sb3_model
+        from sar_pz.baselines.sb3 import sb3_model
 
         settings = dict(settings)
         self.mask_hazards = bool(settings.pop("mask_hazards", True))
@@ -134,7 +134,7 @@ class AttentionPPO:
 
 
 def make(env: gym.Env, seed: int, overrides: dict | None = None) -> AttentionPPO:
-    """``ppo-att`` on `env` with its shipped settings (`baselines.sb3.hyperparams`)."""
-    from baselines.sb3 import hyperparams
+    """``ppo-att`` on `env` with its shipped settings (`sar_pz.baselines.sb3.hyperparams`)."""
+    from sar_pz.baselines.sb3 import hyperparams
 
     return AttentionPPO(env, seed, {**hyperparams("ppo-att", env.unwrapped.scenario), **(overrides or {})})

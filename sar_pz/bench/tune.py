@@ -3,10 +3,10 @@
     sar-pz bench tune --arm ppo|a2c|dqn|maskable-ppo [--world paper|generated] [--trials 10]
                       [--steps 30000] [--evals 5] [--reward dense] [--seed 0] [--out DIR] [--write]
 
-(also ``python -m benchmarks.tune ...``). Each trial samples settings from the arm's search
+(also ``python -m sar_pz.bench.tune ...``). Each trial samples settings from the arm's search
 space (`SAMPLERS`: the Zoo's idea of one sampler per algorithm, with ranges for this task),
 trains the arm on the world for ``--steps`` environment steps through the benchmark's own
-protocol (`benchmarks.deep`: the same env, seeds and greedy evaluation), and reports the greedy
+protocol (`sar_pz.bench.deep`: the same env, seeds and greedy evaluation), and reports the greedy
 episode's return ``--evals`` times during training; Optuna's TPE sampler proposes, its median
 pruner stops trials that trail the median of earlier ones at the same step (after 3 trials and
 the first report), as the Zoo's ``--pruner median`` does. The objective is the last greedy
@@ -28,6 +28,8 @@ import sys
 import time
 from pathlib import Path
 from typing import Any, Callable
+
+from sar_pz.extras import require
 
 GENERATED = {"rows": 10, "cols": 10, "seed": 0, "n_victims": 1, "n_informants": 3}
 TUNED_ARMS = ("ppo", "a2c", "dqn", "maskable-ppo")
@@ -95,8 +97,8 @@ def _objective(arm: str, sc: Any, reward: str, steps: int, evals: int, seed: int
     import optuna
     import torch
 
-    from baselines import make_agent, make_env
-    from benchmarks.deep import greedy_episode
+    from sar_pz.baselines import make_agent, make_env
+    from sar_pz.bench.deep import greedy_episode
 
     torch.set_num_threads(1)
 
@@ -145,6 +147,7 @@ def settings_of(arm: str, params: dict) -> dict:
 def run(arm: str, world_name: str = "paper", trials: int = 10, steps: int = 30_000, evals: int = 5,
         reward: str = "dense", seed: int = 0, language: str = "oracle", out: str = "out/tune", write: bool = False,
         log: Callable[[str], None] = print) -> dict:
+    require("tune", "optuna")
     import optuna
 
     if arm not in SAMPLERS:
@@ -184,7 +187,7 @@ def run(arm: str, world_name: str = "paper", trials: int = 10, steps: int = 30_0
                    for t in study.trials]}
     (out_dir / f"{arm}-{world_name}.json").write_text(json.dumps(doc, indent=2))
     if write and best is not None:
-        from baselines.sb3 import env_key
+        from sar_pz.baselines.sb3 import env_key
 
         write_settings(arm, env_key(sc), doc["best"]["settings"], steps,
                        f"{command}  # best of {len(study.trials)} trials ({len(done)} completed): "
@@ -198,7 +201,7 @@ def write_settings(arm: str, key: str, settings: dict, steps: int, note: str, pa
     """Store `settings` for (arm, env id) in the Zoo-format file, keeping every other entry."""
     import yaml
 
-    from baselines.sb3 import HYPERPARAMS, _load
+    from sar_pz.baselines.sb3 import HYPERPARAMS, _load
 
     path = Path(path or HYPERPARAMS)
     doc = yaml.safe_load(path.read_text()) or {}
@@ -223,7 +226,7 @@ def derived_from_ppo(entry: dict) -> dict[str, dict]:
 HEADER = """\
 # Settings of the deep arms of sar-pz, in the format of RL Baselines3 Zoo's hyperparams/<algo>.yml:
 # one mapping per arm, env id -> settings. "SAR-v0-paper" is sar_pz/SAR-v0 on the paper map;
-# "SAR-v0" is every other world (tuned on benchmarks.tune.GENERATED, a generated 10 x 10 world).
+# "SAR-v0" is every other world (tuned on sar_pz.bench.tune.GENERATED, a generated 10 x 10 world).
 # Zoo keys: policy, n_timesteps (the budget the settings were tuned at; the benchmarks set their
 # own), n_envs (copies in one DummyVecEnv), policy_kwargs, env_wrapper, vec_env_wrapper; the rest
 # are the algorithm's own arguments. A "# tuned:" line gives the command that reproduces an entry.

@@ -4,7 +4,7 @@
                        [--sweep] [--json FILE] [--out DIR] [--workers 2] [--seed S] [--quick]
                        [--language oracle|embedded]
 
-(also ``python -m benchmarks.trust ...``). Every (map, condition) cell is a block of runs of
+(also ``python -m sar_pz.bench.trust ...``). Every (map, condition) cell is a block of runs of
 the batched trainer (`sar_pz.robot.batched.train_batched`): ``--runs`` runs of every arm, dense
 rewards, the paper's budget of 1500 episodes, each run hearing the condition's informant scripts
 through `sar_pz.robot.hearing` (the same scripts, grounding, trust model and shaping as the env
@@ -14,7 +14,7 @@ with the cell's seed) and differ in their own exploration. The cells of a map (s
 included) train in ``--workers`` batches, each cell with its own seed, exploration stream,
 informant scripts and world tables (``mix`` counts collisions differently), so each cell's
 results are those it gets in a batch of its own (`train_batched`'s ``streams``,
-`RunSpec.scenario`). Batches go to ``--workers`` processes (`benchmarks.backend`); results do
+`RunSpec.scenario`). Batches go to ``--workers`` processes (`sar_pz.bench.backend`); results do
 not depend on the number of workers.
 
 Maps (both with ``sensing_radius`` 1: the robot senses its cell and the eight around it)
@@ -76,6 +76,8 @@ from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
+
+from sar_pz.extras import require
 
 ARMS = ("flat-att", "hrl-att", "hrl-att-trust", "hrl-att-pbrs")
 OPTIONAL_ARMS = ("hrl-att-pbrs-trust", "flat-att-trust")
@@ -186,7 +188,7 @@ def condition_scenario(base: dict, condition: str, share: float | None = None,
 def _one_cell(job: tuple, report: Any = None) -> list[list[dict]]:
     """Train every arm `runs` times on each scenario of a group of cells that share one world
     (they differ only in their informants), all in one batch (a unit of
-    `benchmarks.backend.map_jobs`): each cell is a block of runs with its own seed and its own
+    `sar_pz.bench.backend.map_jobs`): each cell is a block of runs with its own seed and its own
     informant scripts (`train_batched`'s ``streams``, `VoiceBlocks`), so it trains exactly as it
     would in a batch of its own. Per cell, per arm, the per-run results."""
     from sar_pz import scenarios
@@ -249,7 +251,7 @@ def run(arms: Sequence[str] = ARMS, conditions: Sequence[str] = CONDITIONS, maps
         progress: bool = True, sweep: bool = False) -> dict:
     """Train every (map, condition, arm) `runs` times (and, with `sweep`, every sweep point);
     returns the JSON document."""
-    from benchmarks.backend import map_jobs, progress_bar
+    from sar_pz.bench.backend import map_jobs, progress_bar
 
     for a in arms:
         arm_setup(a)
@@ -424,6 +426,7 @@ def markdown(doc: dict) -> str:
 
 
 def plot_trust(trust_rows: list[dict], path: Path) -> None:
+    require("plots", "matplotlib")
     import matplotlib
 
     matplotlib.use("Agg")
@@ -446,6 +449,7 @@ def plot_trust(trust_rows: list[dict], path: Path) -> None:
 
 def plot_sweep(sweep_rows: list[dict], path: Path, runs: int, episodes: int) -> None:
     """Success and collisions of every arm against the liar's share of lies and `p_wrong`."""
+    require("plots", "matplotlib")
     import matplotlib
 
     matplotlib.use("Agg")

@@ -4,14 +4,14 @@ factory ``make(env, seed)`` that returns an untrained model with SB3's interface
 Their settings come from ``baselines/hyperparams.yml``, in the format of RL Baselines3 Zoo's
 ``hyperparams/<algo>.yml`` (one mapping per arm, env id -> settings): ``SAR-v0-paper`` for the
 paper map, ``SAR-v0`` for every other world (tuned on a generated one). The file records the
-Optuna search that produced them (`benchmarks.tune`). Zoo keys understood besides the
+Optuna search that produced them (`sar_pz.bench.tune`). Zoo keys understood besides the
 algorithm's own arguments: ``policy``, ``n_timesteps`` (the budget the settings were tuned at;
 the benchmark sets its own), ``policy_kwargs`` (a mapping, or the Zoo's ``"dict(...)"``
 string), ``env_wrapper`` (a list of ``module.Class`` or ``{module.Class: kwargs}``, applied
 outside the `Monitor`, so a reward bonus never reaches the reported returns), and
 ``learning_rate: lin_<x>`` (a linear schedule).
 
-``maskable-ppo`` takes the `useful` action mask `baselines.envs.UsefulMasks` offers; the other
+``maskable-ppo`` takes the `useful` action mask `sar_pz.baselines.envs.UsefulMasks` offers; the other
 arms see the scenario as it is.
 """
 
@@ -131,7 +131,7 @@ def algo_kwargs(settings: dict) -> dict:
 
 def sb3_model(cls_path: str, env: Any, seed: int, settings: dict) -> Any:
     """An SB3 model of class `cls_path` on `env` with `settings`: ``n_envs`` copies (the env's
-    ``clone()``, see `baselines.envs.make_env`) in a `DummyVecEnv` (one process), each with the
+    ``clone()``, see `sar_pz.baselines.envs.make_env`) in a `DummyVecEnv` (one process), each with the
     Zoo's ``env_wrapper``, then ``vec_env_wrapper`` around them all."""
     import warnings
 

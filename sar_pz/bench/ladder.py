@@ -7,7 +7,7 @@
                         [--quick] [--backend local|ray] [--address ADDR] [--workers N] [--seed S]
                         [--no-progress]
 
-(also ``python -m benchmarks.ladder ...``). For every size n of ``--sizes`` and every map seed
+(also ``python -m sar_pz.bench.ladder ...``). For every size n of ``--sizes`` and every map seed
 ``S, S+1, ..., S+M-1`` (``--map-seed S``, ``--maps-per-size M``) the world is
 ``scenarios.generate(n, n, seed)`` with the objects growing with the area (`world_rule`):
 
@@ -43,12 +43,12 @@ default here) or ``paper`` (the paper's code, which breaks beyond the paper's si
 
 Arm families: an arm is run by the first family in `FAMILIES` that accepts it. A family is a
 module-level function ``run(job: LadderJob, report) -> list[dict]`` (a unit of
-`benchmarks.backend.map_jobs`, so it must pickle) returning the rows of its arms on one map (every
+`sar_pz.bench.backend.map_jobs`, so it must pickle) returning the rows of its arms on one map (every
 arm of ``job.arms`` x reward of ``job.rewards``), built with `make_row` (``evals``: greedy success
 against environment steps, last entry the final episode); ``report(n)`` advances the progress bar
 by n episodes. `register_family` adds one. The tabular family trains all its arms and reward modes
 on a map in one batched call; the ``deep`` family hands the deep arms (SB3 and plug-in
-factories, `benchmarks.deep`) to `benchmarks.deep.run_ladder_job` (budget: the tabular ``flat``
+factories, `sar_pz.bench.deep`) to `sar_pz.bench.deep.run_ladder_job` (budget: the tabular ``flat``
 learner's environment steps over the rung's episodes, or ``job.options["sb3_steps"]``).
 
 Output: a markdown table (one row per size and arm, the maps pooled, plus the worst map's
@@ -70,8 +70,12 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from benchmarks.backend import check_backend, parse_arms
-from benchmarks.jsonsafe import json_safe
+from sar_pz.bench import deep
+from sar_pz.bench.backend import check_backend, map_jobs, parse_arms, progress_bar
+from sar_pz.bench.jsonsafe import json_safe
+from sar_pz.bench.options import add_backend_options
+from sar_pz.bench.stats import mean_ci95, steps_to, wilson95
+from sar_pz.extras import require
 
 SIZES = (7, 10, 14, 20, 28)
 TABULAR_ARMS = ("flat", "flat-att", "hrl", "hrl-att", "hrl-smdp", "hrl-smdp-att")
@@ -147,32 +151,11 @@ class LadderJob:
 
 # -- rows ------------------------------------------------------------------------------------
 
-def wilson95(successes: int, n: int) -> list[float]:
-    """The Wilson score 95% interval of a proportion."""
-    if n == 0:
-        return [0.0, 1.0]
-    z = 1.959963984540054
-    p = successes / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return [max(0.0, centre - half), min(1.0, centre + half)]
-
-
-def steps_to(evals: Sequence[dict], target: float = 0.9) -> float | None:
-    """Mean environment steps per run at the first evaluation with success rate >= `target`."""
-    for e in evals:
-        if e["success_rate"] >= target - 1e-12:
-            return float(e["env_steps"])
-    return None
-
-
 def make_row(arm: str, rung: Rung, reward: str, success: np.ndarray, collisions: np.ndarray,
              steps: np.ndarray, curves: np.ndarray, evals: list[dict], **extra) -> dict:
     """A ladder row from per-run arrays; `evals`: ``[{"env_steps", "success_rate"}, ...]`` in
     training order, the last one being the final greedy episode. NaN in `curves` (episodes a run
     did not complete) is skipped."""
-    from benchmarks.paper import mean_ci95
-
     success = np.asarray(success, bool)
     per_run = np.array([np.nanmean(c) if np.isfinite(c).any() else math.nan for c in np.asarray(curves, float)])
     curve_mean, curve_ci = mean_ci95(per_run[np.isfinite(per_run)])
@@ -234,20 +217,38 @@ def _is_tabular(arm: str) -> bool:
     return arm in ARMS
 
 
-def _is_deep(arm: str) -> bool:
-    from benchmarks.deep import is_deep_arm
-
-    return is_deep_arm(arm)
-
-
 def run_deep(job: LadderJob, report: Callable[[int], None] | None = None) -> list[dict]:
-    """The deep arms (SB3 and plug-ins) on one map: `benchmarks.deep.run_ladder_job`."""
-    from benchmarks.deep import run_ladder_job
+    """The deep family (`register_family`): every deep
+    arm and reward mode of `job` on its rung, ``job.runs`` runs each, through `train_run`; the
+    budget is ``job.options["sb3_steps"]`` or the tabular ``flat`` learner's steps over the rung's
+    episodes (`measure_budget`). Rows are `make_row`'s, with the greedy
+    checkpoints as ``evals``."""
+    rung = job.rung
+    sc = rung.scenario()
+    opts = dict(job.options or {})
+    rows = []
+    for label in job.arms:
+        arm = deep.resolve(label, opts.get("language", "oracle"))
+        for reward in job.rewards:
+            budget = int(opts.get("sb3_steps") or deep.measure_budget(sc, [reward], rung.episodes, seed=job.seed)[reward])
+            t0 = time.perf_counter()
+            res = [deep.train_run((sc, arm, reward, budget, rung.episodes, deep.run_seed(job.seed, label, reward, i),
+                              job.checkpoints), report) for i in range(job.runs)]
+            n = min(len(r["checkpoints"]["steps"]) for r in res)
+            evals = [{"env_steps": float(np.mean([r["checkpoints"]["steps"][k] for r in res])),
+                      "success_rate": float(np.mean([r["checkpoints"]["success"][k] for r in res]))}
+                     for k in range(n - 1)]
+            evals.append({"env_steps": float(np.mean([r["env_steps"] for r in res])),
+                          "success_rate": float(np.mean([r["success"] for r in res]))})
+            rows.append(make_row(label, rung, reward, np.array([r["success"] for r in res]),
+                                 np.array([r["collisions"] for r in res]), np.array([r["steps"] for r in res]),
+                                 np.stack([r["curves"] for r in res]), evals, budget_steps=budget,
+                                 env_steps=float(np.mean([r["env_steps"] for r in res])),
+                                 max_cycles=int(sc.max_cycles), train_s=time.perf_counter() - t0))
+    return rows
 
-    return run_ladder_job(job, report)
 
-
-FAMILIES: list[Family] = [Family("tabular", _is_tabular, run_tabular), Family("deep", _is_deep, run_deep)]
+FAMILIES: list[Family] = [Family("tabular", _is_tabular, run_tabular), Family("deep", deep.is_deep_arm, run_deep)]
 
 
 def register_family(name: str, accepts: Callable[[str], bool], run: Callable[[LadderJob, Any], list[dict]]) -> None:
@@ -280,7 +281,6 @@ def run(sizes: Sequence[int] = SIZES, maps_per_size: int = 3, map_seed: int = 0,
     """Run the ladder and write its outputs; returns the JSON document. `episodes` overrides
     the budget rule for every size (for tests and quick looks; the rows then say so); `hp`
     overrides fields of the preset (ablations: ``{"intra_option": False}``)."""
-    from benchmarks.backend import map_jobs, progress_bar
     from sar_pz.robot.learner import PRESETS, Hyperparameters
 
     t0 = time.perf_counter()
@@ -424,6 +424,7 @@ COLORS = {"flat": "tab:blue", "flat-att": "tab:orange", "hrl": "tab:green", "hrl
 
 def plot(rows: Sequence[dict], out: Path) -> list[Path]:
     """``ladder_success.png`` and ``ladder_steps.png``; returns the files written."""
+    require("plots", "matplotlib")
     import matplotlib
 
     matplotlib.use("Agg")
@@ -542,7 +543,6 @@ def _overrides(text: str) -> dict:
 
 
 def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
-    from benchmarks.paper import add_backend_options
 
     p = parser or argparse.ArgumentParser(prog="sar-pz bench ladder", description=__doc__.split("\n\n")[0])
     p.add_argument("--sizes", type=_int_list, default=list(SIZES),

@@ -2,7 +2,7 @@
 
     sar-pz bench explore [--episodes 100000] [--seed 0] [--out DIR] [--json FILE]
 
-(also ``python -m benchmarks.exploration ...``). Random policies play many episodes on the
+(also ``python -m sar_pz.bench.exploration ...``). Random policies play many episodes on the
 compiled world tables (`sar_pz.world.transition`, the env's own dynamics), on the paper map and
 on the paper map without the ditch beside the start (`no_start_ditch`, (5,1), written to
 ``DIR/paper_no_start_ditch.json`` for ``sar-pz bench paper --scenario``):

@@ -1,11 +1,11 @@
 """Fuzzing the context extractor with random and hostile utterances.
 
-    python benchmarks/fuzz.py [--n 10000] [--seed 0] [--json FILE] [--backend embedded]
+    python -m sar_pz.bench.fuzz [--n 10000] [--seed 0] [--json FILE] [--backend embedded]
 
-or ``from benchmarks.fuzz import run; run(n=10000, seed=0)`` (returns a dict of counts).
+or ``from sar_pz.bench.fuzz import run; run(n=10000, seed=0)`` (returns a dict of counts).
 
 Every case is fed to the ``embedded`` extractor of the paper map and of the town map
-(``tests/data/town.json``), alternately, in batches through ``extract_many`` and one by one
+(``sar_pz/bench/data/town.json``), alternately, in batches through ``extract_many`` and one by one
 through ``extract``. Every output is checked: a list of dicts with exactly the schema keys
 (``location``, ``cell``, ``category``, ``confidence``), the category one of the four, the cell two
 ints on the grid, the confidence a finite float in [0, 1], the location ``None`` or a gazetteer
@@ -26,19 +26,14 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
 import time
 from pathlib import Path
 from typing import Any, Callable
 
-if __package__ in (None, ""):  # run as a script: make the repository importable
-    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-TOWN = ROOT / "tests" / "data" / "town.json"
+TOWN = Path(__file__).resolve().parent / "data" / "town.json"
 SCHEMA_KEYS = frozenset({"location", "cell", "category", "confidence"})
 CATEGORIES = ("hazard", "victim", "poi", "clear")
 

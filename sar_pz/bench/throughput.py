@@ -1,8 +1,8 @@
 """Throughput of the sar-pz environments, next to reference environments measured in the same run.
 
-    python benchmarks/throughput.py [--quick] [--json FILE] [--seconds S]
+    python -m sar_pz.bench.throughput [--quick] [--json FILE] [--seconds S]
 
-or, from Python, ``from benchmarks.throughput import run; run(quick=True)`` (returns a dict).
+or, from Python, ``from sar_pz.bench.throughput import run; run(quick=True)`` (returns a dict).
 
 Measured, on the paper scenario and on ``scenarios.generate(32, 32, seed=0)``:
 
@@ -44,15 +44,11 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
-import os
 import platform
 import statistics
 import sys
 import time
 from typing import Any, Callable, Iterator
-
-if __package__ in (None, ""):  # run as a script: make the repository importable
-    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import gymnasium as gym
 import numpy as np

@@ -5,9 +5,9 @@
                        [--runs 10] [--episodes 1500] [--sb3-runs 3] [--sb3-steps N]
                        [--out DIR] [--json FILE] [--workers N] [--backend local|ray] [--quick]
 
-(also ``python -m benchmarks.scale ...``). The world is ``scenarios.generate(rows, cols,
+(also ``python -m sar_pz.bench.scale ...``). The world is ``scenarios.generate(rows, cols,
 seed=map_seed, n_victims=victims, n_informants=informants)``; the benchmark is
-`benchmarks.paper.run` on it (same rows, table and plots), plus the size of the tabular state
+`sar_pz.bench.paper.run` on it (same rows, table and plots), plus the size of the tabular state
 space and the observation size the networks see.
 """
 
@@ -17,7 +17,7 @@ import argparse
 import sys
 from typing import Any, Callable
 
-from benchmarks.backend import check_backend, parse_arms
+from sar_pz.bench.backend import check_backend, parse_arms
 
 DEFAULT_ARMS = ("flat", "hrl", "hrl-att", "ppo", "a2c", "dqn", "maskable-ppo")
 QUICK = {"runs": 4, "episodes": 300, "sb3_runs": 1, "sb3_max_steps": 2000}
@@ -49,7 +49,7 @@ def run(rows: int = 24, cols: int = 24, victims: int = 3, informants: int = 4, m
         json_path: str | None = None, workers: int = 2, seed: int = 0, language: str = "oracle",
         backend: str = "local", address: str | None = None, progress: bool = True,
         log: Callable[[str], None] = print) -> dict:
-    from benchmarks import paper
+    from sar_pz.bench import paper
 
     sc = world(rows, cols, map_seed, victims, informants)
     info = sizes(sc)
@@ -69,7 +69,7 @@ def run(rows: int = 24, cols: int = 24, victims: int = 3, informants: int = 4, m
 
 
 def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
-    from benchmarks.paper import add_backend_options, add_sb3_options
+    from sar_pz.bench.options import add_backend_options, add_sb3_options
 
     p = parser or argparse.ArgumentParser(prog="sar-pz bench scale", description=__doc__.split("\n\n")[0])
     p.add_argument("--rows", type=int, default=24)

@@ -48,10 +48,10 @@ class CountBonus(VecEnvWrapper):
 
 
 def _with_bonus(arm: str, env: gym.Env, seed: int, beta: float | None) -> Any:
-    from baselines.sb3 import hyperparams, make_sb3
+    from sar_pz.baselines.sb3 import hyperparams, make_sb3
 
     settings = hyperparams(arm, env.unwrapped.scenario)
-    bonus = {"baselines.exploration.CountBonus": {"beta": beta if beta is not None else 1.0}}
+    bonus = {"sar_pz.baselines.exploration.CountBonus": {"beta": beta if beta is not None else 1.0}}
     wrappers = settings.get("vec_env_wrapper") or []
     wrappers = (wrappers if isinstance(wrappers, list) else [wrappers]) + [bonus]
     return make_sb3(arm, env, seed, {"vec_env_wrapper": wrappers})

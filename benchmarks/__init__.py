@@ -1,1 +1,0 @@
-"""Benchmarks for sar-pz (run ``python benchmarks/throughput.py``)."""

@@ -1,0 +1,1 @@
+../../baselines/hyperparams.yml

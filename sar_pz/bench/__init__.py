@@ -1,0 +1,1 @@
+"""Benchmarks for sar-pz (run ``python -m sar_pz.bench.throughput``)."""

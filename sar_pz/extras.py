@@ -1,0 +1,46 @@
+"""Optional parts of sar-pz and the one error a missing part raises.
+
+``pip install sar-pz`` brings the environment alone (pettingzoo, gymnasium, numpy, tqdm). Each
+other part is an extra, named for what it enables::
+
+    pip install 'sar-pz[language]'   # the embedded and Ollama extractors (language="embedded"/"ollama")
+    pip install 'sar-pz[plots]'      # PNG figures, GIFs and render_mode="rgb_array"
+    pip install 'sar-pz[bench]'      # the benchmarks' statistics and figures (scipy + plots)
+    pip install 'sar-pz[sb3]'        # the Stable-Baselines3 deep arms (install torch==2.13.0 first)
+
+Code that needs an extra calls `require` first, which raises `MissingExtra`: an
+``ImportError`` whose message is one line naming the ``pip install`` to run.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+
+# What each extra enables, as its one-line message says it.
+PURPOSE = {
+    "language": "the embedded and Ollama extractors",
+    "plots": "figures, GIFs and rgb_array frames",
+    "bench": "the benchmarks' statistics",
+    "sb3": "the Stable-Baselines3 deep arms",
+    "tune": "hyperparameter tuning",
+    "ray": "--backend ray",
+    "serve": "sar-pz serve",
+    "interop": "the MARL library adapters",
+}
+
+
+class MissingExtra(ImportError):
+    """A part of sar-pz whose extra is not installed; the message names the install command."""
+
+    def __init__(self, extra: str, module: str) -> None:
+        self.extra = extra
+        what = PURPOSE.get(extra, f"the {extra} extra")
+        super().__init__(f"{what}: {module} is not installed; pip install 'sar-pz[{extra}]'", name=module)
+
+
+def require(extra: str, *modules: str) -> None:
+    """Raise `MissingExtra` naming `extra` unless every one of `modules` can be imported (top-level
+    names, looked up without importing them)."""
+    for module in modules:
+        if importlib.util.find_spec(module) is None:
+            raise MissingExtra(extra, module)
