@@ -1,11 +1,12 @@
 # make setup: .venv with everything the demo and the tests need (idempotent, quick when done).
 # make demo:  setup + the main job (offline, no server).   make test: setup + the whole suite.
+# make test-package: the built wheel in fresh venvs (CI runs it after make test).
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test bench clean
+.PHONY: setup demo test test-package bench clean
 
 setup: $(STAMP)
 
@@ -20,6 +21,10 @@ demo: setup
 
 test: setup
 	$(PY) -m pytest -q
+
+# The wheel installed into fresh venvs outside the repository (core alone; [language]): minutes.
+test-package: setup
+	$(PY) -m pytest -q -m package tests/test_package.py
 
 bench: setup
 	$(PY) -m sar_pz.bench.throughput

@@ -2,7 +2,7 @@
 
     python benchmarks/needs.py [--quick] [--part tune|hold|both] [--json FILE] [--corpus CSV] [--show]
 
-The labelled real messages (``tests/data/real/``) are few, and most of what the extractor still
+The labelled real messages (``sar_pz/bench/data/real/``) are few, and most of what the extractor still
 misses on them is ways of saying a need that no batch has shown. The corpus has hundreds more
 direct messages that name no place we could map. This stress test puts a known place next to
 each of them, as a writer would ("I am in Carrefour. <message>" and "<message> We are in

@@ -4,7 +4,7 @@
 
 Real messages write place names in many ways: typos, Kreyol spellings, words glued together.
 This stress test takes the real messages the extractor was tuned on (``train`` and ``dev`` of
-``tests/data/real/messages.jsonl``, and ``extra.jsonl``; the ``test`` part is never loaded).
+``sar_pz/bench/data/real/messages.jsonl``, and ``extra.jsonl``; the ``test`` part is never loaded).
 For every gold fact it finds unperturbed, it misspells the longest word (5+ letters) of the
 place as the message writes it, once for each kind of error below, and checks whether the fact
 is still found. It also counts the wrong facts that the misspelling adds.
@@ -17,7 +17,7 @@ Kinds of error (one edit each, at a random letter; ``--seed`` picks them):
 * ``kreyol``: French spelling written the Kreyol way (qu, hard c -> k; oi -> wa; eau, au -> o;
   ph -> f; ille -> iy; a final e, s or t dropped).
 
-False alarms (``--corpus CSV``, by default the corpus file in ``../shared/data/disaster_response/``
+False alarms (``--corpus CSV``, by default the corpus file in the repository's ``data/disaster_response/``
 when it is there): the same matcher on the Haiti map over every message of the Disaster Response
 validation split that no labelled set holds (news and direct messages, no gold): how many place
 mentions each rule finds, and (``--show``) the typo matches themselves, to be read by eye.
@@ -167,7 +167,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=2026, help="picks the letters each misspelling changes")
     ap.add_argument("--json", help="write the result to this file")
     ap.add_argument("--corpus", default=CORPUS,
-                    help="the Disaster Response validation CSV for the false-alarm count (default: ../shared/...; "
+                    help="the Disaster Response validation CSV for the false-alarm count (default: data/disaster_response/...; "
                          "skipped when the file is not there)")
     ap.add_argument("--show", action="store_true", help="list the typo matches on the unlabelled messages")
     args = ap.parse_args(argv)

@@ -4,7 +4,8 @@ the code reads; installed into fresh venvs outside the repository, the core alon
 environment without torch, and ``[language]`` runs ``sar-pz demo`` from an empty folder.
 
 The venvs install from the package index (pip's cache makes a second run quick); torch is
-installed first, as the README says, so that pip takes the CPU build."""
+installed first, as the README says, so that pip takes the CPU build. Those two tests take minutes:
+they are marked ``package`` and run by ``make test-package`` (and in CI), not by ``make test``."""
 
 from __future__ import annotations
 
@@ -101,6 +102,7 @@ print("core ok")
 """
 
 
+@pytest.mark.package
 def test_core_install_runs_the_environment_without_torch(dist, tmp_path):
     py = venv(tmp_path / "core")
     run([str(py), "-m", "pip", "install", "--quiet", str(wheel_of(dist))], cwd=tmp_path)
@@ -119,6 +121,7 @@ def test_core_install_runs_the_environment_without_torch(dist, tmp_path):
         assert len(err) == 1 and "pip install 'sar-pz[" in err[0] and "Traceback" not in res.stderr, res.stderr
 
 
+@pytest.mark.package
 def test_language_install_runs_the_demo_from_an_empty_folder(dist, tmp_path):
     py = venv(tmp_path / "language")
     run([str(py), "-m", "pip", "install", "--quiet", TORCH], cwd=tmp_path)

@@ -1,6 +1,6 @@
 """The paper's world, played by hand: the two greedy routes with their exact returns, steps and
 collisions through every entry point; the Z informant's verbal input; the reward table; the step
-limit; and episode ends with several robots (see ../shared/paper-scenario.md)."""
+limit; and episode ends with several robots (the facts of the paper's experiment)."""
 
 from __future__ import annotations
 

@@ -30,7 +30,7 @@ CATEGORY_DEFINITIONS = {
              "\"false alarm\") or a negation (\"there is no fire at the bank\")",
 }
 """What each category means: one source for the extractors' documentation, the Ollama prompt and
-the labels of the real-text evaluation set (``tests/data/real/README.md``)."""
+the labels of the real-text evaluation set (``sar_pz/bench/data/real/README.md``)."""
 GROUNDING_RULES = (
     "A need or a danger stated in one sentence belongs to the place named in the sentence next to it "
     "(\"We are in Kenscoff. We need tents.\" -> victim at Kenscoff).",

@@ -3,8 +3,8 @@
     python -m sar_pz.language.train [--data CSV] [--exclude JSONL ...] [--out NPZ] [--seed 13]
 
 Data: the validation split of the Disaster Response Messages corpus (R. Munro, 2012, CC BY 4.0),
-``../shared/data/disaster_response/disaster_response_validation.csv`` by default; the messages of
-the labelled real-text set (``tests/data/real/messages.jsonl``: train, dev *and* test parts) are
+``data/disaster_response/disaster_response_validation.csv`` of the repository by default; the messages of
+the labelled real-text set (``sar_pz/bench/data/real/messages.jsonl``: train, dev *and* test parts) are
 left out, so the extractor's real-text test part is never trained on. Each message becomes one
 example, its targets derived from the corpus's labels:
 
