@@ -15,7 +15,8 @@ pytest.importorskip("sb3_contrib")
 
 from sar_pz.baselines import DEEP_ARMS, make_agent, make_env  # noqa: E402
 from sar_pz.baselines.sb3 import _policy_kwargs, hyperparams  # noqa: E402
-from sar_pz.bench.deep import parse_arm, run_deep_arms, run_seed, success_by_steps  # noqa: E402
+from sar_pz.bench.deep import parse_arm, run_deep_arms, run_seed  # noqa: E402
+from sar_pz.bench.stats import success_by_steps  # noqa: E402
 from sar_pz.bench.paper import summarize  # noqa: E402
 
 EPISODES = 20

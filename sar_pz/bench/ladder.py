@@ -48,7 +48,7 @@ arm of ``job.arms`` x reward of ``job.rewards``), built with `make_row` (``evals
 against environment steps, last entry the final episode); ``report(n)`` advances the progress bar
 by n episodes. `register_family` adds one. The tabular family trains all its arms and reward modes
 on a map in one batched call; the ``deep`` family hands the deep arms (SB3 and plug-in
-factories, `sar_pz.bench.deep`) to `sar_pz.bench.deep.run_ladder_job` (budget: the tabular ``flat``
+factories, `sar_pz.bench.deep`) to `run_deep` (budget: the tabular ``flat``
 learner's environment steps over the rung's episodes, or ``job.options["sb3_steps"]``).
 
 Output: a markdown table (one row per size and arm, the maps pooled, plus the worst map's
