@@ -5,6 +5,7 @@
     sar-pz scenario show NAME|PATH [--format json|ansi|png] [--out FILE]
     sar-pz scenario generate ROWS COLS [--seed N] [--victims N] [--informants N] [--robots N] [--out FILE]
     sar-pz validate PATH|NAME
+    sar-pz report [--results DIR] [--out DIR]
     sar-pz bench paper [...] | bench scale [...] | bench ladder [...] | bench trust [...] | bench fuzz [--n N]
     sar-pz bench extraction [--set all|dev|ood|heldout|synthetic|real|real_tuned] [--backend embedded|ollama]
     sar-pz bench all --out DIR [--quick] [--backend local|ray]
@@ -83,7 +84,23 @@ def cmd_bench(args: argparse.Namespace) -> int:
         result = main_args(args)
     except (ValueError, ImportError, scenarios.ScenarioError) as err:
         raise UsageError(" ".join(str(err).split())) from None
+    json_path = getattr(args, "json_path", None) or getattr(args, "json", None)
+    if json_path:
+        from sar_pz.bench.record import stamp
+
+        stamp(json_path, args.bench, args.argv)
     return result if isinstance(result, int) else 0  # fuzz and extraction return 1 on a failure
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    """``sar-pz report``: the results pages of the docs, regenerated from the result files."""
+    from sar_pz.bench.record import report
+
+    try:
+        report(Path(args.results), Path(args.out))
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+    return 0
 
 
 # -- sar-pz scenario ... ---------------------------------------------------------------------
@@ -287,6 +304,11 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("path", help="a scenario JSON file, or a built-in scenario's name")
     v.set_defaults(func=cmd_validate)
 
+    r = sub.add_parser("report", help="regenerate the docs' results pages from the result files")
+    r.add_argument("--results", default="benchmarks/results", help="folder of result JSON files (default: benchmarks/results)")
+    r.add_argument("--out", default="docs/results", help="folder of the pages (default: docs/results)")
+    r.set_defaults(func=cmd_report)
+
     x = sub.add_parser("extract", help="ground utterances into map facts (one JSON array per input line)")
     x.add_argument("--scenario", help="built-in name or scenario JSON path whose knowledge base to use (default: paper)")
     x.add_argument("--knowledge", help="a knowledge JSON file (the paper's sar_data.json schema)")
@@ -321,6 +343,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
+        args.argv = list(sys.argv[1:] if argv is None else argv)
         with one_line_warnings():
             return int(args.func(args) or 0)
     except (UsageError, MissingExtra) as err:
