@@ -6,14 +6,14 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test test-package bench clean
+.PHONY: setup demo test test-package docs report bench clean
 
 setup: $(STAMP)
 
 $(STAMP): pyproject.toml Makefile
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --disable-pip-version-check torch==2.13.0
-	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test]'
+	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test,docs]'
 	touch $(STAMP)
 
 demo: setup
@@ -26,8 +26,16 @@ test: setup
 test-package: setup
 	$(PY) -m pytest -q -m package tests/test_package.py
 
+# The docs site, strictly (a broken link or reference fails): site/index.html.
+docs: setup
+	$(VENV)/bin/mkdocs build --strict --site-dir site
+
+# The results pages of the docs, regenerated from benchmarks/results/*.json.
+report: setup
+	$(VENV)/bin/sar-pz report
+
 bench: setup
 	$(PY) -m sar_pz.bench.throughput
 
 clean:
-	rm -rf $(VENV) build *.egg-info .pytest_cache
+	rm -rf $(VENV) build site *.egg-info .pytest_cache

@@ -1,0 +1,44 @@
+"""Result files carry their provenance, and `sar-pz report` makes the docs' results pages from them:
+the pages in the repository are exactly what their result files give."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from sar_pz import __version__
+from sar_pz.bench.record import PAGES, RESULTS, page, report
+from sar_pz.cli import main
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_bench_json_carries_command_version_date_and_hardware(tmp_path, capsys):
+    out = tmp_path / "explore.json"
+    assert main(["bench", "explore", "--episodes", "200", "--json", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    m = doc["meta"]
+    assert m["bench"] == "explore" and m["command"] == f"sar-pz bench explore --episodes 200 --json {out}"
+    assert m["version"] == __version__ and len(m["date"]) == 10 and m["hardware"]["cores"] >= 1
+    assert doc["rows"]  # the benchmark's own fields are kept
+
+
+def test_report_writes_one_page_per_result_and_an_index(tmp_path, capsys):
+    res = tmp_path / "results"
+    res.mkdir()
+    assert main(["bench", "explore", "--episodes", "200", "--json", str(res / "explore.json")]) == 0
+    (res / "stray.json").write_text("[1, 2]")  # no meta block: skipped, and said so
+    assert main(["report", "--results", str(res), "--out", str(tmp_path / "pages")]) == 0
+    text = (tmp_path / "pages" / "explore.md").read_text()
+    assert "sar-pz bench explore --episodes 200" in text and "| map | policy |" in text
+    assert "explore.md" in (tmp_path / "pages" / "index.md").read_text()
+    assert "skipped" in capsys.readouterr().out
+    assert main(["report", "--results", str(tmp_path / "none"), "--out", str(tmp_path / "p2")]) == 2
+
+
+def test_the_repository_pages_are_generated_from_its_result_files():
+    for f in sorted((ROOT / RESULTS).glob("*.json")):
+        doc = json.loads(f.read_text())
+        if "meta" in doc:
+            assert (ROOT / PAGES / f"{f.stem}.md").read_text() == page(doc, f.relative_to(ROOT).as_posix()), f
+    assert report  # the command that regenerates them: sar-pz report
