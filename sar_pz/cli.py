@@ -138,13 +138,8 @@ def cmd_generate(args: argparse.Namespace) -> int:
 def cmd_validate(args: argparse.Namespace) -> int:
     """Check a scenario file, or a built-in scenario by name (``sar-pz validate paper``)."""
     try:
-        if not Path(args.path).exists():
-            if args.path not in scenarios.builtin_names():
-                raise UsageError(f"{args.path}: no such file, nor a built-in scenario "
-                                 f"({', '.join(scenarios.builtin_names())})")
-            sc = scenarios.load(args.path)
-        else:
-            sc = scenarios.load_file(args.path)
+        builtin = args.path in scenarios.builtin_names() and not Path(args.path).exists()
+        sc = scenarios.load(args.path) if builtin else scenarios.load_file(args.path)
         _check_kinds(sc)
     except scenarios.ScenarioError as err:  # a file-level error names the file already
         raise UsageError(str(err) if err.field == "file" else f"{args.path}: {err}") from None

@@ -133,3 +133,15 @@ def test_language_install_runs_the_demo_from_an_empty_folder(dist, tmp_path):
     assert "grounded: hazard" in res.stdout and "hrl-att" in res.stdout
     assert "pip install 'sar-pz[plots]'" in res.stdout  # no pictures without the plots extra, and it says so
     assert (work / "out" / "demo" / "hrl-att.npz").exists()
+    # with the benchmarks' extra too, the benchmarks run from the wheel, outside the repository
+    run([str(py), "-m", "pip", "install", "--quiet", f"{wheel_of(dist)}[language,bench]"], cwd=tmp_path)
+    run([str(py), "-m", "pip", "check"], cwd=tmp_path)
+    cli = str(tmp_path / "language" / "bin" / "sar-pz")
+    for cmd in (["bench", "paper", "--quick", "--no-progress", "--json", "paper.json"],
+                ["bench", "extraction", "--quick", "--set", "synthetic"],
+                ["bench", "fuzz", "--n", "200"],
+                ["bench", "explore", "--episodes", "500"],
+                ["bench", "trust", "--quick", "--workers", "1"]):
+        res = run([cli, *cmd], cwd=work)
+        assert "Traceback" not in res.stderr, (cmd, res.stderr)
+    assert '"meta"' in (work / "paper.json").read_text()
