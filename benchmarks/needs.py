@@ -2,7 +2,7 @@
 
     python benchmarks/needs.py [--quick] [--part tune|hold|both] [--json FILE] [--corpus CSV] [--show]
 
-The labelled real messages (``tests/data/real/``) are few, and most of what the extractor still
+The labelled real messages (``sar_pz/bench/data/real/``) are few, and most of what the extractor still
 misses on them is ways of saying a need that no batch has shown. The corpus has hundreds more
 direct messages that name no place we could map. This stress test puts a known place next to
 each of them, as a writer would ("I am in Carrefour. <message>" and "<message> We are in
@@ -44,7 +44,7 @@ from typing import Any
 if __package__ in (None, ""):  # run as a script: make the repository importable
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from benchmarks.extraction import REAL, REAL_EXTRA, extractors, load_set  # noqa: E402
+from sar_pz.bench.extraction import REAL, REAL_EXTRA, extractors, load_set  # noqa: E402
 from sar_pz.language.train import DEFAULT_DATA as CORPUS, is_offer  # noqa: E402
 
 EVENT_MAP = {"haiti_earthquake": "real_haiti", "pakistan_floods": "real_pakistan", "usa_sandy": "real_sandy"}

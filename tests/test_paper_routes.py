@@ -1,13 +1,12 @@
 """The paper's world, played by hand: the two greedy routes with their exact returns, steps and
 collisions through every entry point; the Z informant's verbal input; the reward table; the step
-limit; and episode ends with several robots (see ../shared/paper-scenario.md)."""
+limit; and episode ends with several robots (the facts of the paper's experiment)."""
 
 from __future__ import annotations
 
 from collections import Counter
 
 import gymnasium
-import numpy as np
 import pytest
 
 import sar_pz  # noqa: F401  (registers sar_pz/SAR-v0)

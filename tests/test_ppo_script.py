@@ -3,13 +3,18 @@ JSON results (curve, greedy evaluations, speed), and the count bonus runs."""
 
 from __future__ import annotations
 
+import importlib.util
 import json
+from pathlib import Path
 
 import pytest
 
 pytest.importorskip("torch")
 
-from baselines import ppo  # noqa: E402
+PPO_SCRIPT = Path(__file__).resolve().parents[1] / "baselines" / "ppo.py"
+_spec = importlib.util.spec_from_file_location("ppo_script", PPO_SCRIPT)
+ppo = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(ppo)
 
 
 def test_short_run_writes_results(tmp_path) -> None:

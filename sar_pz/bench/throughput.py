@@ -2,9 +2,9 @@
 
     sar-pz bench throughput [--quick] [--json FILE] [--seconds S] [--repeats N] [--check] [--floor F]
 
-(also ``python benchmarks/throughput.py ...``),
+(also ``python -m sar_pz.bench.throughput ...``),
 
-or, from Python, ``from benchmarks.throughput import run; run(quick=True)`` (returns a dict).
+or, from Python, ``from sar_pz.bench.throughput import run; run(quick=True)`` (returns a dict).
 
 Measured, on the paper scenario and on ``scenarios.generate(32, 32, seed=0)``:
 
@@ -63,15 +63,11 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
-import os
 import platform
 import statistics
 import sys
 import time
 from typing import Any, Callable, Iterator
-
-if __package__ in (None, ""):  # run as a script: make the repository importable
-    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import gymnasium as gym
 import numpy as np
