@@ -1,6 +1,6 @@
 """PPO on the native vector env, in one file (in the style of CleanRL's ``ppo.py``).
 
-    python baselines/ppo.py --total-steps 20000000 --seed 0 [--bonus counts] --out benchmarks/results/ppo_s0.json
+    python baselines/ppo.py --total-steps 20000000 --seed 0 [--bonus counts] --out benchmarks/results/ppo_paper_dense_none_s0.json
 
 Reads top to bottom: settings, the vector env (`sar_pz.vector.SARVectorEnv`: ``num_envs`` worlds
 stepped in NumPy), the actor-critic network, then the loop (collect a rollout, compute GAE
@@ -41,7 +41,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                    help="observation: with 'oracle' the told channels hold what the informants said")
     p.add_argument("--total-steps", type=int, default=1_000_000)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--num-envs", type=int, default=128)
+    p.add_argument("--num-envs", type=int, default=512)
     p.add_argument("--num-steps", type=int, default=64, help="rollout length per world")
     p.add_argument("--lr", type=float, default=2.5e-4)
     p.add_argument("--gamma", type=float, default=0.98)
