@@ -362,6 +362,9 @@ class SB3VecEnv:
     """`SARVectorEnv` as a Stable-Baselines3 ``VecEnv`` (built lazily: SB3 is an extra)."""
 
     def __new__(cls, venv: SARVectorEnv | None = None, **kwargs: Any):
+        from sar_pz.extras import require
+
+        require("sb3", "stable_baselines3")
         from stable_baselines3.common.vec_env import VecEnv
 
         class _SB3VecEnv(VecEnv):
