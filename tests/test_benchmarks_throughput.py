@@ -13,7 +13,7 @@ from sar_pz.bench.throughput import GOALS, run
 
 NAMES = {"taxi", "minimal_aec", "rps_parallel", "aec_paper", "parallel_paper", "single_paper",
          "aec_32x32", "parallel_32x32", "single_32x32", "robots_parallel_paper", "robots_parallel_32x32_4r",
-         "vector_paper", "sync_paper", "tabular_paper"}
+         "vector_paper", "sync_paper", "tabular_paper", "numpy_loop"}
 
 
 @pytest.fixture(scope="module")

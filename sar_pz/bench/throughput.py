@@ -25,7 +25,7 @@ Measured, on the paper scenario and on ``scenarios.generate(32, 32, seed=0)``:
   single envs); 256 worlds each with ``--quick``.
 * ``tabular_paper``: run-steps/s of the batched tabular trainer (`sar_pz.robot.batched`, the
   engine of ``sar-pz bench paper``): the paper's four arms x two rewards x 25 runs (one shard of
-  ``bench paper``) for 300 episodes (100 with ``--quick``).
+  ``bench paper``) for 300 episodes (100 with ``--quick``); ``numpy_loop`` its reference (below).
 
 References, with the same loop shapes:
 
@@ -41,10 +41,13 @@ References, with the same loop shapes:
 Ratios (each figure over its reference, both measured in this run): AEC (paper and 32x32) /
 minimal game, goal >= 1.0; single-agent / Taxi, goal >= 0.5; robots-only Parallel /
 rock-paper-scissors, goal >= 2.0 on the paper map and >= 1.0 on the 32x32 world with 4 robots;
-native vector env / sync vector env of the same size, goal >= 30; batched tabular trainer / Taxi
-(Taxi as a measure of the machine's speed), goal >= 15: what the trainer measured when the goal was
-set (12.7-17.1 with ``--quick`` on a loaded machine); the trainer before issue 22's speed-ups ran
-about 1.5x slower, under the 0.7 floor. One absolute goal:
+native vector env / sync vector env of the same size, goal >= 30; batched tabular trainer / a
+NumPy loop of the trainer's shape with no learning in it (``numpy_loop``: 200-wide gathers, argmax
+and a table step; the trainer's speed is bound by such small NumPy calls, so the ratio moves less
+with the machine's load than a ratio to Taxi does), goal >= 0.09: measured 0.087-0.109 with
+``--quick`` at load 20+ when the goal was set, the trainer before issue 22's speed-ups 0.037-0.090
+(median 0.065, at the 0.063 floor: a slowdown of that size, about 1.4x on the quick run, is caught
+about half the time; a larger one always). One absolute goal:
 the native vector env at >= 1,000,000 steps/s (4096 worlds; machine-dependent, reported, not
 checked).
 
@@ -105,7 +108,7 @@ ABSOLUTE_GOALS = {"vector_paper": 1_000_000.0}  # result name -> rate goal (repo
 # ratio name -> (numerator result, denominator result, goal)
 GOALS: dict[str, tuple[str, str, float]] = {
     "vector_paper/sync": ("vector_paper", "sync_paper", 30.0),
-    "tabular_paper/taxi": ("tabular_paper", "taxi", 15.0),
+    "tabular_paper/numpy": ("tabular_paper", "numpy_loop", 0.09),
     "aec_paper/minimal": ("aec_paper", "minimal_aec", 1.0),
     "aec_32x32/minimal": ("aec_32x32", "minimal_aec", 1.0),
     "single_paper/taxi": ("single_paper", "taxi", 0.5),
@@ -282,6 +285,28 @@ def _tabular_loop(episodes: int, seconds: float) -> tuple[int, float]:
     return int(res.env_steps.sum()), time.perf_counter() - start
 
 
+def _numpy_loop(seconds: float) -> tuple[int, float]:
+    """The reference of the trainer row: a loop of the trainer's shape with no learning in it
+    (200 runs: gather each run's Q row, argmax, a table transition, reset at a few states), so its
+    rate follows the machine's speed at small NumPy calls, which bounds the trainer's."""
+    rng = np.random.default_rng(SEED)
+    runs, states = 200, 784
+    q = rng.random((runs * states, 14))
+    table = rng.integers(0, states, states * 14)
+    rows = np.arange(runs) * states
+    x = rng.integers(0, states, runs)
+    count = 0
+    start = time.perf_counter()
+    deadline = start + seconds
+    while True:
+        a = q.take(rows + x, axis=0).argmax(axis=1)
+        x = table.take(x * 14 + a)
+        x = np.where(x < 8, 0, x)
+        count += runs
+        if not count & (CHECK_EVERY * 64 - 1) and time.perf_counter() >= deadline:
+            return count, time.perf_counter() - start
+
+
 class _NoEnv:
     def close(self) -> None:
         pass
@@ -298,6 +323,8 @@ def _speed_cases(n_envs: int, episodes: int) -> list[tuple]:
          lambda env, s: _vector_loop(env, moves, s)),
         ("tabular_paper", f"batched tabular, 200 runs x {episodes} ep", "paper", "steps/s", _NoEnv,
          lambda env, s: _tabular_loop(episodes, s)),
+        ("numpy_loop", "NumPy loop of the trainer's shape", "-", "steps/s", _NoEnv,
+         lambda env, s: _numpy_loop(s)),
     ]
 
 
