@@ -34,7 +34,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 import informants as informant_kinds
-from informants.base import Informant
+from informants import Informant
 from sar_pz import scenarios
 from sar_pz.observation import LANGUAGE_MODES, Grounder, VectorLayout, apply_facts, check_mode
 from sar_pz.world import EV_DITCH, EVENTS, N_ACTIONS, SAVE, World, transition, truncation
