@@ -8,9 +8,8 @@ scripted (``printf 'fire at the bank\\n\\n' | sar-pz play``).
 
 The robot is loaded from ``--checkpoint`` or, without one, trained on the spot (HRL with
 attention, about a second) with the other seats speaking as the scenario says. When the person
-tells it something new, it shapes its Q-table at once and re-plans: it learns again in
-simulation, hearing those facts from the person's seat (the way it learnt from the scenario's
-informants), then carries on from where it stands.
+tells it something new, it shapes its Q-table at once and re-plans (`GreedyRobot`, shared
+with ``sar-pz serve``).
 """
 
 from __future__ import annotations
@@ -18,14 +17,14 @@ from __future__ import annotations
 import sys
 import time
 from dataclasses import dataclass, field
-from typing import Any, TextIO
+from typing import Any, Callable, Mapping, Sequence, TextIO
 
 import numpy as np
 
 from sar_pz import sar_v0, scenarios
 from sar_pz.robot.attention import AttentionSpace
 from sar_pz.robot.hearing import Hearing
-from sar_pz.world import ACTIONS
+from sar_pz.world import ACTIONS, episode_end, transition
 
 
 @dataclass
@@ -42,12 +41,12 @@ class PlayReport:
     quit: bool = False
 
 
-def robot_for(sc: scenarios.Scenario, seat: int, checkpoint: str | None, episodes: int = 1500, seed: int = 0,
-              seat_facts: list[dict] | None = None):
+def robot_for(sc: scenarios.Scenario, seats: Sequence[int], checkpoint: str | None, episodes: int = 1500,
+              seed: int = 0, told: Mapping[int, list[dict]] | None = None):
     """A trained learner: from a checkpoint, or trained now (HRL with attention) with the other
-    seats speaking as the scenario says and the person's seat saying `seat_facts` (nothing
-    known in advance). Returns (learner, reward mode)."""
-    if checkpoint and seat_facts is None:
+    seats speaking as the scenario says and each person's seat in `seats` saying what `told`
+    holds for it (nothing known in advance). Returns (learner, reward mode)."""
+    if checkpoint and told is None:
         from sar_pz.robot.checkpoint import load
 
         learner, meta = load(checkpoint, sc)
@@ -56,9 +55,95 @@ def robot_for(sc: scenarios.Scenario, seat: int, checkpoint: str | None, episode
     from sar_pz.robot.learner import Hyperparameters
 
     facts = heard_facts(sc)
-    facts[seat] = list(seat_facts or [])
+    for j in seats:
+        facts[j] = list((told or {}).get(j, []))
     res = train_batched(sc, [RunSpec("hrl-att", "dense")], Hyperparameters(episodes=episodes), seed=seed, facts=facts)
     return res.learner, "dense"
+
+
+@dataclass
+class Heard:
+    """An utterance the robot heard: from ``informant_{seat}``, grounded into `facts`;
+    `replan_s` is how long the re-plan took when it re-planned (None when it did not)."""
+
+    seat: int
+    text: str
+    facts: list[dict]
+    replan_s: float | None = None
+
+
+class GreedyRobot:
+    """The robot of `play` and ``sar-pz serve``: one learner acting greedily, hearing through
+    one `Hearing` (ground, remember, shape its Q-table at once: the paper's attention, adapted
+    to whatever it holds), and re-planning when a person's seat (`people`) tells it something
+    new: it learns again in simulation, hearing those facts from the person's seat (the way it
+    learnt from the scenario's informants), then carries on from where it stands.
+
+    The learner is loaded from `checkpoint` or trained now; `train(told)` makes the re-planned
+    learner (default: `robot_for` with `episodes`), `ground(speaker, text)` grounds utterances."""
+
+    def __init__(self, sc: scenarios.Scenario, people: Sequence[int], ground: Callable[[int, str], list[dict]],
+                 checkpoint: str | None = None, episodes: int = 1500,
+                 train: Callable[[dict[int, list[dict]]], Any] | None = None, learner: Any = None) -> None:
+        self.sc, self.people = sc, tuple(people)
+        self.train = train or (lambda told: robot_for(sc, self.people, None, episodes, told=told)[0])
+        if learner is None:
+            learner, self.reward = robot_for(sc, self.people, checkpoint, episodes)
+        else:
+            self.reward = "dense"
+        self.learner = learner
+        self.hearing = Hearing(learner, AttentionSpace.preset("paper", held="any"), shapes=True, ground=ground)
+
+    def hear(self, obs: Mapping[str, Any], env: Any) -> Heard | None:
+        """The utterance of robot observation `obs` (None when nobody spoke) heard, its facts
+        recorded in `env` (the raw env) for rendering; re-plans when a person told something new."""
+        if not obs["utterance"]:
+            return None
+        seat = int(obs["speaker"]) - 1
+        version = self.hearing.context.version
+        facts = self.hearing.hear_utterance(seat + 1, obs["utterance"], 0)
+        env.record_facts(seat, facts)
+        heard = Heard(seat, obs["utterance"], facts)
+        if self.hearing.context.version != version and seat in self.people:
+            t0 = time.perf_counter()
+            self.learner = self.train(self.told())
+            self.hearing.use(self.learner)
+            heard.replan_s = time.perf_counter() - t0
+        return heard
+
+    def told(self) -> dict[int, list[dict]]:
+        """What each person's seat has told the robot, as facts."""
+        out: dict[int, list[dict]] = {j: [] for j in self.people}
+        for h in self.hearing.context.entries.values():
+            j = int(h.source.rsplit("_", 1)[1])
+            if j in out:
+                out[j].append({"cell": list(h.cell), "category": h.category, "confidence": h.confidence})
+        return out
+
+    def act(self, obs: Mapping[str, Any]) -> int:
+        """The greedy action for robot observation `obs`."""
+        return int(self.learner.greedy(np.array([self.learner.state_of(obs)]))[0])
+
+    def route(self, env: Any) -> list[tuple[int, int]]:
+        """The cells the robot will enter acting greedily from where it stands in `env` (the raw
+        env), if it hears nothing more: its plan, as shown to informants."""
+        learner = self.learner
+        w, option = learner.world, learner.option.copy()
+        s, saved, cycle = int(env.states[0]), int(env.saved), int(env.cycle)
+        cells: list[tuple[int, int]] = []
+        try:
+            while cycle < w.max_cycles:
+                a = int(learner.greedy(np.array([saved * learner.block + s]))[0])
+                s2, ev, _r, saved, *_ = transition(w.lists, s, a, saved)
+                cycle += 1
+                if s2 // w.n_held != s // w.n_held:
+                    cells.append(divmod(s2 // w.n_held, w.cols))
+                s = s2
+                if episode_end(w.lists, ev, saved, cycle)[0]:
+                    break
+        finally:
+            learner.option = option
+        return cells
 
 
 def play(scenario: scenarios.ScenarioLike = "paper", seat: int | None = None, checkpoint: str | None = None,
@@ -82,16 +167,14 @@ def play(scenario: scenarios.ScenarioLike = "paper", seat: int | None = None, ch
     say = lambda text="": print(text, file=stdout, flush=True)  # noqa: E731
     if checkpoint is None:
         say("training the robot (HRL with attention) ...")
-    learner, reward = robot_for(sc, seat, checkpoint, episodes)  # a bad checkpoint fails before the slow part
+    # a bad checkpoint fails before the slow part; the extractor is made next, before anything is heard
+    robot = GreedyRobot(sc, [seat], ground=lambda _speaker, text: extractor.extract(text), checkpoint=checkpoint,
+                        episodes=episodes)
     if extractor is None:
         from sar_pz.language import make_extractor
 
         say(f"loading the {language} extractor ...")
         extractor = make_extractor(language, knowledge=sc)
-    # What the robot does when it hears (sar_pz.robot.hearing): ground, remember, shape its Q-table
-    # at once (the paper's attention, adapted to whatever it holds), whatever arm it is.
-    hearing = Hearing(learner, AttentionSpace.preset("paper", held="any"), shapes=True,
-                      ground=lambda _speaker, text: extractor.extract(text))
     report = PlayReport()
     agent_name = f"informant_{seat}"
 
@@ -110,35 +193,26 @@ def play(scenario: scenarios.ScenarioLike = "paper", seat: int | None = None, ch
             report.said.append(text)
         return text
 
-    env = sar_v0.scripted_env(scenario=sc, reward=reward, informants={seat: informants.create("human", callback=person, when="always")})
+    env = sar_v0.scripted_env(scenario=sc, reward=robot.reward,
+                              informants={seat: informants.create("human", callback=person, when="always")})
     env.reset(seed=0)
     for _agent in env.agent_iter():
         obs, r, terminated, truncated, info = env.last()
         report.reward += r
         report.collisions = info["collisions"]
         report.route.append((int(obs["position"][0]), int(obs["position"][1])))
-        if obs["utterance"]:
-            speaker = int(obs["speaker"]) - 1
-            version = hearing.context.version
-            facts = hearing.hear_utterance(speaker + 1, obs["utterance"], 0)
-            if speaker == seat:
-                report.facts.append(facts)
-                say("robot grounded: " + (", ".join(f"{f['category']} at {f.get('location') or tuple(f['cell'])}"
-                                                   for f in facts) or "nothing"))
-            env.unwrapped.record_facts(speaker, facts)
-            if hearing.context.version != version and speaker == seat:
-                # re-plan: learn again in simulation with what the person said
-                t0 = time.perf_counter()
-                told = [{"cell": list(h.cell), "category": h.category, "confidence": h.confidence}
-                        for h in hearing.context.entries.values() if h.source == agent_name]
-                learner, reward = robot_for(sc, seat, None, episodes, seat_facts=told)
-                hearing.use(learner)
-                say(f"robot re-planned with what you said ({time.perf_counter() - t0:.1f} s)")
+        heard = robot.hear(obs, env.unwrapped)
+        if heard is not None and heard.seat == seat:
+            report.facts.append(heard.facts)
+            say("robot grounded: " + (", ".join(f"{f['category']} at {f.get('location') or tuple(f['cell'])}"
+                                               for f in heard.facts) or "nothing"))
+            if heard.replan_s is not None:
+                say(f"robot re-planned with what you said ({heard.replan_s:.1f} s)")
         if terminated or truncated or report.quit:
             if terminated:
                 report.success = bool(obs["victims_saved"].all())
             break
-        action = int(learner.greedy(np.array([learner.state_of(obs)]))[0])
+        action = robot.act(obs)
         report.actions.append(ACTIONS[action])
         say(f"robot: {ACTIONS[action]}")
         env.step(action)

@@ -120,16 +120,23 @@ class Hearing:
     def hear_utterance(self, speaker: int, text: str, episode: int) -> list[dict]:
         """`text` from ``informant_{speaker - 1}``: grounded (cached), logged, heard."""
         key = (speaker, text)
-        facts = self._cache.get(key)
-        if facts is None:
-            if self.ground is None:
-                raise ValueError("this Hearing has no grounder: pass ground=, or hear facts with hear()")
-            facts = self._cache[key] = self.ground(speaker, text)
+        facts = self.facts_of(speaker, text)
         source = f"informant_{speaker - 1}"
         if key not in self._first_seen:
             self._first_seen.add(key)
             self.log.append(HeardUtterance(episode, source, text, facts))
         self.hear(facts, source, episode)
+        return facts
+
+    def facts_of(self, speaker: int, text: str) -> list[dict]:
+        """What the grounder takes from `text` of ``informant_{speaker - 1}`` (cached), without
+        hearing it."""
+        key = (speaker, text)
+        facts = self._cache.get(key)
+        if facts is None:
+            if self.ground is None:
+                raise ValueError("this Hearing has no grounder: pass ground=, or hear facts with hear()")
+            facts = self._cache[key] = self.ground(speaker, text)
         return facts
 
     # -- 2. context and 3. trust ----------------------------------------------------------------
