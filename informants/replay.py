@@ -12,6 +12,10 @@ object per line (blank lines are skipped):
 * ``text``: printable characters, at most `MAX_UTTERANCE` of them.
 * ``facts`` (optional): what the line expresses, in the fact schema (``location``, ``cell``,
   ``category``); it becomes `said`. Without it `said` is ``[]`` (unknown).
+* The fields ``sar-pz serve`` adds to its transcripts (``asked_by``, ``grounded``,
+  ``latency_s``, ``t``, ``human``; see `sar_pz.serve.transcripts`) are read and ignored, apart
+  from ``human`` (kept as `Line.human`), and a session's summary line (with ``outcome`` and no
+  ``text``) is skipped: a served session's transcript replays as it is.
 
 With ``on="step"`` (the default) a line is spoken at its step whether or not anyone asks; with
 ``on="asked"`` the seat's lines are spoken one per question, in file order (``step`` is then only
@@ -32,6 +36,10 @@ from informants.phrasing import printable
 from informants.registry import register
 
 
+SERVED_FIELDS = ("asked_by", "grounded", "latency_s", "t", "human")
+"""What ``sar-pz serve`` adds to each line of its transcripts (ignored here but ``human``)."""
+
+
 @dataclass(frozen=True)
 class Line:
     step: int
@@ -39,6 +47,7 @@ class Line:
     text: str
     facts: tuple[dict, ...] | None
     lineno: int
+    human: bool = False
 
 
 def _speaker(value: Any, where: str) -> int | None:
@@ -97,6 +106,8 @@ def read_transcript(path: str | os.PathLike) -> list[Line]:
             raise ValueError(f"{where}: not valid JSON ({getattr(err, 'msg', err)})") from None
         if not isinstance(obj, dict):
             raise ValueError(f"{where}: must be a JSON object with step and text")
+        if "outcome" in obj and "text" not in obj:
+            continue  # a served session's summary line
         step = obj.get("step")
         if isinstance(step, bool) or not isinstance(step, int) or step < 0:
             raise ValueError(f"{where}: step must be an integer >= 0, got {step!r}")
@@ -105,10 +116,11 @@ def read_transcript(path: str | os.PathLike) -> list[Line]:
             raise ValueError(f"{where}: text must be a string")
         if len(said) > MAX_UTTERANCE or not printable(said):
             raise ValueError(f"{where}: text must be at most {MAX_UTTERANCE} printable characters")
-        unknown = set(obj) - {"step", "speaker", "text", "facts"}
+        unknown = set(obj) - {"step", "speaker", "text", "facts"} - set(SERVED_FIELDS)
         if unknown:
             raise ValueError(f"{where}: unknown field(s) {', '.join(sorted(map(str, unknown)))}")
-        lines.append(Line(step, _speaker(obj.get("speaker"), where), said, _facts(obj.get("facts"), where), lineno))
+        lines.append(Line(step, _speaker(obj.get("speaker"), where), said, _facts(obj.get("facts"), where), lineno,
+                          obj.get("human") is True))
     return lines
 
 

@@ -2,6 +2,8 @@
 
     sar-pz demo [--scenario NAME|PATH] [--reward dense|sparse] [--episodes N] [--language ...] [--out DIR]
     sar-pz play [--scenario NAME|PATH] [--seat J] [--checkpoint FILE.npz] [--language embedded|ollama]
+    sar-pz serve [--scenario paper] [--seats informant_2[,...]] [--sessions N] [--host 127.0.0.1] [--port 8765]
+                 [--transcripts DIR] [--reply-seconds 30] [--step-seconds 0.5] [--checkpoint PATH] [--language embedded]
     sar-pz scenario show NAME|PATH [--format json|ansi|png] [--out FILE]
     sar-pz scenario generate ROWS COLS [--seed N] [--victims N] [--informants N] [--robots N] [--out FILE]
     sar-pz validate PATH
@@ -68,6 +70,18 @@ def cmd_play(args: argparse.Namespace) -> int:
     except (CheckpointError, ValueError) as err:
         raise UsageError(str(err)) from None
     return 0
+
+
+def cmd_serve(args: argparse.Namespace) -> int:
+    """People take informant seats from a browser (`sar_pz.serve`); bad input or a missing
+    ``serve`` extra exits 2."""
+    from sar_pz.robot.checkpoint import CheckpointError
+    from sar_pz.serve import MissingServeExtra, main_args
+
+    try:
+        return main_args(args)
+    except (MissingServeExtra, CheckpointError, ValueError, scenarios.ScenarioError) as err:
+        raise UsageError(" ".join(str(err).split())) from None
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -247,6 +261,11 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--checkpoint", help="a trained robot (.npz); default: train one now")
     pl.add_argument("--language", default="embedded", choices=("embedded", "ollama"))
     pl.set_defaults(func=cmd_play)
+
+    from sar_pz.serve import build_parser as serve_parser
+
+    serve_parser(sub.add_parser("serve", help="people take informant seats from a browser (the serve extra)")
+                 ).set_defaults(func=cmd_serve)
 
     s = sub.add_parser("scenario", help="show or generate scenarios")
     ssub = s.add_subparsers(dest="action", required=True, parser_class=_Parser)

@@ -1,0 +1,128 @@
+"""``sar-pz serve``: people take informant seats from a browser, several sessions at once.
+
+    sar-pz serve [--scenario paper] [--seats informant_2[,informant_0,...]] [--sessions N]
+                 [--host 127.0.0.1] [--port 8765] [--transcripts DIR] [--reply-seconds 30]
+                 [--step-seconds 0.5] [--checkpoint PATH] [--language embedded]
+
+It trains the robot (or loads ``--checkpoint``), loads the extractor, then prints one line per
+person's seat of each session, ``<session> <seat> <url>``, and one line ``operator <url>``, and
+serves until Ctrl-C or SIGTERM, when every session ends and its transcript is closed. Each URL
+carries its own unguessable token: hand each participant their seat's link.
+
+The parts: `sar_pz.serve.engine` (sessions, seats, the episode loop), `sar_pz.serve.app` (routes,
+JSON API, WebSocket), `sar_pz.serve.pages` (HTML and scripts), `sar_pz.serve.transcripts`,
+`sar_pz.serve.security`. The web stack is the ``serve`` extra (``pip install 'sar-pz[serve]'``);
+`import sar_pz` never imports it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import signal
+import socket
+import sys
+import warnings
+from typing import Any
+
+WEB_MODULES = ("starlette", "uvicorn", "websockets")
+
+
+class MissingServeExtra(ImportError):
+    """The web stack is not installed."""
+
+
+def require_web() -> None:
+    """Raise `MissingServeExtra` (one line naming the install) unless the web stack imports."""
+    for module in WEB_MODULES:
+        try:
+            importlib.import_module(module)
+        except ImportError:
+            raise MissingServeExtra(f"sar-pz serve needs {module}: pip install 'sar-pz[serve]'") from None
+
+
+def build_parser(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    p.add_argument("--scenario", default="paper", help="built-in name or JSON path (default: paper)")
+    p.add_argument("--seats", help="the seats people take, e.g. informant_2,informant_0 (default: the last seat)")
+    p.add_argument("--sessions", type=int, default=1, help="sessions served at once (default: 1)")
+    p.add_argument("--host", default="127.0.0.1", help="address to bind (default: 127.0.0.1, this machine only)")
+    p.add_argument("--port", type=int, default=8765, help="port (default: 8765; 0: any free port)")
+    p.add_argument("--transcripts", default="transcripts", metavar="DIR",
+                   help="directory of the transcripts, DIR/<session>.jsonl (default: transcripts)")
+    p.add_argument("--reply-seconds", type=float, default=30.0,
+                   help="how long a seat the robot asks is waited for (default: 30)")
+    p.add_argument("--step-seconds", type=float, default=0.5, help="seconds per robot cycle (default: 0.5)")
+    p.add_argument("--checkpoint", help="a trained robot (.npz); default: train one now")
+    p.add_argument("--language", default="embedded", choices=("embedded", "ollama"),
+                   help="the robot's extractor (default: embedded, offline)")
+    p.add_argument("--episodes", type=int, default=1500, help="training episodes of the robot and of each re-plan")
+    return p
+
+
+def main_args(args: argparse.Namespace) -> int:
+    """Run the server until Ctrl-C or SIGTERM."""
+    from sar_pz import scenarios
+    from sar_pz.serve.engine import ServeOptions, Study, parse_seats
+    from sar_pz.serve.security import is_loopback
+
+    require_web()
+    if not 0 <= args.port <= 65535:
+        raise ValueError(f"--port must be in 0..65535, got {args.port}")
+    if args.episodes < 1:
+        raise ValueError("--episodes must be at least 1")
+    sc = scenarios.load(args.scenario)
+    seats = parse_seats(args.seats, sc) if args.seats is not None else None
+    options = ServeOptions(scenario=sc, seats=seats, sessions=args.sessions, transcripts=args.transcripts,
+                           reply_seconds=args.reply_seconds, step_seconds=args.step_seconds,
+                           checkpoint=args.checkpoint, language=args.language, episodes=args.episodes)
+    if not is_loopback(args.host):
+        warnings.warn(f"--host {args.host} is not a loopback address: anyone who can reach this machine on port "
+                      f"{args.port} can try the links (the tokens still guard every seat); serve over a trusted "
+                      f"network or behind HTTPS")
+    sock = _bind(args.host, args.port)  # a port in use fails now, before the slow start
+    study = Study(options)
+    port = sock.getsockname()[1]
+    host = socket.gethostname() if args.host in ("0.0.0.0", "::", "") else args.host
+    root = f"http://{'[' + host + ']' if ':' in host else host}:{port}"
+    for session in study.sessions.values():
+        for seat in session.seats.values():
+            print(f"{session.name} {seat.name} {root}/seat/{seat.token}")
+    print(f"operator {root}/operator/{study.operator_token}", flush=True)
+    print(f"sar-pz serve: {len(study.sessions)} session(s) on {root}; transcripts in {options.transcripts}/; "
+          f"Ctrl-C stops", file=sys.stderr, flush=True)
+    serve(study, sock)
+    print("sar-pz serve: stopped; transcripts closed", file=sys.stderr, flush=True)
+    return 0
+
+
+def serve(study: Any, sock: socket.socket) -> None:
+    """Serve `study` on the bound socket `sock` until Ctrl-C or SIGTERM."""
+    import uvicorn
+
+    from sar_pz.serve.app import build_app
+
+    class Server(uvicorn.Server):
+        def handle_exit(self, sig: int, frame: Any) -> None:
+            """Ctrl-C or SIGTERM: shut down and return (uvicorn would re-raise the signal after
+            its shutdown, and the process would die of it); a second Ctrl-C forces the exit."""
+            if self.should_exit and sig == signal.SIGINT:
+                self.force_exit = True
+            self.should_exit = True
+
+    config = uvicorn.Config(build_app(study), log_level="warning", access_log=False, ws="websockets-sansio",
+                            lifespan="on", timeout_graceful_shutdown=5)
+    Server(config).run(sockets=[sock])
+
+
+def _bind(host: str, port: int) -> socket.socket:
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    try:
+        sock.bind((host, port))
+    except OSError as err:
+        sock.close()
+        raise ValueError(f"cannot listen on {host}:{port}: {err.strerror or err}") from None
+    sock.listen(128)
+    sock.set_inheritable(True)
+    return sock

@@ -1,0 +1,439 @@
+"""The sessions of ``sar-pz serve``: one episode each, run in a thread, people at some seats.
+
+A `Study` holds the sessions, their seats and tokens, the shared extractor and the trained
+robot. Each `Session` plays one episode of the scenario through the scripted PettingZoo env, as
+`sar_pz.play` does: the seats in ``--seats`` are `informants.human` informants whose words come
+from the browser (`Session.say`), the other seats keep their scripts, and the robot is a
+`sar_pz.play.GreedyRobot` (greedy, hearing through the one `Hearing` path, re-planning when a
+person tells it something new).
+
+Timing: the episode starts when the first person joins one of its seats (a session without
+people starts at once). The robot acts once every ``step_seconds``. A seat the robot asks is
+waited for at most ``reply_seconds`` (its reply ends the wait at once); a seat nobody has joined
+is not waited for; either way silence is the seat's utterance for that cycle. Lines a person says
+when not asked are spoken at the seat's next turn, one per cycle.
+
+Nothing here imports the web stack: `sar_pz.serve.app` puts HTTP and WebSockets on top.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+from sar_pz import scenarios
+from sar_pz.serve.security import new_token
+from sar_pz.serve.transcripts import TranscriptWriter, free_session_names
+
+MAX_QUEUED = 5
+"""Lines a seat may have waiting to be spoken; more is refused (429)."""
+
+
+class SessionOver(RuntimeError):
+    """The session's episode has ended: nothing more can be said."""
+
+
+class QueueFull(RuntimeError):
+    """The seat has `MAX_QUEUED` lines waiting already."""
+
+
+@dataclass
+class Seat:
+    """An informant seat taken by a person."""
+
+    index: int
+    token: str
+    joined: bool = False
+    connections: int = 0
+    queue: deque = field(default_factory=deque)  # (text, monotonic time said)
+    asked_by: list[str] = field(default_factory=list)
+    asked_at: float | None = None
+    deadline: float | None = None
+    last_turn: int = -1  # the cycle of its last turn
+
+    @property
+    def name(self) -> str:
+        return f"informant_{self.index}"
+
+
+@dataclass(frozen=True)
+class ServeOptions:
+    """What ``sar-pz serve`` was asked for (see `sar_pz.serve`)."""
+
+    scenario: Any = "paper"
+    seats: tuple[int, ...] | None = None  # default: the scenario's last seat
+    sessions: int = 1
+    transcripts: str = "transcripts"
+    reply_seconds: float = 30.0
+    step_seconds: float = 0.5
+    checkpoint: str | None = None
+    language: str = "embedded"
+    episodes: int = 1500
+
+
+def parse_seats(spec: str, sc: scenarios.Scenario) -> tuple[int, ...]:
+    """``informant_2,informant_0`` (or ``2,0``) as seat indices of `sc`; ValueError otherwise."""
+    out: list[int] = []
+    for part in (p.strip() for p in spec.split(",")):
+        raw = part[len("informant_"):] if part.startswith("informant_") else part
+        if not raw.isdigit() or not 0 <= int(raw) < sc.n_informants:
+            raise ValueError(f"--seats: {part!r} is not a seat of {sc.name!r} "
+                             f"(informant_0..informant_{sc.n_informants - 1})")
+        if int(raw) in out:
+            raise ValueError(f"--seats: {part!r} is named twice")
+        out.append(int(raw))
+    if not out:
+        raise ValueError("--seats: name at least one seat")
+    return tuple(out)
+
+
+class Replanner:
+    """Trains re-planned robots (`sar_pz.play.robot_for`), once per distinct set of told facts:
+    training is deterministic, so sessions told the same thing share the result (each gets its
+    own copy)."""
+
+    def __init__(self, sc: scenarios.Scenario, seats: Sequence[int], episodes: int) -> None:
+        self.sc, self.seats, self.episodes = sc, tuple(seats), episodes
+        self._done: dict[str, Any] = {}
+        self._locks: dict[str, threading.Lock] = {}
+        self._lock = threading.Lock()
+
+    def __call__(self, told: dict[int, list[dict]]) -> Any:
+        import json
+
+        from sar_pz.play import robot_for
+
+        key = json.dumps({j: sorted(json.dumps(f, sort_keys=True) for f in fs) for j, fs in told.items()}, sort_keys=True)
+        with self._lock:
+            lock = self._locks.setdefault(key, threading.Lock())
+        with lock:
+            if key not in self._done:
+                self._done[key] = robot_for(self.sc, self.seats, None, self.episodes, told=told)[0]
+        return self._done[key].take(0)
+
+
+class Session:
+    """One episode with people at some seats (see the module docstring)."""
+
+    def __init__(self, name: str, study: "Study") -> None:
+        self.name, self.study = name, study
+        sc = study.scenario
+        self.seats = {j: Seat(j, new_token()) for j in study.options.seats}
+        self.cond = threading.Condition()
+        self.version = 0
+        self.status = "waiting"  # waiting (for a person), running, done
+        self.outcome: str | None = None
+        self.cycle = 0
+        self.log: list[dict] = []
+        self.trail: list[tuple[int, int]] = [sc.starts[0]]
+        self.plan: list[tuple[int, int]] = []
+        self.alive = True
+        self.collisions = 0
+        self.error: str | None = None
+        self.transcript = TranscriptWriter(study.options.transcripts, name)
+        self._replies: dict[tuple[int, int], dict] = {}  # (seat, cycle) -> asked_by, latency_s
+        self._stopping = False
+        self._t0: float | None = None
+        self._thread = threading.Thread(target=self._run, name=f"sar-pz session {name}", daemon=True)
+
+    # -- what the web layer calls --------------------------------------------------------------
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self, timeout: float = 5.0) -> None:
+        """End the episode (the transcript gets its summary line) and wait for the thread."""
+        with self.cond:
+            self._stopping = True
+            self.cond.notify_all()
+        if self._thread.is_alive():
+            self._thread.join(timeout)
+
+    def join(self, seat: Seat) -> None:
+        """A person opened `seat`."""
+        with self.cond:
+            if not seat.joined:
+                seat.joined = True
+                self._changed()
+
+    def connect(self, seat: Seat, delta: int) -> None:
+        """A live connection (WebSocket) to `seat` opened (+1) or closed (-1)."""
+        with self.cond:
+            seat.connections += delta
+            seat.joined = True
+            self._changed()
+
+    def say(self, seat: Seat, text: str) -> int:
+        """Queue `text` for `seat`; returns the cycle in which it is spoken."""
+        with self.cond:
+            if self.status == "done":
+                raise SessionOver(f"session {self.name} is over ({self.outcome})")
+            if len(seat.queue) >= MAX_QUEUED:
+                raise QueueFull(f"{len(seat.queue)} lines are waiting to be spoken already; wait for the next cycle")
+            seat.joined = True
+            seat.queue.append((text, time.monotonic()))
+            waiting = seat.deadline is not None
+            # the turn it is spoken at: this cycle's when the seat's turn is now or still to come
+            first = self.cycle if (waiting or seat.last_turn < self.cycle) else self.cycle + 1
+            cycle = first + len(seat.queue) - 1
+            self._changed()
+            return cycle
+
+    def state(self, seat: Seat | None) -> dict:
+        """The JSON state a seat sees (`seat` None: the operator's summary of the session)."""
+        with self.cond:
+            if seat is None:
+                return self._summary()
+            sc = self.study.scenario
+            left = None if seat.deadline is None else max(0.0, seat.deadline - time.monotonic())
+            return {
+                "session": self.name, "seat": seat.name, "cycle": self.cycle, "asked_by": list(seat.asked_by),
+                "knows": [{"category": k.category, "location": k.location, "cell": list(k.cell)}
+                          for k in sc.informants[seat.index].knows],
+                "robots": [{"name": "robot_0", "cell": list(self.trail[-1]), "alive": self.alive,
+                            "route": [list(c) for c in self.plan], "trail": [list(c) for c in self.trail]}],
+                "log": [dict(e) for e in self.log], "done": self.status == "done",
+                "status": self.status, "outcome": self.outcome, "reply_seconds_left": left,
+                "reply_seconds": self.study.options.reply_seconds,
+                "pending": [t for t, _ in seat.queue], "map": self.study.map_json(seat.index),
+            }
+
+    def _summary(self) -> dict:
+        return {"session": self.name, "status": self.status, "cycle": self.cycle, "outcome": self.outcome,
+                "collisions": self.collisions, "utterances": len(self.log), "error": self.error,
+                "seats": [{"seat": s.name, "joined": s.joined, "connected": s.connections > 0,
+                           "asked": bool(s.asked_by), "token": s.token} for s in self.seats.values()]}
+
+    # -- the episode ------------------------------------------------------------------------------
+    def _changed(self) -> None:
+        """Call with `cond` held: the state moved on; wake the waiting threads and the web layer."""
+        self.version += 1
+        self.cond.notify_all()
+        for listener in self.study.listeners:
+            listener(self)
+
+    def _sleep_until(self, t: float) -> bool:
+        """Wait until monotonic time `t`; False when the session is stopping."""
+        with self.cond:
+            while not self._stopping and time.monotonic() < t:
+                self.cond.wait(t - time.monotonic())
+            return not self._stopping
+
+    def _turn(self, j: int, observation: Any) -> str:
+        """Seat `j`'s turn (the `human` informant's callback, in the episode thread)."""
+        from informants.base import asked_robots, now
+
+        seat, cycle = self.seats[j], now(observation)
+        asked = [f"robot_{i}" for i in asked_robots(observation)]
+        with self.cond:
+            seat.last_turn = cycle
+            asked_at = time.monotonic()
+            if asked and seat.joined and not seat.queue:
+                seat.asked_by, seat.asked_at = asked, asked_at
+                seat.deadline = asked_at + self.study.options.reply_seconds
+                self._changed()
+                while not seat.queue and not self._stopping and time.monotonic() < seat.deadline:
+                    self.cond.wait(seat.deadline - time.monotonic())
+                seat.asked_by, seat.asked_at, seat.deadline = [], None, None
+            if not seat.queue:
+                self._changed()
+                return ""
+            text, said_at = seat.queue.popleft()
+            self._replies[(j, cycle)] = {"asked_by": asked,
+                                         "latency_s": round(max(0.0, said_at - asked_at), 3) if asked else None}
+            self._changed()
+            return text
+
+    def _run(self) -> None:
+        try:
+            with self.cond:
+                while self.seats and not any(s.joined for s in self.seats.values()) and not self._stopping:
+                    self.cond.wait()
+                if self._stopping:
+                    return
+                self.status = "running"
+                self._changed()
+            self._episode()
+        except Exception as err:  # a broken session must not take the server down
+            self.error = " ".join(str(err).split())[:300] or type(err).__name__
+            self.outcome = "error"
+            print(f"sar-pz serve: session {self.name} stopped: {self.error}", file=sys.stderr, flush=True)
+        finally:
+            with self.cond:
+                if self.outcome is None:
+                    self.outcome = "interrupted"
+                self.status = "done"
+                self.transcript.close({
+                    "outcome": self.outcome, "route": [list(c) for c in self.trail], "collisions": self.collisions,
+                    "cycles": self.cycle, "session": self.name, "scenario": self.study.scenario.name,
+                    "seats": [s.name for s in self.seats.values()], "t": self._elapsed()})
+                self._changed()
+
+    def _elapsed(self) -> float:
+        return 0.0 if self._t0 is None else round(time.monotonic() - self._t0, 3)
+
+    def _episode(self) -> None:
+        import informants
+        from sar_pz import sar_v0
+
+        study = self.study
+        robot = study.make_robot()
+        env = sar_v0.scripted_env(scenario=study.scenario, reward=robot.reward, informants={
+            j: informants.create("human", callback=lambda obs, j=j: self._turn(j, obs), when="always")
+            for j in self.seats})
+        env.reset(seed=0)
+        raw = env.unwrapped
+        self._t0 = time.monotonic()
+        with self.cond:
+            self.plan = robot.route(raw)
+            self._changed()
+        for _agent in env.agent_iter():
+            started = time.monotonic()
+            obs, _r, terminated, truncated, info = env.last()
+            self._observed(robot, raw, obs, info)
+            robot.hear(obs, raw)  # grounds (cached by _observed) and re-plans when a person told something new
+            with self.cond:
+                self.plan = robot.route(raw) if self.alive else []
+                self._changed()
+            if terminated or truncated:
+                self.outcome = ("all victims saved" if obs["victims_saved"].all() else "robot lost") if terminated \
+                    else "out of time"
+                return
+            action = robot.act(obs)
+            if not self._sleep_until(started + study.options.step_seconds):
+                return
+            env.step(action)
+
+    def _observed(self, robot: Any, raw: Any, obs: dict, info: dict) -> None:
+        """The robot's observation after a cycle: what was spoken goes to the log and the
+        transcript (grounded by the robot's extractor); what it hears now is marked heard."""
+        spoken = info.get("ground_truth", [])
+        lines = []
+        for said in spoken:
+            j = int(said["speaker"].rsplit("_", 1)[1])
+            facts = robot.hearing.facts_of(j + 1, said["text"])
+            human = j in self.seats
+            reply = self._replies.pop((j, said["cycle"]), {}) if human else {}
+            asked_by = reply.get("asked_by", []) if human else []
+            lines.append({"step": said["cycle"], "speaker": said["speaker"], "text": said["text"],
+                          "asked_by": asked_by, "grounded": facts, "latency_s": reply.get("latency_s"),
+                          "t": self._elapsed(), "human": human})
+        for line in lines:
+            self.transcript.write(line)
+        with self.cond:
+            self.cycle = raw.cycle
+            self.alive = bool(raw.alive[0])
+            self.collisions = int(info.get("collisions", 0))
+            cell = tuple(int(v) for v in obs["position"])
+            if cell != self.trail[-1]:
+                self.trail.append(cell)
+            self.log.extend(dict(line, heard=None) for line in lines)
+            if obs["utterance"]:
+                speaker = f"informant_{int(obs['speaker']) - 1}"
+                for entry in self.log:
+                    if entry["heard"] is None and entry["speaker"] == speaker and entry["text"] == obs["utterance"]:
+                        entry["heard"] = raw.cycle
+                        break
+            self._changed()
+
+
+class Study:
+    """Every session of one ``sar-pz serve``, with the operator's token (see the module docstring)."""
+
+    def __init__(self, options: ServeOptions, extractor: Any = None,
+                 log: Callable[[str], None] = lambda m: print(m, file=sys.stderr, flush=True)) -> None:
+        sc = scenarios.load(options.scenario)
+        if sc.n_robots != 1:
+            raise ValueError(f"serve drives one robot per session; scenario {sc.name!r} has {sc.n_robots}")
+        if not sc.informants:
+            raise ValueError(f"scenario {sc.name!r} has no informant seat to take")
+        if options.seats is None:
+            options = _replace(options, seats=(sc.n_informants - 1,))
+        for j in options.seats:
+            if not 0 <= j < sc.n_informants:
+                raise ValueError(f"--seats: informant_{j} is not a seat of {sc.name!r}")
+        if options.sessions < 1:
+            raise ValueError("--sessions must be at least 1")
+        if not options.reply_seconds > 0 or not options.step_seconds >= 0:
+            raise ValueError("--reply-seconds must be > 0 and --step-seconds >= 0")
+        self.options, self.scenario = options, sc
+        self.listeners: list[Callable[[Session], None]] = []
+        self.operator_token = new_token()
+        from sar_pz.play import robot_for
+
+        log("training the robot (HRL with attention) ..." if options.checkpoint is None
+            else f"loading the robot from {options.checkpoint} ...")
+        self._learner, self._reward = robot_for(sc, options.seats, options.checkpoint, options.episodes)
+        self.replan = Replanner(sc, options.seats, options.episodes)
+        if extractor is None:
+            from sar_pz.language import make_extractor
+
+            log(f"loading the {options.language} extractor ...")
+            extractor = make_extractor(options.language, knowledge=sc)
+        self._extractor, self._ground_lock = extractor, threading.Lock()
+        self._map = self._map_json()
+        names = free_session_names(options.transcripts, options.sessions)
+        self.sessions = {name: Session(name, self) for name in names}
+        self._by_token = {s.token: (session, s) for session in self.sessions.values() for s in session.seats.values()}
+
+    def ground(self, _speaker: int, text: str) -> list[dict]:
+        with self._ground_lock:  # one extractor for every session
+            try:
+                return self._extractor.extract(text)
+            except Exception:  # a backend must never take a session down: nothing grounded
+                return []
+
+    def make_robot(self) -> Any:
+        """A session's robot: a copy of the trained one, hearing through its own `Hearing`."""
+        from sar_pz.play import GreedyRobot
+
+        robot = GreedyRobot(self.scenario, self.options.seats, ground=self.ground, train=self.replan,
+                            learner=self._learner.take(0))
+        robot.reward = self._reward
+        return robot
+
+    def seat_of(self, token: str) -> tuple[Session, Seat] | None:
+        """The session and seat a token speaks for (None: no such token)."""
+        from sar_pz.serve.security import same_token
+
+        hit = self._by_token.get(token)
+        return hit if hit is not None and same_token(token, hit[1].token) else None
+
+    def is_operator(self, token: str) -> bool:
+        from sar_pz.serve.security import same_token
+
+        return same_token(token, self.operator_token)
+
+    def start(self) -> None:
+        for s in self.sessions.values():
+            s.start()
+
+    def stop(self) -> None:
+        for s in self.sessions.values():
+            with s.cond:
+                s._stopping = True
+                s.cond.notify_all()
+        for s in self.sessions.values():
+            s.stop()
+
+    def map_json(self, seat: int) -> dict:
+        return dict(self._map, you=list(self.scenario.informants[seat].cell))
+
+    def _map_json(self) -> dict:
+        sc = self.scenario
+        names = {}
+        for name, lm in sc.landmarks.items():
+            names.setdefault(tuple(lm.cell), name)
+        return {"rows": sc.rows, "cols": sc.cols, "ditches": sorted(list(c) for c in sc.ditches),
+                "landmarks": [{"name": n, "cell": list(c)} for c, n in sorted(names.items())],
+                "start": list(sc.starts[0]),
+                "points": [{"name": k, "cell": list(c)} for k, c in sc.info_points.items()]}
+
+
+def _replace(options: ServeOptions, **changes: Any) -> ServeOptions:
+    from dataclasses import replace
+
+    return replace(options, **changes)
