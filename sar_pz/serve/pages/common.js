@@ -9,7 +9,8 @@ window.sarpz = {
   },
   cell: function (c) { return "(" + c[0] + "," + c[1] + ")"; },
   fact: function (f) {
-    return f.category + " at " + (f.location || window.sarpz.cell(f.cell));
+    const what = { poi: "safe place", clear: "all clear" }[f.category] || f.category;
+    return what + " at " + (f.location || window.sarpz.cell(f.cell));
   },
   token: function () {
     const parts = location.pathname.split("/");
