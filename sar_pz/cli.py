@@ -238,6 +238,7 @@ BENCHMARKS = [
     ("fuzz", "fuzz", "random and hostile utterances through the extractor"),
     ("tune", "tune", "tune a deep arm with Optuna (RL Baselines3 Zoo style)"),
     ("explore", "exploration", "how far random exploration gets on the paper map"),
+    ("serve", "serve", "load test of sar-pz serve: N sessions x M bot seats over loopback"),
 ]
 
 

@@ -10,6 +10,7 @@ import json
 import shutil
 import signal
 import sys
+import time
 
 import pytest
 
@@ -18,7 +19,7 @@ pytest.importorskip("uvicorn")
 from websockets.exceptions import InvalidStatus  # noqa: E402
 from websockets.sync.client import connect  # noqa: E402
 
-from tests.serve_loopback import Server, request, wait_for  # noqa: E402
+from sar_pz.serve.client import Server, request  # noqa: E402
 
 HAZARDS = "There is a fire at the train station, the bakery and the petrol station."
 WARNED = {(5, 6), (3, 6), (2, 5)}  # the cells of those three hazards
@@ -39,6 +40,17 @@ def servers(tmp_path_factory):
 @pytest.fixture(scope="module")
 def served(servers):
     return servers[0]
+
+
+def wait_for(check, timeout=60, every=0.05):
+    """The first truthy value of `check()`, polled; AssertionError after `timeout` seconds."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = check()
+        if value:
+            return value
+        time.sleep(every)
+    raise AssertionError(f"not true within {timeout} s")
 
 
 def state(server, session, seat="informant_2"):

@@ -1,5 +1,5 @@
-"""A real ``sar-pz serve`` in a subprocess on 127.0.0.1 (a free port), and a small HTTP client
-(the tests of `sar_pz.serve` and ``sar-pz bench serve`` share it)."""
+"""A real ``sar-pz serve`` in a subprocess on 127.0.0.1 (any free port), and a small HTTP
+client: what ``sar-pz bench serve`` and the tests drive the server with."""
 
 from __future__ import annotations
 
@@ -11,19 +11,20 @@ import time
 import urllib.error
 import urllib.request
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]  # the directory holding sar_pz, first on the server's path
 
 
 class Server:
-    """``sar-pz serve --port 0 --transcripts DIR ARGS...``: `start` it, `ready` waits for its links."""
+    """``sar-pz serve --port 0 --transcripts DIRECTORY/transcripts ARGS...`` started in a
+    subprocess; `ready` waits for its links (`seats`, `operator`), `stop` sends SIGTERM."""
 
     def __init__(self, directory: Path, *args: str) -> None:
         self.directory = Path(directory)
         self.transcripts = self.directory / "transcripts"
         self.stderr_path = self.directory / "stderr.txt"
-        env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""),
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])),
                    HF_HUB_OFFLINE="1", PYTHONUNBUFFERED="1")
         self._stderr = open(self.stderr_path, "w")
         self.proc = subprocess.Popen([sys.executable, "-m", "sar_pz.cli", "serve", "--port", "0", "--transcripts",
@@ -32,6 +33,10 @@ class Server:
         self.seats: dict[tuple[str, str], str] = {}  # (session, seat) -> url
         self.operator = ""
         self.lines: list[str] = []
+
+    @property
+    def pid(self) -> int:
+        return self.proc.pid
 
     def ready(self, timeout: float = 240) -> "Server":
         deadline = time.monotonic() + timeout
@@ -83,14 +88,3 @@ def request(url: str, data: Any = None, headers: dict | None = None, method: str
         return status, json.loads(raw)
     except ValueError:
         return status, raw
-
-
-def wait_for(check: Callable[[], Any], timeout: float = 60, every: float = 0.05) -> Any:
-    """The first truthy value of `check()`, polled; AssertionError after `timeout` seconds."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = check()
-        if value:
-            return value
-        time.sleep(every)
-    raise AssertionError(f"not true within {timeout} s")

@@ -1,0 +1,216 @@
+"""The load benchmark of ``sar-pz serve``: N sessions, each with M bot participants, over loopback.
+
+    sar-pz bench serve [--sessions 20] [--seats 3] [--scenario paper] [--step-seconds 0.5]
+                       [--reply-seconds 30] [--json FILE] [--out DIR] [--quick]
+
+(also ``python -m benchmarks.serve ...``). It starts a real ``sar-pz serve`` (a subprocess on
+127.0.0.1, any free port) with ``--sessions N`` and people at the first M seats of the scenario,
+then runs one bot per seat, each a thread speaking the JSON API as a browser page does: it opens
+the seat's WebSocket (``/ws/seat/{token}``, with the server's own Origin), and whenever a robot
+asks its seat it ``POST``s a reply to ``/api/seat/{token}/say``. A bot's reply is what its seat
+knows (the scenario's reports, a different few per session, so that sessions re-plan on
+different facts), or "I have not seen anything here." for a seat that knows nothing.
+
+Measured
+    * latency: from just before the ``say`` request to the first pushed state in which the
+      robot's observation carries the reply (its log entry has ``heard`` set): p50, p95, max;
+    * lost: replies answered 200 that the robot never heard before its episode ended, and replies
+      missing from the session's transcript; refused: replies answered other than 200;
+    * the server's resident memory (``VmRSS``) once it is ready and at its peak (``VmHWM``), in
+      MiB, Linux only; every session's outcome, and the wall time.
+
+The goal the issue sets: 20 sessions x 3 seats, p95 <= 100 ms, 0 lost. ``--quick``: 4 sessions x
+3 seats, 0.2 s cycles.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+QUICK_SESSIONS, QUICK_STEP = 4, 0.2
+NOTHING = "I have not seen anything here."
+
+
+def bot_line(scenario: Any, seat: int, session: int, size: int = 3) -> str:
+    """What the bot at `seat` of session number `session` replies: `size` of the seat's reports,
+    starting at a different one in each session."""
+    reports = [k.report for k in scenario.informants[seat].knows if k.report]
+    if not reports:
+        return NOTHING
+    start = session % len(reports)
+    return " ".join((reports[start:] + reports[:start])[:size])
+
+
+class Bot(threading.Thread):
+    """One seat's participant: replies whenever the robot asks, times each reply until heard."""
+
+    def __init__(self, base: str, token: str, seat: str, line: str, timeout: float) -> None:
+        super().__init__(daemon=True)
+        self.base, self.token, self.seat, self.line, self.timeout = base, token, seat, line, timeout
+        self.latencies: list[float] = []
+        self.lost = self.refused = 0
+        self.error: str | None = None
+        self.said_cycles: list[int] = []
+
+    def run(self) -> None:
+        from websockets.sync.client import connect
+
+        from sar_pz.serve.client import request
+
+        answered: set[int] = set()
+        pending: tuple[int, float] | None = None  # (cycle, perf_counter before the say)
+        try:
+            with connect(f"ws://{self.base[len('http://'):]}/ws/seat/{self.token}", origin=self.base,
+                         open_timeout=60, max_size=None) as ws:
+                while True:
+                    state = json.loads(ws.recv(self.timeout))
+                    now = time.perf_counter()
+                    if pending is not None and any(e["speaker"] == self.seat and e["step"] == pending[0]
+                                                   and e["heard"] is not None for e in state["log"]):
+                        self.latencies.append(now - pending[1])
+                        pending = None
+                    if state["done"]:
+                        break
+                    if state["asked_by"] and pending is None and state["cycle"] not in answered:
+                        answered.add(state["cycle"])
+                        t0 = time.perf_counter()
+                        status, body = request(f"{self.base}/api/seat/{self.token}/say", {"text": self.line},
+                                               headers={"Origin": self.base})
+                        if status == 200:
+                            pending = (body["cycle"], t0)
+                            self.said_cycles.append(body["cycle"])
+                        else:
+                            self.refused += 1
+        except Exception as err:  # the bot reports, the benchmark counts what it lost
+            self.error = f"{type(err).__name__}: {err}"
+        if pending is not None:
+            self.lost += 1
+
+
+def _memory_mib(pid: int) -> dict[str, float | None]:
+    """VmRSS and VmHWM of process `pid` (Linux; None elsewhere)."""
+    try:
+        fields = dict(line.split(":", 1) for line in Path(f"/proc/{pid}/status").read_text().splitlines() if ":" in line)
+    except OSError:
+        return {"rss": None, "peak": None}
+    kib = lambda key: float(fields[key].split()[0]) / 1024 if key in fields else None  # noqa: E731
+    return {"rss": kib("VmRSS"), "peak": kib("VmHWM")}
+
+
+def run(sessions: int = 20, seats: int = 3, scenario: Any = "paper", step_seconds: float = 0.5,
+        reply_seconds: float = 30.0, json_path: str | None = None, out: str | None = None,
+        log: Any = print) -> dict:
+    """Run the load benchmark; returns the JSON document (see the module docstring)."""
+    from sar_pz import scenarios
+    from sar_pz.serve import require_web
+    from sar_pz.serve.client import Server
+
+    require_web()
+    sc = scenarios.load(scenario)
+    if not 1 <= seats <= sc.n_informants:
+        raise ValueError(f"--seats must be in 1..{sc.n_informants} for scenario {sc.name!r}, got {seats}")
+    if sessions < 1:
+        raise ValueError("--sessions must be at least 1")
+    names = [f"informant_{j}" for j in range(seats)]
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="sar-pz-bench-serve-") as tmp:
+        server = Server(Path(tmp), "--scenario", scenario if isinstance(scenario, str) else sc.name,
+                        "--sessions", str(sessions), "--seats", ",".join(names),
+                        "--step-seconds", str(step_seconds), "--reply-seconds", str(reply_seconds))
+        try:
+            log(f"starting sar-pz serve: {sessions} sessions x {seats} seats, a cycle every {step_seconds} s ...")
+            server.ready()
+            start_s = time.perf_counter() - t0
+            memory_ready = _memory_mib(server.pid)
+            bots = [Bot(server.base, server.token(f"s{i + 1}", name), name, bot_line(sc, j, i),
+                        timeout=reply_seconds + 120)
+                    for i in range(sessions) for j, name in enumerate(names)]
+            t_run = time.perf_counter()
+            for b in bots:
+                b.start()
+            for b in bots:
+                b.join()
+            run_s = time.perf_counter() - t_run
+            memory_end = _memory_mib(server.pid)
+            server.stop()
+            transcripts = {p.stem: [json.loads(line) for line in p.read_text().splitlines()]
+                           for p in sorted(server.transcripts.glob("*.jsonl"))}
+        finally:
+            server.stop()
+    heard_in_transcripts = {(name, ln["speaker"], ln["step"]) for name, lines in transcripts.items()
+                            for ln in lines if ln.get("human")}
+    missing = sum((f"s{i // seats + 1}", b.seat, c) not in heard_in_transcripts
+                  for i, b in enumerate(bots) for c in b.said_cycles)
+    lat = np.array([x for b in bots for x in b.latencies]) * 1000
+    outcomes: dict[str, int] = {}
+    for lines in transcripts.values():
+        outcome = lines[-1].get("outcome", "no summary") if lines else "empty"
+        outcomes[outcome] = outcomes.get(outcome, 0) + 1
+    doc = {
+        "sessions": sessions, "seats": seats, "scenario": sc.name, "step_seconds": step_seconds,
+        "replies": int(lat.size),
+        "latency_ms": {"p50": _pct(lat, 50), "p95": _pct(lat, 95), "max": float(lat.max()) if lat.size else None},
+        "lost": sum(b.lost for b in bots), "missing_from_transcripts": missing,
+        "refused": sum(b.refused for b in bots), "bot_errors": [b.error for b in bots if b.error],
+        "server_memory_mib": {"ready": memory_ready["rss"], "end": memory_end["rss"], "peak": memory_end["peak"]},
+        "outcomes": outcomes, "start_s": start_s, "run_s": run_s, "wall_s": time.perf_counter() - t0,
+    }
+    table = markdown(doc)
+    if out:
+        Path(out).mkdir(parents=True, exist_ok=True)
+        (Path(out) / "serve.md").write_text(table)
+    if json_path:
+        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
+        Path(json_path).write_text(json.dumps(doc, indent=2))
+    log("\n" + table)
+    return doc
+
+
+def _pct(values: np.ndarray, q: float) -> float | None:
+    return float(np.percentile(values, q)) if values.size else None
+
+
+def markdown(doc: dict) -> str:
+    """The benchmark's result as a markdown table."""
+    lat, mem = doc["latency_ms"], doc["server_memory_mib"]
+    fmt = lambda v, spec=".1f": "-" if v is None else format(v, spec)  # noqa: E731
+    return "\n".join([
+        "| sessions x seats | replies | p50 ms | p95 ms | max ms | lost | refused | server MiB (ready / peak) | outcomes | run s |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+        f"| {doc['sessions']} x {doc['seats']} | {doc['replies']} | {fmt(lat['p50'])} | {fmt(lat['p95'])} | "
+        f"{fmt(lat['max'])} | {doc['lost'] + doc['missing_from_transcripts']} | {doc['refused']} | "
+        f"{fmt(mem['ready'], '.0f')} / {fmt(mem['peak'], '.0f')} | "
+        f"{', '.join(f'{k}: {v}' for k, v in sorted(doc['outcomes'].items()))} | {doc['run_s']:.1f} |",
+    ]) + "\n"
+
+
+def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
+    p = parser or argparse.ArgumentParser(prog="sar-pz bench serve", description=__doc__.split("\n\n")[0])
+    p.add_argument("--sessions", type=int, default=20, help="sessions served at once (default: 20)")
+    p.add_argument("--seats", type=int, default=3, help="bot participants per session, at its first seats (default: 3)")
+    p.add_argument("--scenario", default="paper")
+    p.add_argument("--step-seconds", type=float, default=0.5, help="the server's cycle (default: 0.5)")
+    p.add_argument("--reply-seconds", type=float, default=30.0)
+    p.add_argument("--json", dest="json_path", help="write the results as JSON here")
+    p.add_argument("--out", help="directory for serve.md")
+    p.add_argument("--quick", action="store_true", help=f"{QUICK_SESSIONS} sessions, {QUICK_STEP} s cycles")
+    p.add_argument("--no-progress", action="store_true", help="(accepted for symmetry; nothing to show)")
+    return p
+
+
+def main_args(args: argparse.Namespace) -> dict:
+    sessions, step = (min(args.sessions, QUICK_SESSIONS), min(args.step_seconds, QUICK_STEP)) if args.quick \
+        else (args.sessions, args.step_seconds)
+    return run(sessions, args.seats, args.scenario, step, args.reply_seconds, args.json_path, args.out)
+
+
+if __name__ == "__main__":
+    main_args(build_parser().parse_args())
