@@ -5,6 +5,7 @@
                        [--runs 50] [--episodes 1500] [--scenario paper] [--json FILE] [--out DIR]
                        [--workers N] [--seed S] [--language oracle|embedded|none] [--quick]
                        [--sb3-steps N] [--sb3-runs N] [--backend local|ray] [--address ADDR]
+                       [--transcripts DIR]
 
 (also ``python -m benchmarks.paper ...``). Every (arm, reward) pair is trained for ``--runs``
 independent runs of ``--episodes`` episodes with the batched trainer (`sar_pz.robot.batched`),
@@ -22,6 +23,15 @@ curve (the first ``--episodes`` of them), plays greedy episodes during and after
 run is one unit (a process or a Ray task) with its own seed. They land in the same rows, table
 and plots, and every row (tabular or deep) carries ``success_vs_steps``: success against
 environment steps (``success_steps_<reward>.png``).
+
+Human language (``--transcripts DIR``): every ``DIR/*.jsonl`` transcript of ``sar-pz serve``
+(`sar_pz.serve.transcripts`, read by `replay`'s reader) is a condition of its own: the tabular
+arms train as in the scripted condition, except that each seat a person took hears the lines the
+person said in that session, in place of the seat's scripted answer (a person's seat that said
+nothing is silent), grounded by the benchmark's extractor (``--language``: ``embedded`` by default
+with transcripts; the oracle knows only what scripts said). The same table is printed for the
+scripted condition and for each session; the JSON gains ``human``: one entry per transcript with
+its ``session``, the ``lines`` replayed per seat, the ``facts`` heard and its ``rows``.
 
 Output: JSON ``{"wall_s", "rows": [{"arm", "reward", "runs", "episodes", "success_rate",
 "greedy_steps", "collisions", "curve_mean", "curve_ci95", "last100_mean", ...}], ...}`` (deep
@@ -340,7 +350,8 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
         scenario: Any = "paper", json_path: str | None = None, out: str | None = None, workers: int = 2,
         shards: int = 2, seed: int = 0, language: str = "oracle", progress: bool = True,
         log: Callable[[str], None] = print, backend: str = "local", address: str | None = None,
-        sb3_steps: int | None = None, sb3_runs: int | None = None, sb3_max_steps: int | None = None) -> dict:
+        sb3_steps: int | None = None, sb3_runs: int | None = None, sb3_max_steps: int | None = None,
+        transcripts: str | None = None) -> dict:
     """Run the benchmark and write its outputs; returns the JSON document.
 
     Deep arms (`baselines.DEEP_ARMS` or plug-ins ``package.module:make``; `benchmarks.deep`), optionally ``arm:none`` / ``arm:oracle`` for the observation
@@ -364,6 +375,7 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
         raise ValueError(f"--backend must be local or ray, got {backend!r}")
     tabular = [a for a in arms if a in ARMS]
     others = [a for a in arms if a not in ARMS]
+    files = _transcript_files(transcripts, language, others) if transcripts is not None else []
     unknown = [a for a in others if not _is_deep_arm(a)]
     if unknown:
         known = list(ARMS) + _deep_arm_names()
@@ -427,6 +439,12 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
                    "sb3_runs": n_sb3, "sb3_budget": budget, "sb3_budget_source": budget_source},
     }
     table = markdown_table(rows, reference=reference)
+    if files:
+        doc["human"] = _human_conditions(sc, files, facts, language, extractor, tabular, rewards, runs, episodes,
+                                         seed, workers, shards, progress, backend, address, log)
+        table = "### scripted informants\n\n" + table + "".join(
+            f"\n### {h['session']}: people at {', '.join(h['lines']) or 'no seat'}\n\n"
+            + markdown_table(h["rows"], reference=False) for h in doc["human"])
     doc["table"] = table
     if out:
         out_dir = Path(out)
@@ -443,6 +461,51 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
     log("\n" + table)
     log(f"tabular {train_s:.2f} s; SB3 {sb3_s:.2f} s; total {doc['wall_s']:.2f} s" + (f"; outputs in {out}" if out else ""))
     return doc
+
+
+def _transcript_files(directory: str, language: str, others: Sequence[str]) -> list[Path]:
+    """The transcripts of ``--transcripts DIR``, checked before any training."""
+    if language in ("oracle", "none"):
+        raise ValueError(f"--transcripts: people's lines are grounded by an extractor, not --language {language} "
+                         "(use embedded, the default with --transcripts, or ollama)")
+    if others:
+        raise ValueError(f"--transcripts replays people's lines to the tabular arms; drop {', '.join(others)}")
+    files = sorted(Path(directory).glob("*.jsonl")) if Path(directory).is_dir() else []
+    if not files:
+        raise ValueError(f"--transcripts {directory}: no transcript (*.jsonl) there")
+    from sar_pz.serve.transcripts import human_lines
+
+    for f in files:
+        human_lines(f)  # a malformed file fails now, naming the file and line
+    return files
+
+
+def _human_conditions(sc: Any, files: Sequence[Path], scripted: list, language: str, extractor: Any,
+                      arms: Sequence[str], rewards: Sequence[str], runs: int, episodes: int, seed: int, workers: int,
+                      shards: int, progress: bool, backend: str, address: str | None, log: Callable) -> list[dict]:
+    """One condition per transcript: the people's lines in place of their seats' scripted answers."""
+    from sar_pz.observation import Grounder
+    from sar_pz.serve.transcripts import human_lines
+
+    grounder = Grounder.for_trainers(sc, language, extractor)
+    out = []
+    for path in files:
+        lines = human_lines(path)
+        facts = [list(f) for f in scripted]
+        for seat, texts in lines.items():
+            if seat >= len(facts):
+                raise ValueError(f"{path}: informant_{seat} is not a seat of scenario {sc.name!r}")
+            facts[seat] = [fact for text in texts for fact in grounder.ground(seat + 1, text, [])]
+        log(f"{path.stem}: people at {', '.join(f'informant_{j}' for j in lines) or 'no seat'}; "
+            f"{sum(len(f) for f in facts)} facts heard")
+        data = run_tabular(sc, arms, rewards, runs, episodes, seed=seed, workers=workers, shards=shards, facts=facts,
+                           progress=progress, backend=backend, address=address)
+        rows = [summarize(a, r, data[(a, r)], episodes) for a in arms for r in rewards]
+        for row in rows:
+            row["reproduction_curve_mean"] = None
+        out.append({"session": path.stem, "path": str(path), "lines": {f"informant_{j}": t for j, t in lines.items()},
+                    "facts": facts, "rows": rows})
+    return out
 
 
 def _deep_arm_names() -> list[str]:
@@ -482,8 +545,11 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     p.add_argument("--workers", type=int, default=2, help="processes (default 2)")
     p.add_argument("--shards", type=int, default=2, help="independent seeded shards (default 2)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--language", choices=("oracle", "embedded", "ollama", "none"), default="oracle",
-                   help="how the robot grounds what it hears (default: oracle, the informant's own facts)")
+    p.add_argument("--transcripts", metavar="DIR",
+                   help="also replay the people's lines of these sar-pz serve transcripts (DIR/*.jsonl), one "
+                        "condition per session, in place of their seats' scripted answers")
+    p.add_argument("--language", choices=("oracle", "embedded", "ollama", "none"), default=None,
+                   help="how the robot grounds what it hears (default: oracle, the informant's own facts; embedded with --transcripts)")
     p.add_argument("--quick", action="store_true",
                    help=f"a reduced budget: {QUICK_RUNS} runs x {QUICK_EPISODES} episodes; SB3 arms "
                         f"{QUICK_SB3_RUNS} runs of at most {QUICK_SB3_STEPS} steps")
@@ -516,9 +582,9 @@ def main_args(args: argparse.Namespace) -> dict:
     check_backend(args.backend, args.address)
     arms = parse_arms(args.arms)
     return run(arms, args.reward, runs, episodes, args.scenario, args.json_path, args.out, args.workers,
-               args.shards, args.seed, args.language, progress=not args.no_progress, backend=args.backend,
-               address=args.address, sb3_steps=args.sb3_steps, sb3_runs=sb3_runs,
-               sb3_max_steps=QUICK_SB3_STEPS if quick else None)
+               args.shards, args.seed, args.language or ("embedded" if args.transcripts else "oracle"),
+               progress=not args.no_progress, backend=args.backend, address=args.address, sb3_steps=args.sb3_steps,
+               sb3_runs=sb3_runs, sb3_max_steps=QUICK_SB3_STEPS if quick else None, transcripts=args.transcripts)
 
 
 if __name__ == "__main__":

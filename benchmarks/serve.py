@@ -16,8 +16,9 @@ Measured
       robot's observation carries the reply (its log entry has ``heard`` set): p50, p95, max;
     * lost: replies answered 200 that the robot never heard before its episode ended, and replies
       missing from the session's transcript; refused: replies answered other than 200;
-    * the server's resident memory (``VmRSS``) once it is ready and at its peak (``VmHWM``), in
-      MiB, Linux only; every session's outcome, and the wall time.
+    * the server's resident memory (``VmRSS``) once it is ready and its peak (``VmHWM``), and
+      that of its re-planning worker processes at the end, in MiB (Linux only); every session's
+      outcome, and the wall time.
 
 The goal the issue sets: 20 sessions x 3 seats, p95 <= 100 ms, 0 lost. ``--quick``: 4 sessions x
 3 seats, 0.2 s cycles.
@@ -96,13 +97,22 @@ class Bot(threading.Thread):
 
 
 def _memory_mib(pid: int) -> dict[str, float | None]:
-    """VmRSS and VmHWM of process `pid` (Linux; None elsewhere)."""
-    try:
-        fields = dict(line.split(":", 1) for line in Path(f"/proc/{pid}/status").read_text().splitlines() if ":" in line)
-    except OSError:
-        return {"rss": None, "peak": None}
-    kib = lambda key: float(fields[key].split()[0]) / 1024 if key in fields else None  # noqa: E731
-    return {"rss": kib("VmRSS"), "peak": kib("VmHWM")}
+    """Resident memory (VmRSS, MiB) of process `pid` and of its child processes (the re-planning
+    workers), and the server process's own peak (VmHWM); None where /proc cannot tell (not Linux)."""
+    def status(p: int) -> dict[str, str]:
+        try:
+            return dict(line.split(":", 1) for line in Path(f"/proc/{p}/status").read_text().splitlines() if ":" in line)
+        except OSError:
+            return {}
+
+    mib = lambda fields, key: float(fields[key].split()[0]) / 1024 if key in fields else None  # noqa: E731
+    own = status(pid)
+    if not own:
+        return {"rss": None, "peak": None, "children_rss": None}
+    children = [status(int(d.name)) for d in Path("/proc").iterdir() if d.name.isdigit()]
+    children = [c for c in children if c.get("PPid", "").strip() == str(pid)]
+    return {"rss": mib(own, "VmRSS"), "peak": mib(own, "VmHWM"),
+            "children_rss": sum(mib(c, "VmRSS") or 0.0 for c in children)}
 
 
 def run(sessions: int = 20, seats: int = 3, scenario: Any = "paper", step_seconds: float = 0.5,
@@ -160,7 +170,8 @@ def run(sessions: int = 20, seats: int = 3, scenario: Any = "paper", step_second
         "latency_ms": {"p50": _pct(lat, 50), "p95": _pct(lat, 95), "max": float(lat.max()) if lat.size else None},
         "lost": sum(b.lost for b in bots), "missing_from_transcripts": missing,
         "refused": sum(b.refused for b in bots), "bot_errors": [b.error for b in bots if b.error],
-        "server_memory_mib": {"ready": memory_ready["rss"], "end": memory_end["rss"], "peak": memory_end["peak"]},
+        "server_memory_mib": {"ready": memory_ready["rss"], "end": memory_end["rss"], "peak": memory_end["peak"],
+                              "workers_end": memory_end["children_rss"]},
         "outcomes": outcomes, "start_s": start_s, "run_s": run_s, "wall_s": time.perf_counter() - t0,
     }
     table = markdown(doc)
@@ -183,11 +194,12 @@ def markdown(doc: dict) -> str:
     lat, mem = doc["latency_ms"], doc["server_memory_mib"]
     fmt = lambda v, spec=".1f": "-" if v is None else format(v, spec)  # noqa: E731
     return "\n".join([
-        "| sessions x seats | replies | p50 ms | p95 ms | max ms | lost | refused | server MiB (ready / peak) | outcomes | run s |",
+        "| sessions x seats | replies | p50 ms | p95 ms | max ms | lost | refused | server MiB (ready / peak; "
+        "re-planning workers) | outcomes | run s |",
         "|---|---|---|---|---|---|---|---|---|---|",
         f"| {doc['sessions']} x {doc['seats']} | {doc['replies']} | {fmt(lat['p50'])} | {fmt(lat['p95'])} | "
         f"{fmt(lat['max'])} | {doc['lost'] + doc['missing_from_transcripts']} | {doc['refused']} | "
-        f"{fmt(mem['ready'], '.0f')} / {fmt(mem['peak'], '.0f')} | "
+        f"{fmt(mem['ready'], '.0f')} / {fmt(mem['peak'], '.0f')}; {fmt(mem['workers_end'], '.0f')} | "
         f"{', '.join(f'{k}: {v}' for k, v in sorted(doc['outcomes'].items()))} | {doc['run_s']:.1f} |",
     ]) + "\n"
 

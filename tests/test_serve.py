@@ -3,7 +3,7 @@ robot's re-plan, the transcript and its replay; every token check; hostile input
 a real browser (Debian's chromium, Selenium); SIGTERM and kill -9 partway through.
 
 Two servers start at once when the module starts (loading the extractor is most of their start):
-`served` (six sessions, people at informant_2 and informant_1) and `doomed` (killed with SIGKILL).
+`served` (seven sessions, people at informant_2 and informant_1) and `doomed` (killed with SIGKILL).
 """
 
 import json
@@ -27,7 +27,7 @@ WARNED = {(5, 6), (3, 6), (2, 5)}  # the cells of those three hazards
 
 @pytest.fixture(scope="module")
 def servers(tmp_path_factory):
-    a = Server(tmp_path_factory.mktemp("served"), "--sessions", "6", "--seats", "informant_2,informant_1",
+    a = Server(tmp_path_factory.mktemp("served"), "--sessions", "7", "--seats", "informant_2,informant_1",
                "--step-seconds", "0.05", "--reply-seconds", "10")
     b = Server(tmp_path_factory.mktemp("doomed"), "--sessions", "1", "--step-seconds", "0.3", "--reply-seconds", "10")
     try:
@@ -69,8 +69,8 @@ def transcript(server, session):
 
 
 def test_start_prints_a_link_per_seat_and_one_for_the_operator(served):
-    assert len(served.lines) == 6 * 2 + 1
-    assert {k for k in served.seats} == {(f"s{i}", f"informant_{j}") for i in range(1, 7) for j in (2, 1)}
+    assert len(served.lines) == 7 * 2 + 1
+    assert {k for k in served.seats} == {(f"s{i}", f"informant_{j}") for i in range(1, 8) for j in (2, 1)}
     tokens = [u.rsplit("/", 1)[1] for u in served.seats.values()] + [served.operator.rsplit("/", 1)[1]]
     assert len(set(tokens)) == len(tokens) and min(map(len, tokens)) >= 32
     assert all(u.startswith("http://127.0.0.1:") for u in list(served.seats.values()) + [served.operator])
@@ -108,7 +108,7 @@ def test_join_asked_reply_replan_transcript_and_replay(served):
     assert [tuple(c) for c in summary["route"]] == [tuple(c) for c in done["robots"][0]["trail"]]
     replayed = read_transcript(served.transcripts / "s1.jsonl")  # replay reads it as it is
     assert [(ln.step, ln.speaker, ln.text) for ln in replayed] == [(asked["cycle"], 2, HAZARDS)]
-    assert human_lines(served.transcripts / "s1.jsonl") == {2: [HAZARDS]}
+    assert human_lines(served.transcripts / "s1.jsonl") == {2: [HAZARDS], 1: []}  # informant_1 said nothing
     status, body = say(served, "s1", "too late")
     assert status == 409 and "over" in body["error"]
 
@@ -202,6 +202,7 @@ def _operator(server, session):
 def test_browser_seat_sees_the_question_and_the_route_change(served, tmp_path):
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
+    from selenium.common.exceptions import NoAlertPresentException
     from selenium.webdriver.common.by import By
     from selenium.webdriver.support.ui import WebDriverWait
 
@@ -226,12 +227,15 @@ def test_browser_seat_sees_the_question_and_the_route_change(served, tmp_path):
         after = driver.find_element(By.ID, "route").text
         assert not any(f"({r},{c})" in after for r, c in WARNED)
         assert HAZARDS in driver.find_element(By.ID, "log").text
-        injected = "<b id=pwn>bold</b>"
-        form.find_element(By.NAME, "utterance").send_keys(injected)
-        form.submit()
-        wait.until(lambda d: injected in d.find_element(By.ID, "log").text or injected in d.find_element(By.ID, "pending").text)
-        assert driver.find_elements(By.ID, "pwn") == []  # shown as text, never as HTML
         wait.until(lambda d: "over" in d.find_element(By.ID, "status").text)
+        # what anyone says is shown as text, never as HTML
+        injected = "<img id=pwn src=x onerror=alert(1)> <script>alert(2)</script> <b id=pwn2>bold</b>"
+        assert say(served, "s7", injected) == (200, {"cycle": 0})
+        driver.get(served.seats[("s7", "informant_2")])
+        wait.until(lambda d: injected in d.find_element(By.ID, "log").text)
+        assert driver.find_elements(By.CSS_SELECTOR, "#pwn, #pwn2, #log img, #log script, #log b") == []
+        with pytest.raises(NoAlertPresentException):
+            driver.switch_to.alert.accept()
     finally:
         driver.quit()
 
@@ -239,7 +243,7 @@ def test_browser_seat_sees_the_question_and_the_route_change(served, tmp_path):
 def test_sigterm_ends_every_session_and_closes_its_transcript(served):
     served.proc.send_signal(signal.SIGTERM)
     assert served.proc.wait(30) == 0
-    for session in (f"s{i}" for i in range(1, 7)):
+    for session in (f"s{i}" for i in range(1, 8)):
         lines = transcript(served, session)
         assert "outcome" in lines[-1] and sum("outcome" in ln for ln in lines) == 1
     assert transcript(served, "s1")[-1]["outcome"] == "all victims saved"

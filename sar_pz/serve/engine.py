@@ -92,28 +92,66 @@ def parse_seats(spec: str, sc: scenarios.Scenario) -> tuple[int, ...]:
 
 
 class Replanner:
-    """Trains re-planned robots (`sar_pz.play.robot_for`), once per distinct set of told facts:
-    training is deterministic, so sessions told the same thing share the result (each gets its
-    own copy)."""
+    """Trains re-planned robots (`sar_pz.play.robot_for`) in worker processes, so that training
+    never holds up the server's own threads (the web layer and every session's cycles), once per
+    distinct set of told facts: training is deterministic, so sessions told the same thing share
+    the result (each gets its own copy)."""
 
-    def __init__(self, sc: scenarios.Scenario, seats: Sequence[int], episodes: int) -> None:
+    def __init__(self, sc: scenarios.Scenario, seats: Sequence[int], episodes: int, workers: int | None = None) -> None:
+        import multiprocessing
+        import os
+        from concurrent.futures import ProcessPoolExecutor
+
         self.sc, self.seats, self.episodes = sc, tuple(seats), episodes
         self._done: dict[str, Any] = {}
         self._locks: dict[str, threading.Lock] = {}
         self._lock = threading.Lock()
+        workers = workers or max(1, (os.cpu_count() or 2) - 1)  # leave a core to serve
+        self._pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
+                                         initializer=_worker_init, initargs=(os.getpid(),))
+        self._pool.submit(_warm)  # start a worker and its imports now, not at the first re-plan
 
     def __call__(self, told: dict[int, list[dict]]) -> Any:
         import json
-
-        from sar_pz.play import robot_for
 
         key = json.dumps({j: sorted(json.dumps(f, sort_keys=True) for f in fs) for j, fs in told.items()}, sort_keys=True)
         with self._lock:
             lock = self._locks.setdefault(key, threading.Lock())
         with lock:
             if key not in self._done:
-                self._done[key] = robot_for(self.sc, self.seats, None, self.episodes, told=told)[0]
+                self._done[key] = self._pool.submit(_replan, self.sc, self.seats, self.episodes, told).result()
         return self._done[key].take(0)
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=False, cancel_futures=True)
+
+
+def _replan(sc: scenarios.Scenario, seats: tuple[int, ...], episodes: int, told: dict[int, list[dict]]) -> Any:
+    """A re-planned learner (in a worker process)."""
+    from sar_pz.play import robot_for
+
+    return robot_for(sc, seats, None, episodes, told=told)[0]
+
+
+def _warm() -> None:
+    import sar_pz.play  # noqa: F401
+    import sar_pz.robot.batched  # noqa: F401
+
+
+def _worker_init(server_pid: int) -> None:
+    """A re-planning worker ignores Ctrl-C (the server stops it) and exits when the server is
+    gone, even killed with SIGKILL."""
+    import os
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def watch() -> None:
+        while os.getppid() == server_pid:
+            time.sleep(1.0)
+        os._exit(0)
+
+    threading.Thread(target=watch, daemon=True).start()
 
 
 class Session:
@@ -418,6 +456,7 @@ class Study:
                 s.cond.notify_all()
         for s in self.sessions.values():
             s.stop()
+        self.replan.close()
 
     def map_json(self, seat: int) -> dict:
         return dict(self._map, you=list(self.scenario.informants[seat].cell))

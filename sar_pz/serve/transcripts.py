@@ -62,12 +62,32 @@ def free_session_names(directory: str | os.PathLike, n: int) -> list[str]:
 
 
 def human_lines(path: str | os.PathLike) -> dict[int, list[str]]:
-    """Per seat index, the texts people said in a transcript, in order (read by `replay`'s
-    reader, so a file it rejects is rejected here with the same message)."""
+    """Per seat a person took, the texts they said in a transcript, in order; a person's seat
+    that said nothing (named by the summary line) maps to ``[]``. Read by `replay`'s reader, so
+    a file it rejects is rejected here with the same message."""
     from informants.replay import read_transcript
 
+    lines = read_transcript(path)
     out: dict[int, list[str]] = {}
-    for line in read_transcript(path):
+    summary = _summary(path)
+    for seat in (summary or {}).get("seats", []):
+        if isinstance(seat, str) and seat.startswith("informant_") and seat[10:].isdigit():
+            out[int(seat[10:])] = []
+    for line in lines:
         if line.human and line.speaker is not None:
             out.setdefault(line.speaker, []).append(line.text)
     return out
+
+
+def _summary(path: str | os.PathLike) -> dict | None:
+    """The summary line of a transcript (None when the session never closed it)."""
+    with open(path, encoding="utf-8") as fh:
+        last = None
+        for text in fh:
+            if text.strip():
+                last = text
+    try:
+        obj = json.loads(last) if last else None
+    except ValueError:
+        return None
+    return obj if isinstance(obj, dict) and "outcome" in obj and "text" not in obj else None
