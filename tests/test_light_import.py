@@ -3,7 +3,8 @@
 import subprocess
 import sys
 
-HEAVY = ("torch", "chromadb", "langchain", "sentence_transformers", "stable_baselines3", "matplotlib", "PIL")
+HEAVY = ("torch", "chromadb", "langchain", "sentence_transformers", "stable_baselines3", "matplotlib", "PIL",
+         "starlette", "uvicorn")
 
 
 def test_imports_stay_light():

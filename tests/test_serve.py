@@ -3,7 +3,7 @@ robot's re-plan, the transcript and its replay; every token check; hostile input
 a real browser (Debian's chromium, Selenium); SIGTERM and kill -9 partway through.
 
 Two servers start at once when the module starts (loading the extractor is most of their start):
-`served` (seven sessions, people at informant_2 and informant_1) and `doomed` (killed with SIGKILL).
+`served` (eight sessions, people at informant_2 and informant_1) and `doomed` (killed with SIGKILL).
 """
 
 import json
@@ -27,7 +27,7 @@ WARNED = {(5, 6), (3, 6), (2, 5)}  # the cells of those three hazards
 
 @pytest.fixture(scope="module")
 def servers(tmp_path_factory):
-    a = Server(tmp_path_factory.mktemp("served"), "--sessions", "7", "--seats", "informant_2,informant_1",
+    a = Server(tmp_path_factory.mktemp("served"), "--sessions", "8", "--seats", "informant_2,informant_1",
                "--step-seconds", "0.05", "--reply-seconds", "10")
     b = Server(tmp_path_factory.mktemp("doomed"), "--sessions", "1", "--step-seconds", "0.3", "--reply-seconds", "10")
     try:
@@ -69,8 +69,8 @@ def transcript(server, session):
 
 
 def test_start_prints_a_link_per_seat_and_one_for_the_operator(served):
-    assert len(served.lines) == 7 * 2 + 1
-    assert {k for k in served.seats} == {(f"s{i}", f"informant_{j}") for i in range(1, 8) for j in (2, 1)}
+    assert len(served.lines) == 8 * 2 + 1
+    assert {k for k in served.seats} == {(f"s{i}", f"informant_{j}") for i in range(1, 9) for j in (2, 1)}
     tokens = [u.rsplit("/", 1)[1] for u in served.seats.values()] + [served.operator.rsplit("/", 1)[1]]
     assert len(set(tokens)) == len(tokens) and min(map(len, tokens)) >= 32
     assert all(u.startswith("http://127.0.0.1:") for u in list(served.seats.values()) + [served.operator])
@@ -191,6 +191,21 @@ def test_a_reopened_browser_resumes_its_seat(served):
         assert _operator(served, "s5")["seats"][0]["connected"]
 
 
+def test_a_load_benchmark_bot_times_its_reply_until_heard(served):
+    from benchmarks.serve import Bot, bot_line
+    from sar_pz import scenarios
+
+    line = bot_line(scenarios.load("paper"), 2, session=1)
+    assert line.startswith("A fire was reported at the train station.")
+    bot = Bot(served.base, served.token("s8"), "informant_2", line, timeout=60)
+    bot.start()
+    bot.join(90)
+    assert not bot.is_alive() and bot.error is None
+    assert len(bot.latencies) == 1 and 0 < bot.latencies[0] < 10 and bot.lost == bot.refused == 0
+    heard = [e for e in state(served, "s8")["log"] if e["speaker"] == "informant_2"]
+    assert [e["text"] for e in heard] == [line] and heard[0]["step"] == bot.said_cycles[0]
+
+
 def _operator(server, session):
     status, doc = request(f"{server.base}/api/operator/{server.operator.rsplit('/', 1)[1]}/state")
     assert status == 200
@@ -243,7 +258,7 @@ def test_browser_seat_sees_the_question_and_the_route_change(served, tmp_path):
 def test_sigterm_ends_every_session_and_closes_its_transcript(served):
     served.proc.send_signal(signal.SIGTERM)
     assert served.proc.wait(30) == 0
-    for session in (f"s{i}" for i in range(1, 8)):
+    for session in (f"s{i}" for i in range(1, 9)):
         lines = transcript(served, session)
         assert "outcome" in lines[-1] and sum("outcome" in ln for ln in lines) == 1
     assert transcript(served, "s1")[-1]["outcome"] == "all victims saved"
