@@ -1,18 +1,19 @@
 # make setup: .venv with everything the demo and the tests need (idempotent, quick when done).
 # make demo:  setup + the main job (offline, no server).   make test: setup + the whole suite.
+# make test-package: the built wheel in fresh venvs (CI runs it after make test).
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test bench clean
+.PHONY: setup demo test test-package docs report bench clean
 
 setup: $(STAMP)
 
 $(STAMP): pyproject.toml Makefile
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --disable-pip-version-check torch==2.13.0
-	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test,ray]'
+	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test,docs]'
 	touch $(STAMP)
 
 demo: setup
@@ -21,8 +22,20 @@ demo: setup
 test: setup
 	$(PY) -m pytest -q
 
+# The wheel installed into fresh venvs outside the repository (core alone; [language]): minutes.
+test-package: setup
+	$(PY) -m pytest -q -m package tests/test_package.py
+
+# The docs site, strictly (a broken link or reference fails): site/index.html.
+docs: setup
+	$(VENV)/bin/mkdocs build --strict --site-dir site
+
+# The results pages of the docs, regenerated from benchmarks/results/*.json.
+report: setup
+	$(VENV)/bin/sar-pz report
+
 bench: setup
-	$(PY) benchmarks/throughput.py
+	$(PY) -m sar_pz.bench.throughput
 
 clean:
-	rm -rf $(VENV) build *.egg-info .pytest_cache
+	rm -rf $(VENV) build site *.egg-info .pytest_cache

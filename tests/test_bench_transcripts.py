@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from benchmarks.paper import run
+from sar_pz.bench.paper import run
 from sar_pz.serve.transcripts import TranscriptWriter
 
 FIRE = "There is a fire at the train station."

@@ -192,7 +192,7 @@ def test_a_reopened_browser_resumes_its_seat(served):
 
 
 def test_a_load_benchmark_bot_times_its_reply_until_heard(served):
-    from benchmarks.serve import Bot, bot_line
+    from sar_pz.bench.serve import Bot, bot_line
     from sar_pz import scenarios
 
     line = bot_line(scenarios.load("paper"), 2, session=1)

@@ -3,8 +3,8 @@
     python -m sar_pz.language.train [--data CSV] [--exclude JSONL ...] [--out NPZ] [--seed 13]
 
 Data: the validation split of the Disaster Response Messages corpus (R. Munro, 2012, CC BY 4.0),
-``../shared/data/disaster_response/disaster_response_validation.csv`` by default; the messages of
-the labelled real-text set (``tests/data/real/messages.jsonl``: train, dev *and* test parts) are
+``data/disaster_response/disaster_response_validation.csv`` of the repository by default; the messages of
+the labelled real-text set (``sar_pz/bench/data/real/messages.jsonl``: train, dev *and* test parts) are
 left out, so the extractor's real-text test part is never trained on. Each message becomes one
 example, its targets derived from the corpus's labels:
 
@@ -41,9 +41,10 @@ from typing import Any
 
 from sar_pz.language.classifier import HEADS, WEIGHTS, CategoryHead
 
-ROOT = Path(__file__).resolve().parents[2]
-DEFAULT_DATA = ROOT.parent / "shared" / "data" / "disaster_response" / "disaster_response_validation.csv"
-DEFAULT_EXCLUDE = ROOT / "tests" / "data" / "real" / "messages.jsonl"
+ROOT = Path(__file__).resolve().parents[2]  # the repository, when run from a clone
+# The training corpus is kept in the repository (data/, with its licence), not in the wheel.
+DEFAULT_DATA = ROOT / "data" / "disaster_response" / "disaster_response_validation.csv"
+DEFAULT_EXCLUDE = Path(__file__).resolve().parents[1] / "bench" / "data" / "real" / "messages.jsonl"
 ATTRIBUTION = ("Trained on the validation split of the Disaster Response Messages corpus: Robert Munro, 2012, "
                "released under the Creative Commons Attribution 4.0 International license "
                "(https://creativecommons.org/licenses/by/4.0/). Cite: Robert Munro. 2012. Processing short message "

@@ -18,7 +18,6 @@ JSON API, WebSocket), `sar_pz.serve.pages` (HTML and scripts), `sar_pz.serve.tra
 from __future__ import annotations
 
 import argparse
-import importlib
 import signal
 import socket
 import sys
@@ -28,17 +27,12 @@ from typing import Any
 WEB_MODULES = ("starlette", "uvicorn", "websockets")
 
 
-class MissingServeExtra(ImportError):
-    """The web stack is not installed."""
-
-
 def require_web() -> None:
-    """Raise `MissingServeExtra` (one line naming the install) unless the web stack imports."""
-    for module in WEB_MODULES:
-        try:
-            importlib.import_module(module)
-        except ImportError:
-            raise MissingServeExtra(f"sar-pz serve needs {module}: pip install 'sar-pz[serve]'") from None
+    """Raise `sar_pz.extras.MissingExtra` (one line naming ``pip install 'sar-pz[serve]'``)
+    unless the web stack is installed."""
+    from sar_pz.extras import require
+
+    require("serve", *WEB_MODULES)
 
 
 def build_parser(p: argparse.ArgumentParser) -> argparse.ArgumentParser:

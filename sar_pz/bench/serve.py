@@ -3,7 +3,7 @@
     sar-pz bench serve [--sessions 20] [--seats 3] [--scenario paper] [--step-seconds 0.5]
                        [--reply-seconds 30] [--json FILE] [--out DIR] [--quick]
 
-(also ``python -m benchmarks.serve ...``). It starts a real ``sar-pz serve`` (a subprocess on
+(also ``python -m sar_pz.bench.serve ...``). It starts a real ``sar-pz serve`` (a subprocess on
 127.0.0.1, any free port) with ``--sessions N`` and people at the first M seats of the scenario,
 then runs one bot per seat, each a thread speaking the JSON API as a browser page does: it opens
 the seat's WebSocket (``/ws/seat/{token}``, with the server's own Origin), and whenever a robot
