@@ -3,7 +3,7 @@ robot's re-plan, the transcript and its replay; every token check; hostile input
 a real browser (Debian's chromium, Selenium); SIGTERM and kill -9 partway through.
 
 Two servers start at once when the module starts (loading the extractor is most of their start):
-`served` (eight sessions, people at informant_2 and informant_1) and `doomed` (killed with SIGKILL).
+`served` (ten sessions, people at informant_2 and informant_1) and `doomed` (killed with SIGKILL).
 """
 
 import json
@@ -27,7 +27,7 @@ WARNED = {(5, 6), (3, 6), (2, 5)}  # the cells of those three hazards
 
 @pytest.fixture(scope="module")
 def servers(tmp_path_factory):
-    a = Server(tmp_path_factory.mktemp("served"), "--sessions", "8", "--seats", "informant_2,informant_1",
+    a = Server(tmp_path_factory.mktemp("served"), "--sessions", "10", "--seats", "informant_2,informant_1",
                "--step-seconds", "0.05", "--reply-seconds", "10")
     b = Server(tmp_path_factory.mktemp("doomed"), "--sessions", "1", "--step-seconds", "0.3", "--reply-seconds", "10")
     try:
@@ -69,8 +69,8 @@ def transcript(server, session):
 
 
 def test_start_prints_a_link_per_seat_and_one_for_the_operator(served):
-    assert len(served.lines) == 8 * 2 + 1
-    assert {k for k in served.seats} == {(f"s{i}", f"informant_{j}") for i in range(1, 9) for j in (2, 1)}
+    assert len(served.lines) == 10 * 2 + 1
+    assert {k for k in served.seats} == {(f"s{i}", f"informant_{j}") for i in range(1, 11) for j in (2, 1)}
     tokens = [u.rsplit("/", 1)[1] for u in served.seats.values()] + [served.operator.rsplit("/", 1)[1]]
     assert len(set(tokens)) == len(tokens) and min(map(len, tokens)) >= 32
     assert all(u.startswith("http://127.0.0.1:") for u in list(served.seats.values()) + [served.operator])
@@ -212,14 +212,14 @@ def _operator(server, session):
     return next(s for s in doc["sessions"] if s["session"] == session)
 
 
-@pytest.mark.skipif(not (shutil.which("chromium") and shutil.which("chromedriver")),
-                    reason="needs Debian's chromium and chromium-driver (.ci/run installs them)")
-def test_browser_seat_sees_the_question_and_the_route_change(served, tmp_path):
+needs_chromium = pytest.mark.skipif(not (shutil.which("chromium") and shutil.which("chromedriver")),
+                                    reason="needs Debian's chromium and chromium-driver (.ci/run installs them)")
+
+
+def chromium(tmp_path):
+    """Headless Debian chromium under Selenium, with a fresh profile."""
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
-    from selenium.common.exceptions import NoAlertPresentException
-    from selenium.webdriver.common.by import By
-    from selenium.webdriver.support.ui import WebDriverWait
 
     opts = webdriver.ChromeOptions()
     opts.binary_location = shutil.which("chromium")
@@ -227,7 +227,16 @@ def test_browser_seat_sees_the_question_and_the_route_change(served, tmp_path):
                  "--disable-component-update", "--disable-sync", "--no-first-run", "--window-size=1280,900",
                  f"--user-data-dir={tmp_path / 'profile'}"):
         opts.add_argument(flag)
-    driver = webdriver.Chrome(service=Service(shutil.which("chromedriver")), options=opts)
+    return webdriver.Chrome(service=Service(shutil.which("chromedriver")), options=opts)
+
+
+@needs_chromium
+def test_browser_seat_sees_the_question_and_the_route_change(served, tmp_path):
+    from selenium.common.exceptions import NoAlertPresentException
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    driver = chromium(tmp_path)
     try:
         wait = WebDriverWait(driver, 60, poll_frequency=0.05)
         driver.get(served.seats[("s6", "informant_2")])
@@ -255,10 +264,55 @@ def test_browser_seat_sees_the_question_and_the_route_change(served, tmp_path):
         driver.quit()
 
 
+@needs_chromium
+def test_two_people_in_one_session_and_a_third_in_another(served, tmp_path):
+    """Three pages at once: informant_1 and informant_2 of session s9, informant_2 of s10."""
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    driver = chromium(tmp_path)
+    try:
+        wait = WebDriverWait(driver, 60, poll_frequency=0.05)
+        tabs = {}
+        for key in (("s9", "informant_1"), ("s9", "informant_2"), ("s10", "informant_2")):
+            if tabs:
+                driver.switch_to.new_window("tab")
+            driver.get(served.seats[key])
+            tabs[key] = driver.current_window_handle
+
+        def reply(key, text):
+            driver.switch_to.window(tabs[key])
+            wait.until(lambda d: d.find_element(By.ID, "asked").is_displayed())
+            before = driver.find_element(By.ID, "route").text
+            driver.find_element(By.NAME, "utterance").send_keys(text)
+            driver.find_element(By.CSS_SELECTOR, "form#say").submit()
+            return before
+
+        bakery = "I can see smoke pouring out of the bakery."
+        before = {("s10", "informant_2"): reply(("s10", "informant_2"), HAZARDS)}  # asked at Z
+        reply(("s9", "informant_1"), bakery)  # s9's robot asks Y (informant_1) first, then Z
+        before[("s9", "informant_2")] = reply(("s9", "informant_2"), HAZARDS)
+        assert "(5,6)" in before[("s10", "informant_2")]
+        for key, route in before.items():
+            driver.switch_to.window(tabs[key])
+            wait.until(lambda d: d.find_element(By.ID, "route").text not in (route, ""))
+            after = driver.find_element(By.ID, "route").text
+            assert not any(f"({r},{c})" in after for r, c in WARNED), (key, after)
+        driver.switch_to.window(tabs[("s9", "informant_1")])  # each sees the other's words, live
+        wait.until(lambda d: HAZARDS in d.find_element(By.ID, "log").text)
+        assert bakery in driver.find_element(By.ID, "log").text
+        driver.switch_to.window(tabs[("s10", "informant_2")])
+        assert bakery not in driver.find_element(By.ID, "log").text  # the other session is its own
+    finally:
+        driver.quit()
+    s9 = [(ln["speaker"], ln["text"]) for ln in transcript(served, "s9") if "text" in ln]
+    assert s9 == [("informant_1", bakery), ("informant_2", HAZARDS)]
+
+
 def test_sigterm_ends_every_session_and_closes_its_transcript(served):
     served.proc.send_signal(signal.SIGTERM)
     assert served.proc.wait(30) == 0
-    for session in (f"s{i}" for i in range(1, 9)):
+    for session in (f"s{i}" for i in range(1, 11)):
         lines = transcript(served, session)
         assert "outcome" in lines[-1] and sum("outcome" in ln for ln in lines) == 1
     assert transcript(served, "s1")[-1]["outcome"] == "all victims saved"
