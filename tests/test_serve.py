@@ -358,3 +358,15 @@ def test_bad_options_are_one_line_errors(capsys):
         assert main(argv) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and message in err[0], (argv, err)
+
+
+def test_a_non_loopback_host_is_warned_about(capsys):
+    from sar_pz.cli import main
+    from sar_pz.serve.security import is_loopback
+
+    assert all(map(is_loopback, ("127.0.0.1", "127.5.0.1", "::1", "[::1]", "localhost")))
+    assert not any(map(is_loopback, ("0.0.0.0", "::", "192.168.1.4", "example.org")))
+    assert main(["serve", "--host", "0.0.0.0", "--seats", "informant_9"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[0].startswith("sar-pz: warning: --host 0.0.0.0 is not a loopback address")
+    assert "not a seat of 'paper'" in err[1]

@@ -64,15 +64,15 @@ def main_args(args: argparse.Namespace) -> int:
         raise ValueError(f"--port must be in 0..65535, got {args.port}")
     if args.episodes < 1:
         raise ValueError("--episodes must be at least 1")
+    if not is_loopback(args.host):
+        warnings.warn(f"--host {args.host} is not a loopback address: anyone who can reach this machine on port "
+                      f"{args.port} can try the links (the tokens still guard every seat); serve over a trusted "
+                      f"network or behind HTTPS")
     sc = scenarios.load(args.scenario)
     seats = parse_seats(args.seats, sc) if args.seats is not None else None
     options = ServeOptions(scenario=sc, seats=seats, sessions=args.sessions, transcripts=args.transcripts,
                            reply_seconds=args.reply_seconds, step_seconds=args.step_seconds,
                            checkpoint=args.checkpoint, language=args.language, episodes=args.episodes)
-    if not is_loopback(args.host):
-        warnings.warn(f"--host {args.host} is not a loopback address: anyone who can reach this machine on port "
-                      f"{args.port} can try the links (the tokens still guard every seat); serve over a trusted "
-                      f"network or behind HTTPS")
     sock = _bind(args.host, args.port)  # a port in use fails now, before the slow start
     study = Study(options)
     port = sock.getsockname()[1]

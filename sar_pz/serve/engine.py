@@ -22,7 +22,8 @@ import sys
 import threading
 import time
 from collections import deque
-from dataclasses import dataclass, field
+from concurrent.futures import TimeoutError as FutureTimeout
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Sequence
 
 from sar_pz import scenarios
@@ -39,6 +40,10 @@ class SessionOver(RuntimeError):
 
 class QueueFull(RuntimeError):
     """The seat has `MAX_QUEUED` lines waiting already."""
+
+
+class Stopped(Exception):
+    """The server is stopping: a session's pending re-plan will not come."""
 
 
 @dataclass
@@ -106,6 +111,7 @@ class Replanner:
         self._done: dict[str, Any] = {}
         self._locks: dict[str, threading.Lock] = {}
         self._lock = threading.Lock()
+        self._closed = False
         workers = workers or max(1, (os.cpu_count() or 2) - 1)  # leave a core to serve
         self._pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
                                          initializer=_worker_init, initargs=(os.getpid(),))
@@ -119,10 +125,21 @@ class Replanner:
             lock = self._locks.setdefault(key, threading.Lock())
         with lock:
             if key not in self._done:
-                self._done[key] = self._pool.submit(_replan, self.sc, self.seats, self.episodes, told).result()
+                if self._closed:
+                    raise Stopped()
+                future = self._pool.submit(_replan, self.sc, self.seats, self.episodes, told)
+                while True:
+                    try:
+                        self._done[key] = future.result(timeout=0.25)
+                        break
+                    except FutureTimeout:
+                        if self._closed:
+                            raise Stopped() from None
         return self._done[key].take(0)
 
     def close(self) -> None:
+        """No more re-plans: those waited for raise `Stopped`."""
+        self._closed = True
         self._pool.shutdown(wait=False, cancel_futures=True)
 
 
@@ -182,12 +199,13 @@ class Session:
     def start(self) -> None:
         self._thread.start()
 
-    def stop(self, timeout: float = 5.0) -> None:
-        """End the episode (the transcript gets its summary line) and wait for the thread."""
+    def stop(self, timeout: float | None = 5.0) -> None:
+        """End the episode (the transcript gets its summary line); wait for the thread unless
+        `timeout` is None."""
         with self.cond:
             self._stopping = True
             self.cond.notify_all()
-        if self._thread.is_alive():
+        if timeout is not None and self._thread.is_alive():
             self._thread.join(timeout)
 
     def join(self, seat: Seat) -> None:
@@ -295,6 +313,8 @@ class Session:
                 self.status = "running"
                 self._changed()
             self._episode()
+        except Stopped:
+            pass  # interrupted while it re-planned
         except Exception as err:  # a broken session must not take the server down
             self.error = " ".join(str(err).split())[:300] or type(err).__name__
             self.outcome = "error"
@@ -389,7 +409,7 @@ class Study:
         if not sc.informants:
             raise ValueError(f"scenario {sc.name!r} has no informant seat to take")
         if options.seats is None:
-            options = _replace(options, seats=(sc.n_informants - 1,))
+            options = replace(options, seats=(sc.n_informants - 1,))
         for j in options.seats:
             if not 0 <= j < sc.n_informants:
                 raise ValueError(f"--seats: informant_{j} is not a seat of {sc.name!r}")
@@ -450,13 +470,12 @@ class Study:
             s.start()
 
     def stop(self) -> None:
+        """End every session (each transcript gets its summary line)."""
         for s in self.sessions.values():
-            with s.cond:
-                s._stopping = True
-                s.cond.notify_all()
+            s.stop(timeout=None)
+        self.replan.close()
         for s in self.sessions.values():
             s.stop()
-        self.replan.close()
 
     def map_json(self, seat: int) -> dict:
         return dict(self._map, you=list(self.scenario.informants[seat].cell))
@@ -471,8 +490,3 @@ class Study:
                 "start": list(sc.starts[0]),
                 "points": [{"name": k, "cell": list(c)} for k, c in sc.info_points.items()]}
 
-
-def _replace(options: ServeOptions, **changes: Any) -> ServeOptions:
-    from dataclasses import replace
-
-    return replace(options, **changes)
