@@ -354,10 +354,12 @@ def test_bad_options_are_one_line_errors(capsys):
     for argv, message in ((["serve", "--seats", "informant_9"], "not a seat of 'paper'"),
                           (["serve", "--seats", "2,2"], "named twice"),
                           (["serve", "--port", "70000"], "--port must be in 0..65535"),
-                          (["serve", "--scenario", "nowhere.json"], "nowhere.json")):
+                          (["serve", "--scenario", "nowhere.json"], "nowhere.json"),
+                          (["serve", "--port", "0", "--checkpoint", "nowhere.npz"], "nowhere.npz: no such checkpoint")):
         assert main(argv) == 2
         err = capsys.readouterr().err.strip().splitlines()
-        assert len(err) == 1 and message in err[0], (argv, err)
+        assert err[-1].startswith("sar-pz: error: ") and message in err[-1], (argv, err)
+        assert len(err) == 1 or err[:-1] == ["loading the robot from nowhere.npz ..."]  # progress, then the error
 
 
 def test_a_non_loopback_host_is_warned_about(capsys):
