@@ -260,6 +260,13 @@ def test_browser_seat_sees_the_question_and_the_route_change(served, tmp_path):
         assert driver.find_elements(By.CSS_SELECTOR, "#pwn, #pwn2, #log img, #log script, #log b") == []
         with pytest.raises(NoAlertPresentException):
             driver.switch_to.alert.accept()
+        driver.get(served.operator)  # the operator sees every session, s6 done, and its seat links
+        wait.until(lambda d: len(d.find_elements(By.CSS_SELECTOR, "#sessions tbody tr")) == 10)
+        row = next(r for r in driver.find_elements(By.CSS_SELECTOR, "#sessions tbody tr") if r.text.startswith("s6 "))
+        assert "all victims saved" in row.text
+        assert "informant_2: joined" in row.text or "informant_2: connected" in row.text
+        links = [a.get_attribute("href") for a in row.find_elements(By.TAG_NAME, "a")]
+        assert served.seats[("s6", "informant_2")] in links and any(h.endswith("/transcript/s6") for h in links)
     finally:
         driver.quit()
 
