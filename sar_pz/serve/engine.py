@@ -280,10 +280,8 @@ class Session:
 
     def _turn(self, j: int, observation: Any) -> str:
         """Seat `j`'s turn (the `human` informant's callback, in the episode thread)."""
-        from informants.base import asked_robots, now
-
-        seat, cycle = self.seats[j], now(observation)
-        asked = [f"robot_{i}" for i in asked_robots(observation)]
+        seat, cycle = self.seats[j], int(observation["time"][0])
+        asked = [f"robot_{i}" for i, a in enumerate(observation["asked"]) if a]
         with self.cond:
             seat.last_turn = cycle
             asked_at = time.monotonic()

@@ -19,18 +19,20 @@ import hmac
 import ipaddress
 import re
 import secrets
+import string
 import threading
 import time
 from urllib.parse import urlsplit
 
-from informants.base import MAX_UTTERANCE
-from informants.phrasing import printable
+from informants import MAX_UTTERANCE
 
 MAX_BODY = 16 * 1024
 """The largest request body accepted (bytes): room for `MAX_UTTERANCE` characters in JSON."""
 RATE_BURST = 5
 RATE_SECONDS = 1.0
 TOKEN_BYTES = 24
+PRINTABLE = frozenset(string.printable)
+"""The characters an utterance may hold (the env's Text space)."""
 
 
 def new_token() -> str:
@@ -60,8 +62,8 @@ def check_text(payload: object) -> str:
         raise TextError(400, "text must be a string")
     if len(text) > MAX_UTTERANCE:
         raise TextError(413, f"text is {len(text)} characters long; the limit is {MAX_UTTERANCE}")
-    if not printable(text):
-        bad = next(c for c in text if not printable(c))
+    if not PRINTABLE.issuperset(text):
+        bad = next(c for c in text if c not in PRINTABLE)
         raise TextError(400, f"text holds {bad!r}: only printable ASCII characters are allowed")
     text = " ".join(text.split())
     if not text:

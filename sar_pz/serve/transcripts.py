@@ -65,9 +65,9 @@ def human_lines(path: str | os.PathLike) -> dict[int, list[str]]:
     """Per seat a person took, the texts they said in a transcript, in order; a person's seat
     that said nothing (named by the summary line) maps to ``[]``. Read by `replay`'s reader, so
     a file it rejects is rejected here with the same message."""
-    from informants.replay import read_transcript
+    import informants
 
-    lines = read_transcript(path)
+    lines = informants.create("replay", path=os.fspath(path)).lines
     out: dict[int, list[str]] = {}
     summary = _summary(path)
     for seat in (summary or {}).get("seats", []):
