@@ -6,7 +6,12 @@ other part is an extra, named for what it enables::
     pip install 'sar-pz[language]'   # the embedded and Ollama extractors (language="embedded"/"ollama")
     pip install 'sar-pz[plots]'      # PNG figures, GIFs and render_mode="rgb_array"
     pip install 'sar-pz[bench]'      # the benchmarks' statistics and figures (scipy + plots)
-    pip install 'sar-pz[sb3]'        # the Stable-Baselines3 deep arms (install torch==2.13.0 first)
+    pip install 'sar-pz[sb3]'        # the Stable-Baselines3 deep arms (install torch first)
+    pip install 'sar-pz[tune]'       # sar-pz bench tune (Optuna + sb3)
+    pip install 'sar-pz[ray]'        # --backend ray of the benchmarks
+    pip install 'sar-pz[interop]'    # RLlib, TorchRL, SuperSuit (the interop examples and tests)
+    pip install 'sar-pz[docs]'       # make docs (MkDocs, Material, mkdocstrings)
+    pip install 'sar-pz[all]'        # the library's extras together; [test] adds the test tools
 
 Code that needs an extra calls `require` first, which raises `MissingExtra`: an
 ``ImportError`` whose message is one line naming the ``pip install`` to run.

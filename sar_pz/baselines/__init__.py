@@ -10,7 +10,7 @@ deterministic=True, action_masks=None) -> (action, state)``).
 
 `make_env` builds the env they train on (`sar_pz.baselines.envs`). A user's own agent plugs in the same
 way, by a factory of the same signature (``--arms package.module:make`` of ``sar-pz bench``).
-This package imports nothing of ``benchmarks``; stable-baselines3, sb3-contrib and torch are
+This package imports nothing of `sar_pz.bench`; stable-baselines3, sb3-contrib and torch are
 imported only when an arm is built.
 """
 

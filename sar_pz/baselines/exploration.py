@@ -7,7 +7,7 @@ and adds ``beta / sqrt(N)`` for the observation reached to the reward the learne
 outside the envs' `Monitor`, so reported returns are the task's own. Use it as a Zoo
 ``vec_env_wrapper`` in ``hyperparams.yml``, or through the factories here as plug-in arms:
 
-    sar-pz bench paper --arms ppo,baselines.exploration:ppo_count
+    sar-pz bench paper --arms ppo,sar_pz.baselines.exploration:ppo_count
 """
 
 from __future__ import annotations

@@ -199,7 +199,7 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
 
     p = parser or argparse.ArgumentParser(prog="sar-pz bench all", description=__doc__.split("\n\n")[0])
     p.add_argument("--out", required=True, help="directory of report.md, report.json and the PNGs")
-    p.add_argument("--quick", action="store_true", help="a reduced budget (under 2 minutes on 2 cores)")
+    p.add_argument("--quick", action="store_true", help="a reduced budget, for CI (every section, fewer runs and episodes)")
     p.add_argument("--sections", default=",".join(SECTIONS), help="comma-separated (default: %(default)s)")
     p.add_argument("--runs", type=int, help="tabular runs per arm (default: 50 paper / 10 scale; quick 10 / 4)")
     p.add_argument("--episodes", type=int, help="episodes per tabular run (default 1500; quick 300)")

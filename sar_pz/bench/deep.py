@@ -3,8 +3,8 @@ evaluation, rows and plots as the tabular arms.
 
 An arm is
 * a built-in deep arm (`sar_pz.baselines.DEEP_ARMS`: ``ppo``, ``a2c``, ``dqn``, ``maskable-ppo``,
-  ``ppo-att``, ``hrl-ppo``), optionally ``arm:<mode>`` for its observation (``none``, ``oracle``,
-  ``embedded``, ``ollama``; default: the benchmark's ``--language``);
+  ``ppo-att``, ``hrl-ppo``), optionally ``arm:<mode>``, the language mode of its observation (``none``, ``oracle``,
+  ``embedded``, ``ollama``: how what the robot hears is grounded; default: the benchmark's ``--language``);
 * or a plug-in ``package.module:make`` (or ``path/to/file.py:make``), optionally followed by
   ``:<mode>``: any factory ``make(env, seed)`` returning an object with Stable-Baselines3's
   interface, ``learn(total_timesteps)`` and ``predict(observation, deterministic=True,
@@ -78,7 +78,7 @@ def parse_arm(name: str, language: str = "oracle") -> DeepArm:
 
 def _check_mode(name: str, mode: str) -> str:
     if mode not in OBS_MODES:
-        raise ValueError(f"arm {name!r}: observation mode must be one of {', '.join(OBS_MODES)}")
+        raise ValueError(f"arm {name!r}: the language mode after ':' must be one of {', '.join(OBS_MODES)}")
     return mode
 
 

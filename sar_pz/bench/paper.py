@@ -335,7 +335,7 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
         sb3_steps: int | None = None, sb3_runs: int | None = None, sb3_max_steps: int | None = None) -> dict:
     """Run the benchmark and write its outputs; returns the JSON document.
 
-    Deep arms (`sar_pz.baselines.DEEP_ARMS` or plug-ins ``package.module:make``; `sar_pz.bench.deep`), optionally ``arm:none`` / ``arm:oracle`` for the observation
+    Deep arms (`sar_pz.baselines.DEEP_ARMS` or plug-ins ``package.module:make``; `sar_pz.bench.deep`), optionally ``arm:<language mode>`` (none, oracle, embedded, ollama) for the observation
     mode; bare arms take `language`) train `sb3_runs` runs (default `runs`) of `sb3_steps`
     environment steps each; by default the mean steps the tabular ``flat`` arm took over
     `episodes` episodes under the same reward (taken from this benchmark's own ``flat`` runs
@@ -360,7 +360,7 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
     if unknown:
         known = list(ARMS) + _deep_arm_names()
         raise ValueError(f"unknown arm(s) {', '.join(unknown)}; known: {', '.join(known)} "
-                         "(a deep arm may end in :none or :oracle, its observation mode), or your own agent "
+                         "(a deep arm may end in :none, :oracle, :embedded or :ollama, its language mode), or your own agent "
                          "as package.module:make")
     if others:
         for a in others:  # a plug-in that cannot be imported fails here, before any training
@@ -449,7 +449,8 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     p = parser or argparse.ArgumentParser(prog="sar-pz bench paper", description=__doc__.split("\n\n")[0])
     p.add_argument("--arms", default=",".join(DEFAULT_ARMS),
                    help="comma-separated arms: tabular, deep (ppo, a2c, dqn, maskable-ppo, ppo-att, hrl-ppo; "
-                        "optionally :none / :oracle) or your own agent as package.module:make (default: %(default)s)")
+                        "optionally :<language mode>: none, oracle, embedded, ollama) or your own agent as package.module:make "
+                        "(default: %(default)s)")
     p.add_argument("--reward", choices=("dense", "sparse", "both"), default="both")
     p.add_argument("--runs", type=int, default=50)
     p.add_argument("--episodes", type=int, default=1500)

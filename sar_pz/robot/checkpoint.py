@@ -49,8 +49,12 @@ def read_meta(path: str | os.PathLike) -> dict:
     return _open(path)[0]
 
 
-def load(path: str | os.PathLike, scenario: Scenario) -> tuple[TabularLearner, dict]:
-    """A learner restored from `path` for `scenario`; raises `CheckpointError` on mismatch."""
+def load(path: str | os.PathLike, scenario: Scenario | str) -> tuple[TabularLearner, dict]:
+    """A learner restored from `path` for `scenario` (a `Scenario`, a built-in name or a JSON path);
+    raises `CheckpointError` on mismatch."""
+    from sar_pz import scenarios
+
+    scenario = scenarios.load(scenario)
     meta, arrays = _open(path)
     if meta.get("scenario_fingerprint") != scenario.fingerprint():
         raise CheckpointError(f"{path}: trained on scenario {meta.get('scenario')!r} "
