@@ -48,8 +48,8 @@ with the machine's load than a ratio to Taxi does), goal >= 0.09: measured 0.087
 ``--quick`` at load 20+ when the goal was set, the trainer before issue 22's speed-ups 0.037-0.090
 (median 0.065, at the 0.063 floor: a slowdown of that size, about 1.4x on the quick run, is caught
 about half the time; a larger one always). One absolute goal:
-the native vector env at >= 1,000,000 steps/s (4096 worlds; machine-dependent, reported, not
-checked).
+the native vector env at >= 1,000,000 steps/s (with its 4096 worlds only; machine-dependent,
+reported, not checked).
 
 ``--check`` exits with status 1 when a ratio falls under its floor: ``--floor`` (default 0.7)
 times its goal, generous so that noise on a shared machine does not trip it but a real regression
@@ -455,7 +455,7 @@ def run(quick: bool = False, seconds: float | None = None, repeats: int | None =
         "vector_envs": n_envs,
         "tabular_episodes": episodes,
         "absolute_goals": {name: {"goal": goal, "pass": next(r["rate"] for r in results if r["name"] == name) >= goal}
-                           for name, goal in ABSOLUTE_GOALS.items()},
+                           for name, goal in ABSOLUTE_GOALS.items()} if n_envs == VECTOR_ENVS else {},
         "generated": {"rows": rows, "cols": cols, "seed": gen_seed, "robots_parallel_robots": MULTI_ROBOTS},
         "python": platform.python_version(),
         "platform": platform.platform(),
