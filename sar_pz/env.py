@@ -69,8 +69,11 @@ Several robots
     Each robot collects the information types itself (the ordered space is per robot) and asks
     the informants itself; every informant's utterance is heard by every robot still running,
     whichever robot asked. Victims are shared: a victim saved by one robot is saved for all
-    (``victims_saved``), and a later ``save`` there is wrong. A robot that enters a ditch leaves
-    the episode; the others go on. ``reward_sharing="individual"`` (default): each robot earns
+    (``victims_saved``), and a later ``save`` there is wrong. ``episode_end="all"`` (default): a
+    robot that enters a ditch leaves the episode; the others go on until every victim is saved, no
+    robot is left or the step limit. ``"any"``: the first robot that enters a ditch ends every
+    agent's episode at the end of that cycle, as a team failure (every agent *terminated*), so a
+    single-policy loop that resets when its agent is done never meets a dead robot mid-episode. ``reward_sharing="individual"`` (default): each robot earns
     its own rewards. ``"team"``: every robot still running in a cycle receives the sum of what
     all robots earned in that cycle (timeouts included), the cooperative setting.
 
@@ -117,6 +120,7 @@ FACT_CATEGORIES = ("hazard", "victim", "poi")
 _SILENCE = ("", 0)
 INFORMANT_OBS_KEYS = ("hazards", "victims", "safe_places", "asked", "time", "position", "robot_positions")
 REWARD_SHARING = ("individual", "team")
+EPISODE_ENDS = ("all", "any")
 
 
 def text_space() -> spaces.Text:
@@ -130,7 +134,9 @@ class raw_env(AECEnv):
     or a `Scenario`), `reward` ("dense" or "sparse"), `max_cycles` (default: the scenario's),
     `render_mode` ("ansi", "rgb_array", "human"), `observation` ("dict", "vector", "box"),
     `language` ("none", "oracle", "embedded", "ollama"; `extractor` shares a built extractor,
-    `extractor_options` configures a new one) and `reward_sharing` ("individual", "team")."""
+    `extractor_options` configures a new one), `reward_sharing` ("individual", "team"),
+    `episode_end` ("all", "any": one robot's ditch ends everyone's episode) and `ditch_reward`
+    ("scenario", "below_limit": see `sar_pz.world`)."""
 
     metadata = {
         "name": "sar_v0",
@@ -142,7 +148,8 @@ class raw_env(AECEnv):
     def __init__(self, scenario: scenarios.ScenarioLike = "paper", reward: str = "dense",
                  max_cycles: int | None = None, render_mode: str | None = None, observation: str = "dict",
                  language: str = "none", reward_sharing: str = "individual", extractor: Any = None,
-                 extractor_options: dict | None = None) -> None:
+                 extractor_options: dict | None = None, episode_end: str = "all",
+                 ditch_reward: str = "scenario") -> None:
         super().__init__()
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
@@ -150,8 +157,10 @@ class raw_env(AECEnv):
         self.language = check_mode("language", language, LANGUAGE_MODES)
         self.reward_sharing = check_mode("reward_sharing", reward_sharing, REWARD_SHARING)
         self._team = reward_sharing == "team"
+        self.episode_end_mode = check_mode("episode_end", episode_end, EPISODE_ENDS)
+        self._any_ends = episode_end == "any"
         self.scenario = scenarios.load(scenario)
-        self.world = World(self.scenario, reward, max_cycles)
+        self.world = World(self.scenario, reward, max_cycles, ditch_reward=ditch_reward)
         self.reward_mode = reward
         self.max_cycles = self.world.max_cycles
         self.render_mode = render_mode
@@ -425,8 +434,9 @@ class raw_env(AECEnv):
 
     def _end_cycle(self) -> None:
         """Deaths happen here, at the end of a cycle (as PettingZoo's parallel form requires):
-        robots that entered a ditch, everyone once every victim is saved or no robot is left,
-        everyone still running at the step limit (robots also earn the timeout reward)."""
+        robots that entered a ditch, everyone once every victim is saved or no robot is left (or,
+        with ``episode_end="any"``, once any robot entered a ditch), everyone still running at
+        the step limit (robots also earn the timeout reward)."""
         self.cycle += 1
         for i, queue in enumerate(self._queues):
             self.heard[i] = queue.popleft() if queue else _SILENCE
@@ -439,7 +449,8 @@ class raw_env(AECEnv):
                 if robot in self.infos and self.infos[robot]:
                     self.infos[robot]["action_mask"] = self.world.action_mask(self.states[i], self.saved).copy()
         self._saved_before = self.saved
-        everyone = self.saved == t.all_saved or not any(self.alive)
+        lost = not all(self.alive) if self._any_ends else not any(self.alive)
+        everyone = self.saved == t.all_saved or lost
         _, truncated = episode_end(t, 0, self.saved, self.cycle)
         if not (everyone or truncated or self._ending):
             return

@@ -19,7 +19,9 @@ extractor grounds the text) or ``"ollama"`` (an Ollama model grounds it, falling
 ``embedded``). Pass ``extractor=`` to share one extractor between envs (it is built once per
 process and knowledge base anyway), and ``extractor_options=`` for the backend's options.
 ``info["facts"]`` holds what the robot grounded from the utterance it heard this step.
-Rewards and episode end: those of `sar_pz.world`, for the scenario's single robot. This env is a
+Rewards and episode end: those of `sar_pz.world`, for the scenario's single robot;
+``ditch_reward="below_limit"`` makes a ditch score below any episode that runs to the limit,
+and ``episode_end`` ("all" or "any") is accepted as on every form (with one robot they agree). This env is a
 thin view of ``sar_v0.scripted_env(observation="box", language=...)``: the same world, scripts,
 grounding and observation builder, stepped a whole cycle at a time.
 """
@@ -48,11 +50,13 @@ class SAREnv(gym.Env):
     def __init__(self, scenario: scenarios.ScenarioLike = "paper", reward: str = "dense",
                  language: str = "none", max_cycles: int | None = None, render_mode: str | None = None,
                  informants: Mapping[Any, Informant] | None = None, extractor: Any = None,
-                 extractor_options: Mapping[str, Any] | None = None) -> None:
+                 extractor_options: Mapping[str, Any] | None = None, episode_end: str = "all",
+                 ditch_reward: str = "scenario") -> None:
         check_mode("language", language, LANGUAGE_MODES)
         self.multi = ScriptedInformants(raw_env(scenario=scenario, reward=reward, max_cycles=max_cycles,
                                                 render_mode=render_mode, observation="box", language=language,
-                                                extractor=extractor, extractor_options=extractor_options),
+                                                extractor=extractor, extractor_options=extractor_options,
+                                                episode_end=episode_end, ditch_reward=ditch_reward),
                                         informants=informants)
         self.world_env = self.multi.unwrapped
         if self.world_env.n_robots != 1:

@@ -39,6 +39,21 @@ Rewards (from the scenario's table, ``reward="dense"`` or ``"sparse"``)
     scenario: step -1, collect +10 (dense) / 0 (sparse), wrong -5, ditch -30, save +100,
     timeout -5, hazard penalty 0.
 
+Ditch reward (``ditch_reward="scenario"`` or ``"below_limit"``)
+    ``"scenario"`` (default): the table's ``ditch`` term, as above (the paper's tables, which
+    the reproduction keeps). There dying can pay: on the paper map a robot that steps into a
+    ditch at once scores -31, one that wanders to the limit -55, so a learner that has not yet
+    found a victim learns to die. ``"below_limit"``: the ``ditch`` term is lowered so that an
+    episode ending in a ditch scores less than any episode that runs to the step limit ``N``
+    (a robot's own return; every other term unchanged). With ``w = step + min(0, collect,
+    wrong, save) + min(0, hazard_penalty)`` the worst step, an episode that runs to the limit
+    scores at least ``L = N w + timeout``; before its ditch step a robot earns at most
+    ``B = (N - 1) max(0, step + max(0, wrong, hazard_penalty)) + K max(0, collect) +
+    (V - 1) max(0, save)`` (``K`` types, ``V`` victims); so the term is
+    ``min(ditch, L - B - step - max(0, hazard_penalty) - 1)``. The paper map, dense: ``L = -305``,
+    ``B = 30``, ditch ``-335`` (a ditch step earns -336; sparse: ``B = 0``, ditch ``-305``).
+    `World.rewards` is the table in force.
+
 Collisions
     Entering a hazard cell counts in ``infos["hazard_entries"]``. It is a *collision*
     (``infos["collisions"]``) once the robot holds the information type whose informant knows of
@@ -61,18 +76,20 @@ Episode end
 
 Version history
     v0: initial release (the paper's world, several robots and informants). Still v0 with
-    optional sensing (``sensing_radius``): a scenario without it behaves exactly as before.
+    optional sensing (``sensing_radius``): a scenario without it behaves exactly as before; and
+    with ``ditch_reward`` (and the env's ``episode_end``), whose defaults keep the old rules.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 
 from sar_pz.scenarios import INFO_TYPES, Scenario
+from sar_pz.scenarios.model import RewardTable
 
 ACTIONS: tuple[str, ...] = (
     "up", "down", "left", "right",
@@ -91,6 +108,27 @@ EVENTS: tuple[str, ...] = ("move", "collect", "wrong", "ditch", "save")
 
 # What sensing shows of a cell (the robot observation's ``sensed`` grid).
 SENSE_UNSEEN, SENSE_NOTHING, SENSE_HAZARD, SENSE_VICTIM, SENSE_SAFE = -1, 0, 1, 2, 3
+
+DITCH_REWARDS = ("scenario", "below_limit")
+
+
+def below_limit_ditch(rt: RewardTable, max_cycles: int, n_types: int, n_victims: int,
+                      hazard_penalty: float = 0.0) -> float:
+    """The ``ditch`` term of ``ditch_reward="below_limit"`` (see the module docstring): an
+    episode that ends in a ditch scores below any that runs to the `max_cycles` limit."""
+    worst_step = rt.step + min(0.0, rt.collect, rt.wrong, rt.save) + min(0.0, hazard_penalty)
+    worst_limit = max_cycles * worst_step + rt.timeout
+    best_before = ((max_cycles - 1) * max(0.0, rt.step + max(0.0, rt.wrong, hazard_penalty))
+                   + n_types * max(0.0, rt.collect) + (n_victims - 1) * max(0.0, rt.save))
+    return float(min(rt.ditch, worst_limit - best_before - rt.step - max(0.0, hazard_penalty) - 1))
+
+
+def with_ditch_reward(scenario: Scenario, ditch_reward: str) -> Scenario:
+    """`scenario` with the ``ditch`` term of every reward table set as ``World(...,
+    ditch_reward=ditch_reward)`` sets it at the scenario's step limit, for code that compiles
+    worlds itself (the batched trainer, the deep arms)."""
+    tables = {mode: World(scenario, mode, ditch_reward=ditch_reward).rewards for mode in scenario.rewards}
+    return replace(scenario, rewards=tables)
 
 
 def action_index(name: str) -> int:
@@ -114,11 +152,14 @@ class World:
     tables as Python lists for fast scalar stepping. Both are read by `transition`.
     """
 
-    def __init__(self, scenario: Scenario, reward: str = "dense", max_cycles: int | None = None) -> None:
+    def __init__(self, scenario: Scenario, reward: str = "dense", max_cycles: int | None = None,
+                 ditch_reward: str = "scenario") -> None:
         if reward not in scenario.rewards:
             raise ValueError(f"reward must be one of {sorted(scenario.rewards)}, got {reward!r}")
         if max_cycles is not None and (not isinstance(max_cycles, (int, np.integer)) or max_cycles < 1):
             raise ValueError(f"max_cycles must be a positive integer, got {max_cycles!r}")
+        if not isinstance(ditch_reward, str) or ditch_reward not in DITCH_REWARDS:
+            raise ValueError(f"ditch_reward must be one of {', '.join(map(repr, DITCH_REWARDS))}, got {ditch_reward!r}")
         self.max_cycles = int(max_cycles) if max_cycles is not None else scenario.max_cycles
         self.scenario = scenario
         self.reward_mode = reward
@@ -128,7 +169,12 @@ class World:
         self.n_states = self.n_cells * self.n_held
         self.n_victims = len(scenario.victims)
         self.all_saved = (1 << self.n_victims) - 1
-        self.tables = self._compile(scenario, scenario.rewards[reward])
+        self.ditch_reward = ditch_reward
+        self.rewards = scenario.rewards[reward]
+        if ditch_reward == "below_limit":
+            self.rewards = replace(self.rewards, ditch=below_limit_ditch(
+                self.rewards, self.max_cycles, len(scenario.info_order), self.n_victims, scenario.hazard_penalty))
+        self.tables = self._compile(scenario, self.rewards)
         self._masks: dict = {}
         self.sensing_radius = scenario.sensing_radius
         self._sense = self._compile_sensing(scenario) if self.sensing_radius is not None else None
@@ -286,7 +332,8 @@ def stack_worlds(worlds: list[World]) -> tuple[SimpleNamespace, np.ndarray]:
     first = worlds[0]
     for w in worlds:
         if w.max_cycles != first.max_cycles or (w.scenario != first.scenario and not same_tables(
-                World(w.scenario, first.reward_mode, first.max_cycles), first, ignore=_VARIANT_TABLES)):
+                World(w.scenario, first.reward_mode, first.max_cycles, first.ditch_reward), first,
+                ignore=_VARIANT_TABLES)):
             raise ValueError("stack_worlds needs worlds of one scenario (or one layout) and one step limit")
     offsets = np.arange(len(worlds)) * first.n_states
     cat = lambda key: np.concatenate([getattr(w.tables, key) for w in worlds])  # noqa: E731

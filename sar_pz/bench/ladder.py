@@ -3,7 +3,7 @@
     sar-pz bench ladder [--sizes 7,10,14,20,28] [--maps-per-size 3] [--map-seed 0]
                         [--arms flat,flat-att,hrl,hrl-att,hrl-smdp,hrl-smdp-att] [--runs 10]
                         [--reward dense|sparse|both] [--episodes N] [--preset scaled|paper] [--hp K=V,...]
-                        [--json FILE] [--out DIR]
+                        [--generator 1|2] [--json FILE] [--out DIR]
                         [--quick] [--backend local|ray] [--address ADDR] [--workers N] [--seed S]
                         [--no-progress]
 
@@ -76,6 +76,7 @@ from sar_pz.bench.jsonsafe import json_safe
 from sar_pz.bench.options import add_backend_options
 from sar_pz.bench.stats import mean_ci95, steps_to, wilson95
 from sar_pz.extras import require
+from sar_pz.scenarios.generate import GENERATOR, GENERATORS
 
 SIZES = (7, 10, 14, 20, 28)
 TABULAR_ARMS = ("flat", "flat-att", "hrl", "hrl-att", "hrl-smdp", "hrl-smdp-att")
@@ -115,19 +116,22 @@ class Rung:
     victims: int
     informants: int
     episodes: int
+    generator: int = GENERATOR
 
     @classmethod
-    def of(cls, size: int, map_seed: int, episodes: int | None = None) -> "Rung":
-        """The rung of `size` and `map_seed`; `episodes` overrides the budget rule."""
+    def of(cls, size: int, map_seed: int, episodes: int | None = None, generator: int = GENERATOR) -> "Rung":
+        """The rung of `size` and `map_seed`; `episodes` overrides the budget rule; `generator`
+        is the map generator's version (`sar_pz.scenarios.generate`)."""
         rule = world_rule(size)
         budget = budget_rule(tabular_states(size, rule["victims"], rule["informants"]))
-        return cls(size, map_seed, rule["victims"], rule["informants"], int(episodes) if episodes else budget)
+        return cls(size, map_seed, rule["victims"], rule["informants"], int(episodes) if episodes else budget,
+                   generator)
 
     def scenario(self) -> Any:
         from sar_pz import scenarios
 
         return scenarios.generate(self.size, self.size, seed=self.map_seed, n_victims=self.victims,
-                                  n_informants=self.informants)
+                                  n_informants=self.informants, generator=self.generator)
 
     @property
     def states(self) -> int:
@@ -277,10 +281,11 @@ def run(sizes: Sequence[int] = SIZES, maps_per_size: int = 3, map_seed: int = 0,
         runs: int = 10, reward: str = "dense", preset: str = "scaled", json_path: str | None = None,
         out: str | None = None, workers: int = 2, seed: int = 0, backend: str = "local",
         address: str | None = None, progress: bool = True, log: Callable[[str], None] = print,
-        episodes: int | None = None, hp: dict | None = None) -> dict:
+        episodes: int | None = None, hp: dict | None = None, generator: int = GENERATOR) -> dict:
     """Run the ladder and write its outputs; returns the JSON document. `episodes` overrides
     the budget rule for every size (for tests and quick looks; the rows then say so); `hp`
-    overrides fields of the preset (ablations: ``{"intra_option": False}``)."""
+    overrides fields of the preset (ablations: ``{"intra_option": False}``); `generator` is the
+    map generator's version (2: no start borders a ditch; 1: the maps of sar-pz 0.1.0)."""
     from sar_pz.robot.learner import PRESETS, Hyperparameters
 
     t0 = time.perf_counter()
@@ -294,7 +299,9 @@ def run(sizes: Sequence[int] = SIZES, maps_per_size: int = 3, map_seed: int = 0,
     by_family: dict[str, list[str]] = {}
     for a in arms:
         by_family.setdefault(family_of(a).name, []).append(a)
-    rungs = [Rung.of(n, map_seed + k, episodes) for n in sizes for k in range(maps_per_size)]
+    if generator not in GENERATORS:
+        raise ValueError(f"--generator must be one of {GENERATORS}, got {generator!r}")
+    rungs = [Rung.of(n, map_seed + k, episodes, generator) for n in sizes for k in range(maps_per_size)]
     hp = dict(hp or {})
     Hyperparameters.preset(preset, **hp)  # bad overrides fail here, before any work
     jobs = [LadderJob(fam, tuple(fam_arms), r, rewards, runs, seed * 1_000_003 + r.size * 1009 + r.map_seed, preset,
@@ -333,6 +340,7 @@ def run(sizes: Sequence[int] = SIZES, maps_per_size: int = 3, map_seed: int = 0,
                    "budget_rule": (f"--episodes {episodes} (overriding the rule)" if episodes else
                                    "episodes = 1500 + 200 * log2(tabular states / 392), to a multiple of 100"),
                    "world_rule": "victims = ceil(cells / 400); informants = 3 + cells // 1600",
+                   "generator": generator,
                    "episodes": {n: Rung.of(n, 0, episodes).episodes for n in sizes}},
     }
     doc["wall_s"] = time.perf_counter() - t0
@@ -558,6 +566,8 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
                    help="override fields of the preset, e.g. intra_option=false,alpha=0.1 (ablations)")
     p.add_argument("--json", dest="json_path", help="write the results as JSON here")
     p.add_argument("--out", help="directory for table.md and the two PNGs")
+    p.add_argument("--generator", type=int, choices=GENERATORS, default=GENERATOR,
+                   help="map generator version (default %(default)s; 1: the maps of sar-pz 0.1.0)")
     p.add_argument("--workers", type=int, default=2, help="processes (default 2)")
     p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
     p.add_argument("--quick", action="store_true",
@@ -583,7 +593,7 @@ def main_args(args: argparse.Namespace) -> dict:
     arms = parse_arms(args.arms)
     return run(sizes, maps, args.map_seed, arms, runs, args.reward, args.preset, args.json_path, args.out,
                args.workers, args.seed, args.backend, args.address, progress=not args.no_progress,
-               episodes=args.episodes, hp=args.hp)
+               episodes=args.episodes, hp=args.hp, generator=args.generator)
 
 
 if __name__ == "__main__":

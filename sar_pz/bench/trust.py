@@ -84,7 +84,8 @@ OPTIONAL_ARMS = ("hrl-att-pbrs-trust", "flat-att-trust")
 CONDITIONS = ("none", "truthful", "unreliable", "liar", "mix")
 LIAR_CONDITIONS = ("liar", "mix")
 MAPS = ("paper", "generated")
-GENERATED = dict(rows=7, cols=7, seed=1, n_informants=3, hazard_density=0.12)
+# generator 1: the map of the recorded trust sweep (docs/trust_sweep.png)
+GENERATED = dict(rows=7, cols=7, seed=1, n_informants=3, hazard_density=0.12, generator=1)
 SENSING_RADIUS = 1
 P_WRONG = 0.3
 DEFAULT_RUNS, DEFAULT_EPISODES = 20, 1500

@@ -73,6 +73,8 @@ KNOWLEDGE = {
     ],
 }
 MAX_VICTIMS = 64
+GENERATORS = (1, 2)  # versions of the map layout (see `generate`)
+GENERATOR = 2  # the default
 EXACT_TOUR_MAX = 7  # up to this many victims the victim tour is found by trying every order
 
 
@@ -152,13 +154,16 @@ def _names(rng: np.random.Generator, count: int) -> list[str]:
 
 def generate(rows: int, cols: int, seed: int, n_victims: int = 1, n_informants: int = 3, n_robots: int = 1,
              ditch_density: float = 0.15, hazard_density: float = 0.04, safe_density: float = 0.03,
-             max_cycles: int | None = None, name: str | None = None) -> Scenario:
+             max_cycles: int | None = None, name: str | None = None, generator: int = GENERATOR,
+             safe_starts: bool | None = None) -> Scenario:
     """A random, always solvable scenario, the same one for the same arguments.
 
     * Information types: the first `n_informants` of X, Y, Z, A, B, C, one point and one witness
       informant per type.
     * Solvable: a ditch-free route links every robot start to the information points in order
       and on to every victim; ditches (about `ditch_density` of the other cells) never touch it.
+    * Safe first moves (`safe_starts`, default: on from generator 2): no ditch borders a robot
+      start (up, down, left or right), so no first move can end an episode.
     * Hazards (about `hazard_density` of the grid) and safe places (`safe_density`) lie on free
       cells that are not starts, points or victims; there is at least one of each when the
       density is positive and the grid has room. Hazards may lie on the route.
@@ -167,6 +172,11 @@ def generate(rows: int, cols: int, seed: int, n_victims: int = 1, n_informants: 
       informant when fewer than three; split round-robin among Z, A, B, C when more).
     * Rewards are the paper's dense and sparse tables; `max_cycles` defaults to
       ``max(50, 2 * (tour + collects + saves))`` with `tour` the longest robot's shortest tour.
+
+    `generator` is the version of the layout: ``2`` (default) keeps the four neighbours of every
+    start free of ditches; ``1`` lays out the maps of sar-pz 0.1.0 exactly (a start may border a
+    ditch), for results recorded with it. With ``generator=2, safe_starts=False`` the maps are
+    generator 1's.
 
     Raises `ValueError` when an argument is out of range or the objects do not fit the grid.
     """
@@ -182,6 +192,15 @@ def generate(rows: int, cols: int, seed: int, n_victims: int = 1, n_informants: 
     ditch_density = _density_arg("ditch_density", ditch_density)
     hazard_density = _density_arg("hazard_density", hazard_density)
     safe_density = _density_arg("safe_density", safe_density)
+    if isinstance(generator, bool) or generator not in GENERATORS:
+        raise ValueError(f"generator must be one of {GENERATORS}, got {generator!r}")
+    if safe_starts is None:
+        safe_starts = generator >= 2
+    elif not isinstance(safe_starts, bool):
+        raise ValueError(f"safe_starts must be True, False or None, got {safe_starts!r}")
+    if safe_starts and generator == 1:
+        raise ValueError("generator=1 reproduces the old maps, whose starts may border a ditch; "
+                         "use generator=2 for safe_starts=True")
     n_cells = rows * cols
     n_special = n_robots + n_informants + n_victims
     if n_special > n_cells:
@@ -230,7 +249,13 @@ def generate(rows: int, cols: int, seed: int, n_victims: int = 1, n_informants: 
     taken[placed] = True
 
     # Ditches: about ditch_density of the cells that are neither special nor on the route.
-    candidates = np.flatnonzero(~taken & ~route)
+    keep_free = route.copy()
+    if safe_starts:
+        for r, c in starts:
+            for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+                if 0 <= r + dr < rows and 0 <= c + dc < cols:
+                    keep_free[(r + dr) * cols + c + dc] = True
+    candidates = np.flatnonzero(~taken & ~keep_free)
     n_ditches = int(round(ditch_density * len(candidates)))
     ditch_idx = np.sort(rng.choice(candidates, size=n_ditches, replace=False)) if n_ditches else candidates[:0]
     taken[ditch_idx] = True
