@@ -132,7 +132,8 @@ class raw_env(AECEnv):
     """A SAR robot (or several) and civilian informants in one world. See the module docstring
     and `sar_pz.world` for the rules. Keyword arguments: `scenario` (a built-in name, a JSON path
     or a `Scenario`), `reward` ("dense" or "sparse"), `max_cycles` (default: the scenario's),
-    `render_mode` ("ansi", "rgb_array", "human"), `observation` ("dict", "vector", "box"),
+    `render_mode` ("ansi", "rgb_array", "human": drawn after reset and every completed cycle,
+    in a window where a display exists, else in the terminal; see `sar_pz.human`), `observation` ("dict", "vector", "box"),
     `language` ("none", "oracle", "embedded", "ollama"; `extractor` shares a built extractor,
     `extractor_options` configures a new one), `reward_sharing` ("individual", "team"),
     `episode_end` ("all", "any": one robot's ditch ends everyone's episode) and `ditch_reward`
@@ -278,6 +279,8 @@ class raw_env(AECEnv):
         self._turn = 0
         self.agent_selection = self.possible_agents[0]
         self._skip_agent_selection = None
+        if self.render_mode == "human":
+            self.render()
 
     def observe(self, agent: str) -> dict[str, Any]:
         i = self._index[agent]
@@ -442,6 +445,8 @@ class raw_env(AECEnv):
             self.heard[i] = queue.popleft() if queue else _SILENCE
         if self._grounder is not None:
             self._ground_heard()
+        if self.render_mode == "human":  # drawn once per completed cycle, as PettingZoo's envs do
+            self.render()
         t = self.world.lists
         if t.mask_saved_victims and self.n_robots > 1 and self.saved != self._saved_before:
             # a save later in the cycle changes the "useful" masks of robots that acted before it
@@ -531,14 +536,20 @@ class raw_env(AECEnv):
 
         if self.render_mode == "rgb_array":
             return render.render_rgb(self.frame())
-        text = render.render_ansi(self.frame())
         if self.render_mode == "human":
-            print(text)
+            if getattr(self, "_human", None) is None:
+                from sar_pz.human import HumanView
+
+                self._human = HumanView(self.metadata["render_fps"])
+            self._human.draw(self.frame())
             return None
-        return text
+        return render.render_ansi(self.frame())
 
     def close(self) -> None:
-        pass
+        """Close the ``render_mode="human"`` window, if one is open."""
+        if getattr(self, "_human", None) is not None:
+            self._human.close()
+            self._human = None
 
 
 def _copy_space(space: spaces.Dict) -> spaces.Dict:

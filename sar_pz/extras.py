@@ -4,7 +4,7 @@
 other part is an extra, named for what it enables::
 
     pip install 'sar-pz[language]'   # the embedded and Ollama extractors (language="embedded"/"ollama")
-    pip install 'sar-pz[plots]'      # PNG figures, GIFs and render_mode="rgb_array"
+    pip install 'sar-pz[plots]'      # PNG figures, GIFs, render_mode="rgb_array" and the "human" window
     pip install 'sar-pz[bench]'      # the benchmarks' statistics and figures (scipy + plots)
     pip install 'sar-pz[sb3]'        # the Stable-Baselines3 deep arms (install torch==2.13.0 first)
 
@@ -19,7 +19,7 @@ import importlib.util
 # What each extra enables, as its one-line message says it.
 PURPOSE = {
     "language": "the embedded and Ollama extractors",
-    "plots": "figures, GIFs and rgb_array frames",
+    "plots": "figures, GIFs, rgb_array frames and the human window",
     "bench": "the benchmarks' statistics",
     "sb3": "the Stable-Baselines3 deep arms",
     "tune": "hyperparameter tuning",

@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 from sar_pz.scenarios import (
     INFO_TYPES,
     Scenario,
+    as_json,
     ScenarioError,
     generate,
     load,
@@ -473,6 +474,79 @@ def test_generated_arguments():
 def test_generator_rejects(kwargs, words):
     with pytest.raises(ValueError, match=words):
         generate(**kwargs)
+
+
+# sha256 (first 16 hex digits) of scenarios.as_json of maps made by sar-pz 0.1.0's generator, before
+# generator 2: generator=1 must keep producing exactly these.
+GENERATOR_1_MAPS = [
+    ((7, 7, 0), {}, "7216b218d7cddeab"),
+    ((7, 7, 3), {}, "be1bdedaed93fcb1"),
+    ((10, 10, 1), {}, "6b84aecfac35c0ff"),
+    ((9, 9, 1), {"n_robots": 3, "n_victims": 2}, "153a5bb9c0a1bded"),
+    ((14, 14, 5), {}, "c6f2fd9d9f7d8cfe"),
+    ((28, 28, 4), {"n_victims": 2}, "c3b9793ae661bf5d"),
+    ((12, 9, 5), {"n_victims": 2, "n_informants": 4, "n_robots": 2}, "8e7fc3ddd3a87a95"),
+    ((40, 40, 2), {"n_victims": 4, "n_informants": 4}, "fb7fc1a46b6d2781"),
+    ((3, 3, 2), {"n_victims": 3, "n_informants": 3, "n_robots": 3}, "91998cf4ebbd1d77"),
+    ((20, 30, 11), {"ditch_density": 0.4, "n_robots": 4}, "00c8c231d04a4bc7"),
+]
+
+
+@pytest.mark.parametrize("args, kwargs, digest", GENERATOR_1_MAPS)
+def test_generator_1_reproduces_the_old_maps(args, kwargs, digest):
+    import hashlib
+
+    for sc in (generate(*args, generator=1, **kwargs), generate(*args, generator=2, safe_starts=False, **kwargs)):
+        assert hashlib.sha256(as_json(sc).encode()).hexdigest()[:16] == digest
+
+
+def test_generator_2_is_the_default():
+    assert generate(7, 7, 3) == generate(7, 7, 3, generator=2, safe_starts=True)
+    assert generate(7, 7, 3) != generate(7, 7, 3, generator=1)  # its start borders a ditch in generator 1
+
+
+def first_move_can_end(sc: Scenario) -> bool:
+    """Whether any robot's first action, whatever it is, ends its episode (the world's own rules)."""
+    from sar_pz import world as W
+
+    w = W.World(sc)
+    return any(W.episode_end(w.lists, W.transition(w.lists, s, a, 0)[1], 0, 1)[0]
+               for s in w.start_states() for a in range(W.N_ACTIONS))
+
+
+@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(
+    rows=st.integers(2, 40), cols=st.integers(2, 40), seed=st.integers(0, 2 ** 32 - 1),
+    n_victims=st.integers(1, 3), n_informants=st.integers(1, 6), n_robots=st.integers(1, 6),
+    ditch_density=st.sampled_from([0.15, 0.3, 0.6, 1.0]),
+)
+def test_no_generated_world_lets_a_first_move_end_an_episode(rows, cols, seed, n_victims, n_informants, n_robots,
+                                                              ditch_density):
+    assume(n_victims + n_informants + n_robots <= rows * cols)
+    sc = generate(rows, cols, seed, n_victims=n_victims, n_informants=n_informants, n_robots=n_robots,
+                  ditch_density=ditch_density)
+    assert not first_move_can_end(sc)
+    for r, c in sc.starts:
+        assert not {(r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)} & sc.ditches
+
+
+def test_generator_1_let_first_moves_end_episodes():
+    """What generator 2 fixes: on generator 1's 9 x 9 maps with 3 robots, some start borders a ditch."""
+    deadly = [s for s in range(40) if first_move_can_end(generate(9, 9, s, n_robots=3, generator=1))]
+    assert len(deadly) >= 10
+    assert not any(first_move_can_end(generate(9, 9, s, n_robots=3)) for s in deadly)
+
+
+@pytest.mark.parametrize("kwargs, words", [
+    (dict(generator=3), "generator must be one of"),
+    (dict(generator="2"), "generator must be one of"),
+    (dict(generator=True), "generator must be one of"),
+    (dict(generator=1, safe_starts=True), "generator=1 reproduces the old maps"),
+    (dict(safe_starts="yes"), "safe_starts must be"),
+])
+def test_generator_version_is_checked(kwargs, words):
+    with pytest.raises(ValueError, match=words):
+        generate(7, 7, 0, **kwargs)
 
 
 def test_generated_world_can_be_won():
