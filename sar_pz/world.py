@@ -127,6 +127,8 @@ def with_ditch_reward(scenario: Scenario, ditch_reward: str) -> Scenario:
     """`scenario` with the ``ditch`` term of every reward table set as ``World(...,
     ditch_reward=ditch_reward)`` sets it at the scenario's step limit, for code that compiles
     worlds itself (the batched trainer, the deep arms)."""
+    if ditch_reward == "scenario":
+        return scenario
     tables = {mode: World(scenario, mode, ditch_reward=ditch_reward).rewards for mode in scenario.rewards}
     return replace(scenario, rewards=tables)
 

@@ -142,7 +142,8 @@ def can_end_within(sc: Scenario, cycles: int) -> bool:
 # to talk to), so the test can only pass on every run on maps where no robot can die (or finish)
 # within 4 cycles. The paper map is not one: its start (4, 1) is beside the ditch (5, 1), and a
 # random first move goes down with probability 1/14 per cycle.
-SAFE_FOR_MAX_CYCLES = [generate(rows, cols, seed=seed, **extra) for rows, cols, seed, extra in (
+# (Maps of generator 1, where they were found.)
+SAFE_FOR_MAX_CYCLES = [generate(rows, cols, seed=seed, generator=1, **extra) for rows, cols, seed, extra in (
     (10, 10, 4, {}), (14, 14, 11, {}), (16, 16, 3, {}), (9, 13, 7, dict(ditch_density=0.0)),
     (24, 24, 4, dict(n_robots=2, n_victims=3, ditch_density=0.0)), (32, 32, 5, dict(n_informants=6, ditch_density=0.0)))]
 

@@ -35,7 +35,7 @@ def with_sensing(sc: Scenario, radius: int = 1) -> Scenario:
 
 SCENARIOS = {
     "paper": load("paper"),
-    "9x9-3robots": generate(9, 9, seed=1, n_robots=3, n_victims=2),
+    "9x9-3robots": generate(9, 9, seed=1, n_robots=3, n_victims=2, generator=1),  # robots die here (generator 1)
     "12x12-8robots-sensing": with_sensing(generate(12, 12, seed=2, n_robots=8, n_victims=3, n_informants=4)),
 }
 # kind -> (AEC factory, parallel factory, language)

@@ -3,7 +3,7 @@
     sar-pz bench ladder [--sizes 7,10,14,20,28] [--maps-per-size 3] [--map-seed 0]
                         [--arms flat,flat-att,hrl,hrl-att,hrl-smdp,hrl-smdp-att] [--runs 10]
                         [--reward dense|sparse|both] [--episodes N] [--preset scaled|paper] [--hp K=V,...]
-                        [--generator 1|2] [--json FILE] [--out DIR]
+                        [--generator 1|2] [--ditch-reward scenario|below_limit] [--json FILE] [--out DIR]
                         [--quick] [--backend local|ray] [--address ADDR] [--workers N] [--seed S]
                         [--no-progress]
 
@@ -37,6 +37,13 @@ curve (``curve_ci95``: its 95% half-width); ``steps_to_90``: mean environment st
 the first checkpoint where at least 90% of the runs succeed greedily (None: never within the
 budget). Rows also carry ``tuned``: whether the map seed is one of `TUNING_SEEDS`, the seeds the
 ``scaled`` preset was developed on (report the others as held out).
+
+``--generator``: the map generator's version (`sar_pz.scenarios.generate`): 2 (default) keeps
+every start's neighbours free of ditches; 1 lays out the maps of sar-pz 0.1.0, on which the
+results in ``docs/ladder_held.json`` and ``docs/ladder_tuned.json`` were measured.
+``--ditch-reward below_limit``: `sar_pz.world`'s option in which a ditch scores below any episode
+that runs to the limit (default ``scenario``: the generator's paper tables). Rows with a step
+limit carry ``ditch_rate``: the share of runs whose final greedy episode ended in a ditch.
 
 ``--preset``: the learner's hyperparameters (`sar_pz.robot.learner.PRESETS`): ``scaled`` (the
 default here) or ``paper`` (the paper's code, which breaks beyond the paper's size).
@@ -77,6 +84,7 @@ from sar_pz.bench.options import add_backend_options
 from sar_pz.bench.stats import mean_ci95, steps_to, wilson95
 from sar_pz.extras import require
 from sar_pz.scenarios.generate import GENERATOR, GENERATORS
+from sar_pz.world import DITCH_REWARDS
 
 SIZES = (7, 10, 14, 20, 28)
 TABULAR_ARMS = ("flat", "flat-att", "hrl", "hrl-att", "hrl-smdp", "hrl-smdp-att")
@@ -117,21 +125,26 @@ class Rung:
     informants: int
     episodes: int
     generator: int = GENERATOR
+    ditch_reward: str = "scenario"
 
     @classmethod
-    def of(cls, size: int, map_seed: int, episodes: int | None = None, generator: int = GENERATOR) -> "Rung":
+    def of(cls, size: int, map_seed: int, episodes: int | None = None, generator: int = GENERATOR,
+           ditch_reward: str = "scenario") -> "Rung":
         """The rung of `size` and `map_seed`; `episodes` overrides the budget rule; `generator`
-        is the map generator's version (`sar_pz.scenarios.generate`)."""
+        is the map generator's version (`sar_pz.scenarios.generate`), `ditch_reward` the reward
+        option of `sar_pz.world`."""
         rule = world_rule(size)
         budget = budget_rule(tabular_states(size, rule["victims"], rule["informants"]))
         return cls(size, map_seed, rule["victims"], rule["informants"], int(episodes) if episodes else budget,
-                   generator)
+                   generator, ditch_reward)
 
     def scenario(self) -> Any:
         from sar_pz import scenarios
+        from sar_pz.world import with_ditch_reward
 
-        return scenarios.generate(self.size, self.size, seed=self.map_seed, n_victims=self.victims,
-                                  n_informants=self.informants, generator=self.generator)
+        return with_ditch_reward(scenarios.generate(self.size, self.size, seed=self.map_seed, n_victims=self.victims,
+                                                    n_informants=self.informants, generator=self.generator),
+                                 self.ditch_reward)
 
     @property
     def states(self) -> int:
@@ -175,6 +188,8 @@ def make_row(arm: str, rung: Rung, reward: str, success: np.ndarray, collisions:
         "evals": [{"env_steps": float(e["env_steps"]), "success_rate": float(e["success_rate"])} for e in evals],
     }
     row.update(extra)
+    if "max_cycles" in row:  # a final greedy episode that neither succeeded nor ran to the limit ended in a ditch
+        row["ditch_rate"] = float(np.mean(~success & (np.asarray(steps) < row["max_cycles"])))
     return row
 
 
@@ -281,11 +296,14 @@ def run(sizes: Sequence[int] = SIZES, maps_per_size: int = 3, map_seed: int = 0,
         runs: int = 10, reward: str = "dense", preset: str = "scaled", json_path: str | None = None,
         out: str | None = None, workers: int = 2, seed: int = 0, backend: str = "local",
         address: str | None = None, progress: bool = True, log: Callable[[str], None] = print,
-        episodes: int | None = None, hp: dict | None = None, generator: int = GENERATOR) -> dict:
+        episodes: int | None = None, hp: dict | None = None, generator: int = GENERATOR,
+        ditch_reward: str = "scenario") -> dict:
     """Run the ladder and write its outputs; returns the JSON document. `episodes` overrides
     the budget rule for every size (for tests and quick looks; the rows then say so); `hp`
     overrides fields of the preset (ablations: ``{"intra_option": False}``); `generator` is the
-    map generator's version (2: no start borders a ditch; 1: the maps of sar-pz 0.1.0)."""
+    map generator's version (2: no start borders a ditch; 1: the maps of sar-pz 0.1.0);
+    `ditch_reward` the reward option of `sar_pz.world` ("below_limit": a ditch scores below any
+    episode that runs to the limit)."""
     from sar_pz.robot.learner import PRESETS, Hyperparameters
 
     t0 = time.perf_counter()
@@ -301,7 +319,9 @@ def run(sizes: Sequence[int] = SIZES, maps_per_size: int = 3, map_seed: int = 0,
         by_family.setdefault(family_of(a).name, []).append(a)
     if generator not in GENERATORS:
         raise ValueError(f"--generator must be one of {GENERATORS}, got {generator!r}")
-    rungs = [Rung.of(n, map_seed + k, episodes, generator) for n in sizes for k in range(maps_per_size)]
+    if ditch_reward not in DITCH_REWARDS:
+        raise ValueError(f"--ditch-reward must be one of {', '.join(DITCH_REWARDS)}, got {ditch_reward!r}")
+    rungs = [Rung.of(n, map_seed + k, episodes, generator, ditch_reward) for n in sizes for k in range(maps_per_size)]
     hp = dict(hp or {})
     Hyperparameters.preset(preset, **hp)  # bad overrides fail here, before any work
     jobs = [LadderJob(fam, tuple(fam_arms), r, rewards, runs, seed * 1_000_003 + r.size * 1009 + r.map_seed, preset,
@@ -340,7 +360,7 @@ def run(sizes: Sequence[int] = SIZES, maps_per_size: int = 3, map_seed: int = 0,
                    "budget_rule": (f"--episodes {episodes} (overriding the rule)" if episodes else
                                    "episodes = 1500 + 200 * log2(tabular states / 392), to a multiple of 100"),
                    "world_rule": "victims = ceil(cells / 400); informants = 3 + cells // 1600",
-                   "generator": generator,
+                   "generator": generator, "ditch_reward": ditch_reward,
                    "episodes": {n: Rung.of(n, 0, episodes).episodes for n in sizes}},
     }
     doc["wall_s"] = time.perf_counter() - t0
@@ -568,6 +588,9 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     p.add_argument("--out", help="directory for table.md and the two PNGs")
     p.add_argument("--generator", type=int, choices=GENERATORS, default=GENERATOR,
                    help="map generator version (default %(default)s; 1: the maps of sar-pz 0.1.0)")
+    p.add_argument("--ditch-reward", choices=DITCH_REWARDS, default="scenario",
+                   help="scenario: the scenario's tables (default); below_limit: a ditch scores below any "
+                        "episode that runs to the step limit (sar_pz.world)")
     p.add_argument("--workers", type=int, default=2, help="processes (default 2)")
     p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
     p.add_argument("--quick", action="store_true",
@@ -593,7 +616,8 @@ def main_args(args: argparse.Namespace) -> dict:
     arms = parse_arms(args.arms)
     return run(sizes, maps, args.map_seed, arms, runs, args.reward, args.preset, args.json_path, args.out,
                args.workers, args.seed, args.backend, args.address, progress=not args.no_progress,
-               episodes=args.episodes, hp=args.hp, generator=args.generator)
+               episodes=args.episodes, hp=args.hp, generator=args.generator,
+               ditch_reward=args.ditch_reward)
 
 
 if __name__ == "__main__":

@@ -5,6 +5,7 @@
                        [--runs 50] [--episodes 1500] [--scenario paper] [--json FILE] [--out DIR]
                        [--workers N] [--seed S] [--language oracle|embedded|none] [--quick]
                        [--sb3-steps N] [--sb3-runs N] [--backend local|ray] [--address ADDR]
+                       [--ditch-reward scenario|below_limit]
 
 (also ``python -m sar_pz.bench.paper ...``). Every (arm, reward) pair is trained for ``--runs``
 independent runs of ``--episodes`` episodes with the batched trainer (`sar_pz.robot.batched`),
@@ -29,6 +30,13 @@ arms also ``checkpoint_success``: the share of runs in which some greedy checkpo
 keeping the best checkpoint would report); a
 markdown table in the form of the paper's Table I (with success and confidence intervals);
 learning-curve PNGs in the form of Fig. 2; a PNG of the map.
+
+``--ditch-reward below_limit`` trains and evaluates every arm under `sar_pz.world`'s reward option
+in which entering a ditch scores below any episode that runs to the step limit (the paper's
+tables are the default, ``scenario``). Every row carries ``ditch_rate`` (the share of runs whose
+final greedy episode ended in a ditch) and ``training_ditch_share`` (the share of training
+episodes that did), so the two settings compare on what the option changes; returns and curve
+means are in each setting's own reward scale.
 """
 
 from __future__ import annotations
@@ -48,6 +56,7 @@ from sar_pz.bench.backend import check_backend, init_ray, map_jobs, parse_arms
 from sar_pz.bench.options import add_backend_options, add_sb3_options
 from sar_pz.bench.stats import mean_ci95, steps_curve
 from sar_pz.extras import require
+from sar_pz.world import DITCH_REWARDS, with_ditch_reward
 
 DEFAULT_ARMS = ("flat", "flat-att", "hrl", "hrl-att")
 PAPER_TABLE = {  # the paper's Table I, for the report: collisions, steps, avg. reward
@@ -123,10 +132,12 @@ def _progress_bar(total: int, desc: str) -> Any:
                 disable=None)  # None: shown on a terminal, silent in logs
 
 
-def summarize(arm: str, reward: str, data: dict, episodes: int) -> dict:
+def summarize(arm: str, reward: str, data: dict, episodes: int, max_cycles: int | None = None) -> dict:
     """One JSON row from the runs' arrays. Curves may hold NaN past the episodes a run completed
     (the SB3 arms train for a budget of steps, not episodes): the means then skip them, and
-    "last 100" is each run's last 100 completed episodes within the curve."""
+    "last 100" is each run's last 100 completed episodes within the curve. With `max_cycles`
+    (the step limit) the row also gets ``ditch_rate`` and ``training_ditch_share``: an episode
+    that neither succeeded nor reached the limit ended in a ditch."""
     curves = data["curves"]
     if np.isnan(curves).any():
         per_run_mean = np.array([np.nanmean(c) if np.isfinite(c).any() else math.nan for c in curves])
@@ -159,6 +170,12 @@ def summarize(arm: str, reward: str, data: dict, episodes: int) -> dict:
         row["budget_steps"] = int(data["budget"])
         row["episodes_done"] = [int(n) for n in data["episodes_done"]]
         row["train_s"] = float(np.mean(data["train_s"]))
+    if max_cycles is not None:
+        row["ditch_rate"] = float(np.mean(~ok & (data["steps"] < max_cycles)))
+        if "episode_steps" in data:
+            lengths = np.concatenate([np.asarray(x).reshape(-1) for x in data["episode_steps"]])
+            wins = np.concatenate([np.asarray(x).reshape(-1) for x in data["episode_success"]]).astype(bool)
+            row["training_ditch_share"] = float(np.mean(~wins & (lengths < max_cycles))) if lengths.size else None
     if data.get("checkpoints"):  # deep arms: runs whose best greedy checkpoint saved every victim
         row["checkpoint_success"] = float(np.mean([any(c["success"]) for c in data["checkpoints"]]))
     return row
@@ -332,7 +349,8 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
         scenario: Any = "paper", json_path: str | None = None, out: str | None = None, workers: int = 2,
         shards: int = 2, seed: int = 0, language: str = "oracle", progress: bool = True,
         log: Callable[[str], None] = print, backend: str = "local", address: str | None = None,
-        sb3_steps: int | None = None, sb3_runs: int | None = None, sb3_max_steps: int | None = None) -> dict:
+        sb3_steps: int | None = None, sb3_runs: int | None = None, sb3_max_steps: int | None = None,
+        ditch_reward: str = "scenario") -> dict:
     """Run the benchmark and write its outputs; returns the JSON document.
 
     Deep arms (`sar_pz.baselines.DEEP_ARMS` or plug-ins ``package.module:make``; `sar_pz.bench.deep`), optionally ``arm:none`` / ``arm:oracle`` for the observation
@@ -341,13 +359,14 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
     `episodes` episodes under the same reward (taken from this benchmark's own ``flat`` runs
     when it has them, else measured with a short batched training), capped at `sb3_max_steps`.
     `backend`: ``local`` processes or ``ray`` tasks (`sar_pz.bench.backend`); the same seeds give
-    the same rows on both."""
+    the same rows on both. `ditch_reward`: `sar_pz.world`'s option (``"below_limit"``: a ditch
+    scores below any episode that runs to the limit), for every arm."""
     from sar_pz import scenarios
     from sar_pz.robot.batched import heard_facts
     from sar_pz.robot.learner import ARMS
 
     t0 = time.perf_counter()
-    sc = scenarios.load(scenario)
+    sc = with_ditch_reward(scenarios.load(scenario), ditch_reward)
     rewards = ("dense", "sparse") if reward == "both" else (reward,)
     for r in rewards:
         if r not in sc.rewards:
@@ -400,9 +419,10 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
         data.update(_run_sb3(sc, others, rewards, n_sb3, episodes, seed, language, progress, budget=budget,
                              workers=workers, backend=backend, address=address))
         sb3_s = time.perf_counter() - t_sb3
-    rows = [summarize(a, r, data[(a, r)], episodes) for a in arms for r in rewards if (a, r) in data]
+    rows = [summarize(a, r, data[(a, r)], episodes, sc.max_cycles) for a in arms for r in rewards if (a, r) in data]
     _add_steps_curves(rows, data)
-    reference = sc.name == "paper"  # the paper's and the authors' numbers are of the paper scenario only
+    # the paper's and the authors' numbers are of the paper scenario (and its rewards) only
+    reference = sc.name == "paper" and ditch_reward == "scenario"
     if not reference:
         for row in rows:
             row["reproduction_curve_mean"] = None
@@ -410,7 +430,8 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
         "wall_s": 0.0, "train_s": train_s, "sb3_s": sb3_s, "rows": rows,
         "config": {"arms": list(arms), "rewards": list(rewards), "runs": runs, "episodes": episodes,
                    "scenario": sc.name, "scenario_fingerprint": sc.fingerprint(), "seed": seed, "shards": shards,
-                   "workers": workers, "language": language, "backend": backend,
+                   "workers": workers, "language": language, "backend": backend, "ditch_reward": ditch_reward,
+                   "reward_tables": {r: vars(sc.rewards[r]) for r in rewards},
                    "sb3_runs": n_sb3, "sb3_budget": budget, "sb3_budget_source": budget_source},
     }
     table = markdown_table(rows, reference=reference)
@@ -466,6 +487,9 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
                         f"{QUICK_SB3_RUNS} runs of at most {QUICK_SB3_STEPS} steps")
     add_sb3_options(p)
     add_backend_options(p)
+    p.add_argument("--ditch-reward", choices=DITCH_REWARDS, default="scenario",
+                   help="scenario: the paper's tables (default); below_limit: a ditch scores below any episode "
+                        "that runs to the step limit (sar_pz.world)")
     p.add_argument("--no-progress", action="store_true")
     return p
 
@@ -483,7 +507,7 @@ def main_args(args: argparse.Namespace) -> dict:
     return run(arms, args.reward, runs, episodes, args.scenario, args.json_path, args.out, args.workers,
                args.shards, args.seed, args.language, progress=not args.no_progress, backend=args.backend,
                address=args.address, sb3_steps=args.sb3_steps, sb3_runs=sb3_runs,
-               sb3_max_steps=QUICK_SB3_STEPS if quick else None)
+               sb3_max_steps=QUICK_SB3_STEPS if quick else None, ditch_reward=args.ditch_reward)
 
 
 if __name__ == "__main__":
