@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import sys
 import time
 from datetime import datetime, timezone
@@ -245,6 +244,31 @@ def cleanrl_ppo(sc, steps: int, seed: int = 0, rollout: int = 128, **env_kw: Any
     return summary("cleanrl-ppo", done_steps, time.perf_counter() - t0)
 
 
+TITLE = "The tutorial loops, with and without ditch_reward=\"below_limit\""
+
+
+def meta(argv: list[str]) -> dict:
+    """The result file's ``meta`` block, as `sar_pz.bench.record` writes it for ``sar-pz bench``."""
+    import sar_pz
+    from sar_pz.bench.record import hardware
+
+    return {"bench": "tutorial_loops", "command": "python benchmarks/tutorial_loops.py " + " ".join(argv),
+            "version": sar_pz.__version__, "date": datetime.now(timezone.utc).strftime("%Y-%m-%d"),
+            "hardware": hardware()}
+
+
+def markdown_table(rows: list[dict]) -> str:
+    """One line per route, world and reward option: what the robots did while they learned."""
+    fmt = lambda v, spec: "-" if v is None else format(v, spec)  # noqa: E731
+    lines = ["| route | world | ditch_reward | episodes | mean cycles | ended in a ditch | in the first cycle | "
+             "saved every victim |", "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['route']} | {r['world']} | {r['ditch_reward']} | {fmt(r['episodes'], '.0f')} | "
+                     f"{fmt(r['mean_cycles'], '.1f')} | {fmt(r['ditch_share'], '.0%')} | "
+                     f"{fmt(r['first_cycle_ditch_share'], '.0%')} | {fmt(r['success_share'], '.0%')} |")
+    return "\n".join(lines) + "\n"
+
+
 LOOPS: dict[str, Callable[..., dict]] = {"maskable-ppo": maskable_ppo, "supersuit-ppo": supersuit_ppo,
                                          "tianshou-dqn": tianshou_dqn, "cleanrl-ppo": cleanrl_ppo}
 
@@ -275,12 +299,9 @@ def main(argv: list[str] | None = None) -> int:
                       f"{row['mean_cycles']:.1f}  ditch {row['ditch_share']:.2f} (first cycle "
                       f"{row['first_cycle_ditch_share']:.2f})  success {row['success_share']:.2f}", flush=True)
     if args.json:
-        import sar_pz
-
-        doc = {"command": "python benchmarks/tutorial_loops.py " + " ".join(argv if argv is not None else sys.argv[1:]),
-               "version": sar_pz.__version__, "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-               "hardware": {"machine": platform.machine(), "cpus": os.cpu_count(), "python": platform.python_version()},
-               "steps": args.steps, "seeds": args.seeds, "wall_s": round(time.perf_counter() - t0, 1), "rows": rows}
+        doc = {"meta": meta(argv if argv is not None else sys.argv[1:]), "title": TITLE, "steps": args.steps,
+               "seeds": args.seeds, "wall_s": round(time.perf_counter() - t0, 1), "rows": rows}
+        doc["table"] = markdown_table(rows)
         os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
         with open(args.json, "w") as f:
             json.dump(doc, f, indent=2)
