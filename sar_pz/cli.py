@@ -3,7 +3,8 @@
     sar-pz demo [--scenario NAME|PATH] [--reward dense|sparse] [--episodes N] [--language ...] [--out DIR]
     sar-pz play [--scenario NAME|PATH] [--seat J] [--checkpoint FILE.npz] [--language embedded|ollama]
     sar-pz scenario show NAME|PATH [--format json|ansi|png] [--out FILE]
-    sar-pz scenario generate ROWS COLS [--seed N] [--victims N] [--informants N] [--robots N] [--out FILE]
+    sar-pz scenario generate ROWS COLS [--seed N] [--victims N] [--informants N] [--robots N] [--generator 1|2]
+                             [--out FILE]
     sar-pz validate PATH|NAME
     sar-pz report [--results DIR] [--out DIR]
     sar-pz bench paper [...] | bench scale [...] | bench ladder [...] | bench trust [...] | bench fuzz [--n N]
@@ -128,7 +129,7 @@ def cmd_show(args: argparse.Namespace) -> int:
 def cmd_generate(args: argparse.Namespace) -> int:
     try:
         sc = scenarios.generate(args.rows, args.cols, seed=args.seed, n_victims=args.victims,
-                                n_informants=args.informants, n_robots=args.robots)
+                                n_informants=args.informants, n_robots=args.robots, generator=args.generator)
     except (ValueError, scenarios.ScenarioError) as err:
         raise UsageError(str(err)) from None
     _emit(scenarios.as_json(sc), args.out)
@@ -284,6 +285,9 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--victims", type=int, default=1)
     gen.add_argument("--informants", type=int, default=3)
     gen.add_argument("--robots", type=int, default=1)
+    gen.add_argument("--generator", type=int, choices=(1, 2), default=2,
+                     help="map layout version: 2 (default) keeps every start's neighbours free of ditches; "
+                          "1 reproduces the maps of sar-pz 0.1.0")
     gen.add_argument("--out", help="write to this file instead of standard output")
     gen.set_defaults(func=cmd_generate)
 

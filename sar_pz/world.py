@@ -72,7 +72,8 @@ Sensing (optional: the scenario's ``sensing_radius`` r; absent or null means no 
 Episode end
     All victims saved: every agent *terminated* (success). A robot entering a ditch: that robot
     *terminated* (failure); when no robot is left, everyone is. The step limit (``max_cycles``,
-    50 in the paper scenario): everyone still running is *truncated*.
+    50 in the paper scenario): everyone still running is *truncated*. (The env's
+    ``episode_end="any"`` makes the first ditch end every agent's episode: `sar_pz.env`.)
 
 Version history
     v0: initial release (the paper's world, several robots and informants). Still v0 with

@@ -500,6 +500,18 @@ def test_generator_1_reproduces_the_old_maps(args, kwargs, digest):
         assert hashlib.sha256(as_json(sc).encode()).hexdigest()[:16] == digest
 
 
+def test_cli_generator_option(capsys):
+    import hashlib
+
+    from sar_pz.cli import main
+
+    assert main(["scenario", "generate", "7", "7", "--seed", "3", "--generator", "1"]) == 0
+    out = capsys.readouterr().out.rstrip("\n")
+    assert hashlib.sha256(out.encode()).hexdigest()[:16] == "be1bdedaed93fcb1"
+    assert main(["scenario", "generate", "7", "7", "--seed", "3"]) == 0
+    assert Scenario.from_dict(json.loads(capsys.readouterr().out)) == generate(7, 7, 3, generator=2)
+
+
 def test_generator_2_is_the_default():
     assert generate(7, 7, 3) == generate(7, 7, 3, generator=2, safe_starts=True)
     assert generate(7, 7, 3) != generate(7, 7, 3, generator=1)  # its start borders a ditch in generator 1
