@@ -73,9 +73,10 @@ Several robots
     robot that enters a ditch leaves the episode; the others go on until every victim is saved, no
     robot is left or the step limit. ``"any"``: the first robot that enters a ditch ends every
     agent's episode at the end of that cycle, as a team failure (every agent *terminated*), so a
-    single-policy loop that resets when its agent is done never meets a dead robot mid-episode. ``reward_sharing="individual"`` (default): each robot earns
-    its own rewards. ``"team"``: every robot still running in a cycle receives the sum of what
-    all robots earned in that cycle (timeouts included), the cooperative setting.
+    single-policy loop that resets when its agent is done never meets a dead robot mid-episode.
+    ``reward_sharing="individual"`` (default): each robot earns its own rewards. ``"team"``:
+    every robot still running in a cycle receives the sum of what all robots earned in that
+    cycle (timeouts included), the cooperative setting.
 
 Infos
     Robots: ``event`` (move, collect, wrong, ditch, save), ``collisions`` and ``hazard_entries``
@@ -133,7 +134,8 @@ class raw_env(AECEnv):
     and `sar_pz.world` for the rules. Keyword arguments: `scenario` (a built-in name, a JSON path
     or a `Scenario`), `reward` ("dense" or "sparse"), `max_cycles` (default: the scenario's),
     `render_mode` ("ansi", "rgb_array", "human": drawn after reset and every completed cycle,
-    in a window where a display exists, else in the terminal; see `sar_pz.human`), `observation` ("dict", "vector", "box"),
+    in a window where a display exists, else in the terminal; see `sar_pz.human`),
+    `observation` ("dict", "vector", "box"),
     `language` ("none", "oracle", "embedded", "ollama"; `extractor` shares a built extractor,
     `extractor_options` configures a new one), `reward_sharing` ("individual", "team"),
     `episode_end` ("all", "any": one robot's ditch ends everyone's episode) and `ditch_reward`
@@ -165,6 +167,7 @@ class raw_env(AECEnv):
         self.reward_mode = reward
         self.max_cycles = self.world.max_cycles
         self.render_mode = render_mode
+        self._human: Any = None  # the render_mode="human" view, made at the first frame
         sc = self.scenario
         self.n_robots, self.n_informants = sc.n_robots, sc.n_informants
         self.robots = [f"robot_{i}" for i in range(self.n_robots)]
@@ -537,7 +540,7 @@ class raw_env(AECEnv):
         if self.render_mode == "rgb_array":
             return render.render_rgb(self.frame())
         if self.render_mode == "human":
-            if getattr(self, "_human", None) is None:
+            if self._human is None:
                 from sar_pz.human import HumanView
 
                 self._human = HumanView(self.metadata["render_fps"])
@@ -547,7 +550,7 @@ class raw_env(AECEnv):
 
     def close(self) -> None:
         """Close the ``render_mode="human"`` window, if one is open."""
-        if getattr(self, "_human", None) is not None:
+        if self._human is not None:
             self._human.close()
             self._human = None
 
