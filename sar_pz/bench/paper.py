@@ -505,7 +505,7 @@ def _human_conditions(sc: Any, files: Sequence[Path], scripted: list, language: 
             f"{sum(len(f) for f in facts)} facts heard")
         data = run_tabular(sc, arms, rewards, runs, episodes, seed=seed, workers=workers, shards=shards, facts=facts,
                            progress=progress, backend=backend, address=address)
-        rows = [summarize(a, r, data[(a, r)], episodes) for a in arms for r in rewards]
+        rows = [summarize(a, r, data[(a, r)], episodes, sc.max_cycles) for a in arms for r in rewards]
         for row in rows:
             row["reproduction_curve_mean"] = None
         out.append({"session": path.stem, "path": str(path), "lines": {f"informant_{j}": t for j, t in lines.items()},
