@@ -36,6 +36,7 @@ from gymnasium.vector.utils import batch_space
 import informants as informant_kinds
 from informants import Informant
 from sar_pz import scenarios
+from sar_pz.env import EPISODE_ENDS
 from sar_pz.observation import LANGUAGE_MODES, Grounder, VectorLayout, apply_facts, check_mode
 from sar_pz.world import EV_DITCH, EVENTS, N_ACTIONS, SAVE, World, transition, truncation
 from sar_pz.wrappers import InformantView, clean_utterance, script_seed
@@ -48,8 +49,8 @@ _EPISODE_STRIDE = 104_729  # as `sar_pz.wrappers.ScriptedInformants`: episode k 
 class SARVectorEnv(VectorEnv):
     """`num_envs` single-robot worlds of one scenario (see the module docstring). Keyword
     arguments as `sar_pz.single_agent.SAREnv` (``scenario``, ``reward``, ``language``,
-    ``max_cycles``, ``informants``, ``extractor``, ``extractor_options``), plus
-    ``autoreset_mode`` and ``infos``."""
+    ``max_cycles``, ``informants``, ``extractor``, ``extractor_options``, ``episode_end``,
+    ``ditch_reward``), plus ``autoreset_mode`` and ``infos``."""
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP}
 
@@ -57,6 +58,7 @@ class SARVectorEnv(VectorEnv):
                  language: str = "none", max_cycles: int | None = None, render_mode: str | None = None,
                  informants: Mapping[Any, Informant] | None = None, extractor: Any = None,
                  extractor_options: Mapping[str, Any] | None = None,
+                 episode_end: str = "all", ditch_reward: str = "scenario",
                  autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP, infos: bool = True) -> None:
         if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, bool) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
@@ -65,6 +67,7 @@ class SARVectorEnv(VectorEnv):
         if informants:
             raise ValueError("informants= overrides are per env object: use vectorization_mode='sync' with them")
         self.language = check_mode("language", language, LANGUAGE_MODES)
+        check_mode("episode_end", episode_end, EPISODE_ENDS)  # one robot: "any" and "all" are the same
         modes = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP}
         try:
             self.autoreset_mode = AutoresetMode(modes.get(autoreset_mode, autoreset_mode))
@@ -77,7 +80,7 @@ class SARVectorEnv(VectorEnv):
         self.scenario = scenarios.load(scenario)
         if self.scenario.n_robots != 1:
             raise ValueError(f"SAR-v0 drives one robot; scenario {self.scenario.name!r} has {self.scenario.n_robots}")
-        self.world = World(self.scenario, reward, max_cycles)
+        self.world = World(self.scenario, reward, max_cycles, ditch_reward=ditch_reward)
         self.num_envs = int(num_envs)
         self.render_mode = None
         self.with_infos = bool(infos)

@@ -99,6 +99,10 @@ def test_varied_scenario_matches_sync() -> None:
     assert seen["ends"] > 10 and seen["utterances"] > 0 and seen["facts"] > 0
 
 
+def test_ditch_reward_below_limit_matches_sync() -> None:
+    assert run_side_by_side(scenario="paper", ditch_reward="below_limit", episode_end="any", steps=150)["ends"] > 10
+
+
 def test_same_step_autoreset_matches_sync() -> None:
     assert run_side_by_side(scenario=talkative(), mode="same_step", language="oracle", steps=200)["facts"] > 0
 
