@@ -37,6 +37,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--scenario", default="paper")
     p.add_argument("--reward", default="dense", choices=("dense", "sparse"))
+    p.add_argument("--ditch-reward", default="scenario", choices=("scenario", "below_limit"),
+                   help="below_limit: a ditch scores below any episode that runs to the step limit")
     p.add_argument("--language", default="oracle", choices=("none", "oracle"),
                    help="observation: with 'oracle' the told channels hold what the informants said")
     p.add_argument("--total-steps", type=int, default=1_000_000)
@@ -82,7 +84,8 @@ def main(argv: list[str] | None = None) -> dict:
 
     # -- the vector env ------------------------------------------------------------------------
     envs = SARVectorEnv(num_envs=args.num_envs, scenario=args.scenario, reward=args.reward,
-                        language=args.language, autoreset_mode="next_step", infos=False)
+                        language=args.language, ditch_reward=args.ditch_reward, autoreset_mode="next_step",
+                        infos=False)
     world = envs.world
     n_obs, n_actions, N, T = envs.single_observation_space.shape[0], 14, args.num_envs, args.num_steps
     counts = np.zeros((1 << world.n_victims) * world.n_states, np.int64)  # visits per (saved mask, state)
@@ -137,7 +140,7 @@ def main(argv: list[str] | None = None) -> dict:
     def greedy_success() -> float:
         """One greedy episode in each of `eval_envs` fresh worlds: the share that saved every victim."""
         ev = SARVectorEnv(num_envs=args.eval_envs, scenario=args.scenario, reward=args.reward,
-                          language=args.language, infos=False)
+                          language=args.language, ditch_reward=args.ditch_reward, infos=False)
         o, _ = ev.reset(seed=10_000 + args.seed)
         running = np.ones(args.eval_envs, bool)
         saved = np.zeros(args.eval_envs, bool)
