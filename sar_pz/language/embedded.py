@@ -182,11 +182,13 @@ class EmbeddedExtractor(Extractor):
     backend = "embedded"
 
     def __init__(self, knowledge: KnowledgeBase, *, semantic: bool = True, threshold: float = 0.55,
-                 place_threshold: float = 0.8, head_threshold: float = 0.95, lazy: bool = False, **options: Any) -> None:
+                 place_threshold: float = 0.8, head_threshold: float = 0.95, lazy: bool = False,
+                 recognizer: bool | None = None, **options: Any) -> None:
         if options:
             raise TypeError(f"unknown option(s) for the embedded backend: {', '.join(sorted(options))}")
         super().__init__(knowledge)
         self.semantic = bool(semantic)
+        self.recognizer = self.semantic if recognizer is None else bool(recognizer)
         self.threshold = float(threshold)
         self.place_threshold = float(place_threshold)
         self.head_threshold = float(head_threshold)
@@ -218,11 +220,19 @@ class EmbeddedExtractor(Extractor):
         return self.extract_many([text])[0]
 
     def extract_many(self, texts: Iterable[str]) -> list[list[Fact]]:
-        docs = []
+        texts = list(texts)
+        places = []
         for t in texts:
             try:
-                docs.append(self._analyse(t))
+                places.append(self._places(t))
             except Exception:  # never raise on any text
+                places.append(None)
+        self._recognize(texts, places)
+        docs = []
+        for p in places:
+            try:
+                docs.append(self._analyse(*p) if p is not None else None)
+            except Exception:
                 docs.append(None)
         try:
             self._semantic([d for d in docs if d is not None])
@@ -239,10 +249,43 @@ class EmbeddedExtractor(Extractor):
                 out.append([])
         return out
 
-    # -- analysis ----------------------------------------------------------------------------
-    def _analyse(self, text: Any) -> _Doc:
+    # -- places ------------------------------------------------------------------------------
+    def _places(self, text: Any) -> tuple[str, list[Mention]]:
         s = normalize(text if isinstance(text, str) else "")
-        mentions = self.matcher.find(s)
+        return s, self.matcher.find(s)
+
+    def _recognize(self, texts: list[Any], places: list[tuple[str, list[Mention]] | None]) -> None:
+        """Map names the matcher's rules missed, confirmed by the place-mention recognizer: only the
+        texts with a word group spelled like a map name outside the places found are encoded (in one
+        batch), and such a group inside a recognized span becomes a mention of that name."""
+        if not self.recognizer:
+            return
+        todo = [i for i, p in enumerate(places) if p is not None and isinstance(texts[i], str)
+                and self.matcher.loose_candidates(p[0], [(m.anchor_start if m.anchor_start >= 0 else m.start, m.end)
+                                                         for m in p[1]])]
+        if not todo:
+            return
+        try:
+            from sar_pz.language.mentions import place_mentions_many
+
+            found = place_mentions_many([texts[i] for i in todo])
+        except Exception as err:  # the recognizer is a complement: keep the matcher's places, say so once
+            if not getattr(self, "_warned_recognizer", False):
+                self._warned_recognizer = True
+                warnings.warn(f"embedded extractor: the place-mention recognizer failed ({type(err).__name__}: "
+                              f"{err}); using the place matcher alone", RuntimeWarning, stacklevel=3)
+            return
+        for i, spans in zip(todo, found):
+            s = places[i][0]
+            mapped = _normalized_spans(texts[i], s, spans)
+            if mapped:
+                try:
+                    places[i] = (s, self.matcher.find(s, mapped))
+                except Exception:
+                    pass
+
+    # -- analysis ----------------------------------------------------------------------------
+    def _analyse(self, s: str, mentions: list[Mention]) -> _Doc:
         protected = [(m.start, m.end) for m in mentions]
         origins = {id(m) for m in mentions  # "4 people (refugees) coming from X": brackets do not break it
                    if _ORIGIN.search(" ".join(re.sub(r"[()]", " ", s[max(0, m.start - 40):m.start]).split()) + " ")}
@@ -328,49 +371,22 @@ class EmbeddedExtractor(Extractor):
 
     def _assign(self, doc: _Doc) -> None:
         """Categories for the places of each clause (lexical), linking, and what needs retrieval."""
+        for cl in doc.clauses:
+            _filter_cues(doc, cl)
+            _assign_in_clause(cl)
+        self._link(doc)
+        doc.need = _states_need(doc)
+        if self.semantic:
+            doc.conflicts.extend(_conflicts(doc))
+            doc.pending_semantic.extend(_undecided(doc))
+
+    def _link(self, doc: _Doc) -> None:
+        """Places for the clauses that lack them, or categories for the places that lack them, from
+        their neighbours: a bare list of places, an ellipsis ("and the school too"), a cue with no
+        place (`_link_placeless`)."""
         clauses = doc.clauses
-        for cl in clauses:
-            st = doc.sentences[cl.sentence]
-            if cl.injection:
-                cl.cues = []
-                continue
-            if st.question or st.info:
-                cl.cues = [c for c in cl.cues if c.kind == "request"]
-            if any(c.kind == "request" for x in clauses if x.sentence == cl.sentence and (x is cl or not cl.mentions)
-                   for c in x.cues):  # "we have not received anything from the distribution": a need, not an offer
-                cl.cues = [c for c in cl.cues if c.category != "poi"]
-            cats = {c.category for c in cl.cues}
-            if "clear" in cats:
-                cl.cues = [c for c in cl.cues if c.category == "clear"]
-            live = [m for m in cl.mentions]
-            if len(live) > 1 and not any(c.kind == "request" for c in cl.cues):
-                # "a fire at the bank near the school": the school is a reference point; but people asking for
-                # help "at X, across from Y" are at both cells' doorstep
-                live = [m for i, m in enumerate(live) if not (m.how == "near" and i > 0)]
-            if not live or not cl.cues:
-                continue
-            if len(live) == 1:
-                m = live[0]
-                cues = cl.cues
-                if any(c.category == "hazard" and c.kind != "weak" for c in cues):
-                    cues = [c for c in cues if c.category != "poi"]
-                for c in cues:
-                    cl.assigned.append((m, c.category, c.kind, 1.0))
-                continue
-            own: dict[int, list[_Cue]] = {i: [] for i in range(len(live))}
-            for c in cl.cues:
-                i = min(range(len(live)), key=lambda j: (_dist(live[j], c), j))
-                own[i].append(c)
-            for i, m in enumerate(live):
-                cues = own[i] or [min(cl.cues, key=lambda c: (_dist(m, c), c.start))]
-                if any(c.category == "hazard" and c.kind != "weak" for c in cues):
-                    cues = [c for c in cues if c.category != "poi"]
-                for c in cues:
-                    cl.assigned.append((m, c.category, c.kind, 1.0))
-        # linking
         last_place: Mention | None = None
         for k, cl in enumerate(clauses):
-            st = doc.sentences[cl.sentence]
             if cl.injection:
                 continue
             if cl.bare and not cl.assigned:
@@ -380,106 +396,29 @@ class EmbeddedExtractor(Extractor):
                         for cat, kind in {(c, kd) for _, c, kd, _ in src.assigned}:
                             cl.assigned.append((m, cat, kind, 0.95))
             if cl.mentions and not cl.cues and not cl.assigned and k > 0:
-                ell = _ELLIPSIS.fullmatch(" ".join(w for w in _CONTENT.findall(cl.masked) if w not in _FILLER or w == "so"))
-                src = clauses[k - 1] if clauses[k - 1].sentence == cl.sentence else None
-                if ell and src is not None and src.assigned:
-                    neg = bool(ell.group("neg"))
-                    for m in cl.mentions:
-                        for cat, kind in sorted({(c, kd) for _, c, kd, _ in src.assigned}):
-                            if neg:
-                                cat = {"poi": "hazard", "hazard": "clear", "victim": "clear"}.get(cat)
-                            if cat:
-                                cl.assigned.append((m, cat, kind, 0.9))
+                _link_ellipsis(clauses, k)
             if cl.cues and not cl.mentions:
-                targets: list[Mention] = []
-                back = None
-                for j in range(k - 1, -1, -1):  # the last clause of this sentence that names a place
-                    c = clauses[j]
-                    if c.sentence != cl.sentence or c.injection:
-                        break
-                    if c.mentions:
-                        back = c
-                        break
-                fwd = None
-                for j in range(k + 1, len(clauses)):  # "emergency, | food, | water at X": past cue-less, place-less clauses
-                    c = clauses[j]
-                    if c.sentence != cl.sentence or c.cues or c.injection:
-                        break
-                    if c.mentions:
-                        fwd = c
-                        break
-                if cl.pronoun and last_place is None:  # "there is no security in this city. ... the people of X"
-                    nxt = next((c for c in clauses[k + 1:] if c.mentions and not c.injection
-                                and c.sentence - cl.sentence <= 2), None)
-                    if nxt is not None:
-                        targets = [nxt.mentions[0]]
-                if targets:
-                    pass
-                elif cl.pronoun and last_place is not None:
-                    targets = [last_place]
-                elif back is not None:
-                    targets = list(back.mentions)
-                    j = clauses.index(back) - 1
-                    while (back.bare and j >= 0 and clauses[j].sentence == cl.sentence and clauses[j].bare
-                           and not clauses[j].assigned):  # "at X ( near Y ), people need water": X and Y
-                        targets = clauses[j].mentions + targets
-                        j -= 1
-                elif fwd is not None:  # "we need water and food | at the school", "my mother is missing, she was at X"
-                    targets = list(fwd.mentions)
-                    fwd.assigned.append((fwd.mentions[0], "_linked", "none", 0.0))
-                    j = clauses.index(fwd) + 1
-                    while j < len(clauses) and clauses[j].sentence == cl.sentence and clauses[j].bare:  # "in X, Y"
-                        targets += clauses[j].mentions
-                        clauses[j].assigned.append((clauses[j].mentions[0], "_linked", "none", 0.0))
-                        j += 1
-                elif any(c.travels for c in cl.cues):
-                    # "We are at X. We have no food, no water." / "Two people are under the rubble. We live in X."
-                    targets = _discourse_targets(clauses, k)
-                cues = cl.cues
-                if any(c.category == "hazard" and c.kind != "weak" for c in cues):
-                    cues = [c for c in cues if c.category != "poi"]
-                for m in targets:
-                    for c in cues:
-                        cl.assigned.append((m, c.category, c.kind, 0.95))
-                if not targets and self.semantic and not (st.question or st.info):
-                    chunks = _chunks(cl.masked)
-                    if chunks:
-                        doc.pending_place.append((cl, chunks))
+                self._link_placeless(doc, k, last_place)
             if cl.mentions:
                 last_place = cl.mentions[-1]
-        doc.need = any(c.category == "victim" and c.kind in ("request", "strong") for cl in clauses
-                       if not (cl.injection or doc.sentences[cl.sentence].question or doc.sentences[cl.sentence].info)
-                       for c in cl.cues)
-        # one place both in need and offering help: the category head decides which (no gold set has both)
-        cats_at: dict[tuple[int, int], set[str]] = {}
-        for cl in clauses:
-            for m, cat, kind, _ in cl.assigned:
-                if m.cell is not None and kind != "weak":
-                    cats_at.setdefault(m.cell, set()).add(cat)
-        conflicted = [cell for cell, cats in cats_at.items() if {"victim", "poi"} <= cats]
-        if conflicted and self.semantic:
-            whole = _masked_for_embedding(doc.text, _Clause(0, len(doc.text), 0, [m for cl in clauses for m in cl.mentions],
-                                                             [], False, False, False, doc.text, doc.text))
-            doc.conflicts.extend((cell, whole) for cell in conflicted)
-        # clauses naming a place that nothing decided go to retrieval
-        decided = {id(m) for cl in clauses for m, *_ in cl.assigned}
-        for k, cl in enumerate(clauses):
-            st = doc.sentences[cl.sentence]
-            if cl.injection or st.question or st.info or not self.semantic:
-                continue
-            open_ms = [m for m in cl.mentions if id(m) not in decided]
-            if open_ms and not cl.cues and not cl.bare:
-                text = _masked_for_embedding(doc.text, cl)
-                if len([w for w in _CONTENT.findall(text) if w not in _FILLER]) >= 3:
-                    doc.pending_semantic.append((cl, open_ms, text))
-            elif not cl.mentions and not cl.cues and cl.pronoun and k > 0:
-                prev = [c for c in clauses[:k] if c.mentions and not c.injection]
-                if prev and cl.sentence != prev[-1].sentence:
-                    m = prev[-1].mentions[-1]
-                    if id(m) not in decided:
-                        text = " ".join(cl.masked.split())
-                        if len(_CONTENT.findall(text)) >= 3:
-                            doc.pending_semantic.append((cl, [m], text))
+
+    def _link_placeless(self, doc: _Doc, k: int, last_place: Mention | None) -> None:
+        """The places of a clause with a cue but no place: a pronoun's place, the places of the
+        previous or next clause of its sentence, or across sentences; with none, the clause goes to
+        the semantic place search."""
+        clauses, cl = doc.clauses, doc.clauses[k]
+        st = doc.sentences[cl.sentence]
+        targets = _placeless_targets(clauses, k, last_place)
+        cues = cl.cues
+        if any(c.category == "hazard" and c.kind != "weak" for c in cues):
+            cues = [c for c in cues if c.category != "poi"]
+        for m in targets:
+            for c in cues:
+                cl.assigned.append((m, c.category, c.kind, 0.95))
+        if not targets and self.semantic and not (st.question or st.info):
+            chunks = _chunks(cl.masked)
+            if chunks:
+                doc.pending_place.append((cl, chunks))
 
     @staticmethod
     def _neighbour(clauses: list[_Clause], k: int) -> _Clause | None:
@@ -630,6 +569,172 @@ _FIRST_PERSON = re.compile(r"(?<![a-z0-9])(?:we|i|us|me|im|were)(?![a-z0-9])")
 _DISTANCE = re.compile(r"(?:km|kms|kilomet(?:er|re)s?|miles?|minutes?|hours?)\s+(?:[a-z]+\s+)?(?:of|from)\s+(?:the\s+)?$")
 
 
+def _filter_cues(doc: _Doc, cl: _Clause) -> None:
+    """The cues of a clause that count: none in an injection, only requests in a question or a
+    request for information, no offer beside a request of its sentence, only ``clear`` where a
+    retraction is said."""
+    st = doc.sentences[cl.sentence]
+    if cl.injection:
+        cl.cues = []
+        return
+    if st.question or st.info:
+        cl.cues = [c for c in cl.cues if c.kind == "request"]
+    if any(c.kind == "request" for x in doc.clauses if x.sentence == cl.sentence and (x is cl or not cl.mentions)
+           for c in x.cues):  # "we have not received anything from the distribution": a need, not an offer
+        cl.cues = [c for c in cl.cues if c.category != "poi"]
+    cats = {c.category for c in cl.cues}
+    if "clear" in cats:
+        cl.cues = [c for c in cl.cues if c.category == "clear"]
+
+
+def _assign_in_clause(cl: _Clause) -> None:
+    """A clause's cues to its own places: all of them to its one place, else each cue to the
+    nearest place and the nearest cue to a place with none (a hazard cue overrules a poi cue)."""
+    if cl.injection:
+        return
+    live = [m for m in cl.mentions]
+    if len(live) > 1 and not any(c.kind == "request" for c in cl.cues):
+        # "a fire at the bank near the school": the school is a reference point; but people asking for
+        # help "at X, across from Y" are at both cells' doorstep
+        live = [m for i, m in enumerate(live) if not (m.how == "near" and i > 0)]
+    if not live or not cl.cues:
+        return
+    if len(live) == 1:
+        m = live[0]
+        cues = cl.cues
+        if any(c.category == "hazard" and c.kind != "weak" for c in cues):
+            cues = [c for c in cues if c.category != "poi"]
+        for c in cues:
+            cl.assigned.append((m, c.category, c.kind, 1.0))
+        return
+    own: dict[int, list[_Cue]] = {i: [] for i in range(len(live))}
+    for c in cl.cues:
+        i = min(range(len(live)), key=lambda j: (_dist(live[j], c), j))
+        own[i].append(c)
+    for i, m in enumerate(live):
+        cues = own[i] or [min(cl.cues, key=lambda c: (_dist(m, c), c.start))]
+        if any(c.category == "hazard" and c.kind != "weak" for c in cues):
+            cues = [c for c in cues if c.category != "poi"]
+        for c in cues:
+            cl.assigned.append((m, c.category, c.kind, 1.0))
+
+
+def _link_ellipsis(clauses: list[_Clause], k: int) -> None:
+    """A clause of places and an ellipsis ("and the school too", "but not the bank") takes the
+    categories of the previous clause of its sentence (turned by a negation)."""
+    cl = clauses[k]
+    ell = _ELLIPSIS.fullmatch(" ".join(w for w in _CONTENT.findall(cl.masked) if w not in _FILLER or w == "so"))
+    src = clauses[k - 1] if clauses[k - 1].sentence == cl.sentence else None
+    if ell and src is not None and src.assigned:
+        neg = bool(ell.group("neg"))
+        for m in cl.mentions:
+            for cat, kind in sorted({(c, kd) for _, c, kd, _ in src.assigned}):
+                if neg:
+                    cat = {"poi": "hazard", "hazard": "clear", "victim": "clear"}.get(cat)
+                if cat:
+                    cl.assigned.append((m, cat, kind, 0.9))
+
+
+def _placeless_targets(clauses: list[_Clause], k: int, last_place: Mention | None) -> list[Mention]:
+    """Where the cues of a clause with no place go: the next place for a pronoun before any place,
+    the last place for a pronoun, the places of the previous clause of the sentence (with the bare
+    clauses before it), of the next one (with the bare clauses after it), else across sentences."""
+    cl = clauses[k]
+    back = None
+    for j in range(k - 1, -1, -1):  # the last clause of this sentence that names a place
+        c = clauses[j]
+        if c.sentence != cl.sentence or c.injection:
+            break
+        if c.mentions:
+            back = c
+            break
+    fwd = None
+    for j in range(k + 1, len(clauses)):  # "emergency, | food, | water at X": past cue-less, place-less clauses
+        c = clauses[j]
+        if c.sentence != cl.sentence or c.cues or c.injection:
+            break
+        if c.mentions:
+            fwd = c
+            break
+    if cl.pronoun and last_place is None:  # "there is no security in this city. ... the people of X"
+        nxt = next((c for c in clauses[k + 1:] if c.mentions and not c.injection
+                    and c.sentence - cl.sentence <= 2), None)
+        if nxt is not None:
+            return [nxt.mentions[0]]
+    if cl.pronoun and last_place is not None:
+        return [last_place]
+    if back is not None:
+        targets = list(back.mentions)
+        j = clauses.index(back) - 1
+        while (back.bare and j >= 0 and clauses[j].sentence == cl.sentence and clauses[j].bare
+               and not clauses[j].assigned):  # "at X ( near Y ), people need water": X and Y
+            targets = clauses[j].mentions + targets
+            j -= 1
+        return targets
+    if fwd is not None:  # "we need water and food | at the school", "my mother is missing, she was at X"
+        targets = list(fwd.mentions)
+        fwd.assigned.append((fwd.mentions[0], "_linked", "none", 0.0))
+        j = clauses.index(fwd) + 1
+        while j < len(clauses) and clauses[j].sentence == cl.sentence and clauses[j].bare:  # "in X, Y"
+            targets += clauses[j].mentions
+            clauses[j].assigned.append((clauses[j].mentions[0], "_linked", "none", 0.0))
+            j += 1
+        return targets
+    if any(c.travels for c in cl.cues):
+        # "We are at X. We have no food, no water." / "Two people are under the rubble. We live in X."
+        return _discourse_targets(clauses, k)
+    return []
+
+
+def _states_need(doc: _Doc) -> bool:
+    """A need (a victim request or strong cue) is stated outside injections, questions and
+    requests for information."""
+    return any(c.category == "victim" and c.kind in ("request", "strong") for cl in doc.clauses
+               if not (cl.injection or doc.sentences[cl.sentence].question or doc.sentences[cl.sentence].info)
+               for c in cl.cues)
+
+
+def _conflicts(doc: _Doc) -> list[tuple[tuple[int, int], str]]:
+    """(cell, the masked message) of each cell the cues make both a victim and a poi: the category
+    head decides which (no gold set has both at one place)."""
+    cats_at: dict[tuple[int, int], set[str]] = {}
+    for cl in doc.clauses:
+        for m, cat, kind, _ in cl.assigned:
+            if m.cell is not None and kind != "weak":
+                cats_at.setdefault(m.cell, set()).add(cat)
+    conflicted = [cell for cell, cats in cats_at.items() if {"victim", "poi"} <= cats]
+    if not conflicted:
+        return []
+    whole = _masked_for_embedding(doc.text, _Clause(0, len(doc.text), 0, [m for cl in doc.clauses for m in cl.mentions],
+                                                     [], False, False, False, doc.text, doc.text))
+    return [(cell, whole) for cell in conflicted]
+
+
+def _undecided(doc: _Doc) -> list[tuple[_Clause, list[Mention], str]]:
+    """The retrieval requests: a clause naming places that nothing decided, with 3+ content
+    words, and a pronoun clause of a later sentence about the last place named, if undecided."""
+    clauses, out = doc.clauses, []
+    decided = {id(m) for cl in clauses for m, *_ in cl.assigned}
+    for k, cl in enumerate(clauses):
+        st = doc.sentences[cl.sentence]
+        if cl.injection or st.question or st.info:
+            continue
+        open_ms = [m for m in cl.mentions if id(m) not in decided]
+        if open_ms and not cl.cues and not cl.bare:
+            text = _masked_for_embedding(doc.text, cl)
+            if len([w for w in _CONTENT.findall(text) if w not in _FILLER]) >= 3:
+                out.append((cl, open_ms, text))
+        elif not cl.mentions and not cl.cues and cl.pronoun and k > 0:
+            prev = [c for c in clauses[:k] if c.mentions and not c.injection]
+            if prev and cl.sentence != prev[-1].sentence:
+                m = prev[-1].mentions[-1]
+                if id(m) not in decided:
+                    text = " ".join(cl.masked.split())
+                    if len(_CONTENT.findall(text)) >= 3:
+                        out.append((cl, [m], text))
+    return out
+
+
 def _discourse_targets(clauses: list[_Clause], k: int) -> list[Mention]:
     """The places a cue with no place of its own is about, across sentences: the undecided places
     of the nearest earlier sentence that names one, else of the nearest later one. Places named
@@ -647,6 +752,21 @@ def _discourse_targets(clauses: list[_Clause], k: int) -> list[Mention]:
                 return open_ms
             break  # the nearest place-naming sentence on this side is decided already
     return []
+
+
+def _normalized_spans(text: str, s: str, spans: list[tuple[int, int]]) -> list[tuple[int, int]]:
+    """Spans of `text` as spans of its normalised form `s`: each span's normalised words found in
+    `s` in order, at word boundaries."""
+    out, cur = [], 0
+    for a, b in spans:
+        piece = normalize(text[a:b])
+        if not piece:
+            continue
+        m = re.compile(r"(?<![^\W_])" + re.escape(piece) + r"(?![^\W_])").search(s, cur)
+        if m is not None:
+            out.append((m.start(), m.end()))
+            cur = m.end()
+    return out
 
 
 def _mask(s: str, a: int, b: int, mentions: list[Mention]) -> str:
