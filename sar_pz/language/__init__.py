@@ -9,6 +9,9 @@ Backends: ``embedded`` (default; retrieval over a Chroma collection with sentenc
 no server), ``ollama`` (LangChain + ChatOllama with structured output, falling back to
 ``embedded``), ``oracle`` (the informant's own `said`, to isolate language errors).
 Heavy libraries are imported only when a backend is built.
+
+`place_mentions` (`sar_pz.language.mentions`) finds place mentions in any text without a map:
+a tagger on the MiniLM encoder, trained on IDRISI-R (CC BY 4.0; the encoder is loaded on first use).
 """
 
 from __future__ import annotations
@@ -19,11 +22,13 @@ from typing import Any, Iterable
 
 from sar_pz.language.facts import CATEGORIES, Fact, dedupe, make_fact, repair_fact
 from sar_pz.language.knowledge import KnowledgeBase, KnowledgeError
+from sar_pz.language.mentions import place_mentions, place_mentions_many
 
 BACKENDS = ("embedded", "ollama", "oracle")
 
 __all__ = ["BACKENDS", "CATEGORIES", "Extractor", "Fact", "KnowledgeBase", "KnowledgeError", "dedupe",
-           "load_knowledge", "make_extractor", "make_fact", "oracle_facts", "repair_fact"]
+           "load_knowledge", "make_extractor", "make_fact", "oracle_facts", "place_mentions", "place_mentions_many",
+           "repair_fact"]
 
 
 class Extractor(abc.ABC):

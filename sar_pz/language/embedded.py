@@ -18,6 +18,13 @@ How an utterance is read
    0-based (row, col)), directions ("two blocks south of X": X's cell shifted, north = row - 1;
    "east of X" is one cell) and "near / next to / close to / beside X" (X's cell, confidence x
    0.8). A cell off the grid, or a place not in the knowledge base, gives no fact.
+   **Recognized places** (`sar_pz.language.mentions`): when a word group outside the places
+   found is spelled like a map name (rapidfuzz ratio >= 80, 85 for 5 letters or fewer, 90 with
+   another first letter), the learned place-mention recognizer reads the original text (cased; batched in
+   `extract_many`); such a group at least half inside a recognized span is that place ("Chand
+   Mase" for Champ de Mars, confidence ~0.9 x similarity). A recognized span like no map name
+   gives nothing; names the recognizer misses are still found by the rules above. Option
+   ``recognizer`` (default: as ``semantic``).
 3. **Sentences and clauses** (`sar_pz.language.text`): sentences end at ". ! ? ;" and line
    breaks (not inside a name or coordinates, not after "St."); clauses at commas, "and", "but",
    "or", "then", "while", ...

@@ -24,7 +24,9 @@ de Freres"); "the road" / "the street" never stand for a map's one road, a lone 
 may be split by a comma ("Bertin,Titus"). A place said to lie in a town far from its cell ("Champs
 de Mars in Dessalines") is another place of that name and gives no mention, nor does a landmark
 given with a distance ("12 km east of X"). Cells off the grid give a mention with ``cell=None``
-(no fact).
+(no fact). Given the spans a place-mention recognizer marked (`find`'s ``recognized``), a word
+group the rules did not accept but spelled like a map name (`loose_candidates`) is that place when
+it lies at least half inside a marked span (``how="recognized"``).
 """
 
 from __future__ import annotations
@@ -199,6 +201,9 @@ class PlaceMatcher:
                 self._distinctive.append((words, name))
         self._fuzzy_keys = [v for v in self.table if len(v.replace(" ", "")) >= 5
                             and (self.table[v][1] <= 1 or v.startswith("the "))]
+        self._loose_keys = [v for v, (n, q) in self.table.items() if q <= 1 and len(v.replace(" ", "")) >= 4
+                            and v not in self.stop and v not in GENERIC_HEADS
+                            and not (" " not in v and len(normalize(n).split()) > 1)]  # no compact spellings
         self._sound_keys: dict[tuple[str, int], list[tuple[str, str]]] = {}  # (first letter, length) -> keys
         for v in self._fuzzy_keys:
             sk = sound(v)
@@ -248,8 +253,10 @@ class PlaceMatcher:
                 self.table.setdefault(key, (next(iter(names)), 2))
 
     # -- finding ---------------------------------------------------------------------------
-    def find(self, s: str) -> list[Mention]:
-        """Every place and coordinate mention in normalised text `s`, sorted, non-overlapping."""
+    def find(self, s: str, recognized: list[tuple[int, int]] | None = None) -> list[Mention]:
+        """Every place and coordinate mention in normalised text `s`, sorted, non-overlapping.
+        `recognized`: spans of `s` a place-mention recognizer marked; a `loose_candidates` word
+        group inside one is a mention of the name it is spelled like (``how="recognized"``)."""
         out: list[Mention] = []
         for m in self._coords(s):
             out.append(m)
@@ -262,6 +269,8 @@ class PlaceMatcher:
             taken.append((m.start, m.end))
         self._scan(s, self.regex_partial, out, taken)
         out += self._number_lists(s, out, taken)
+        if recognized:
+            out += self._recognized(s, recognized, taken)
         out.sort(key=lambda m: m.start)
         keep = []
         far = max(3, round(0.08 * max(self.kb.rows, self.kb.cols)))
@@ -446,6 +455,50 @@ class PlaceMatcher:
                 out.append(self._mention(a, b, self.table[hit[0]][0], "fuzzy", 0.9 * hit[1] / 100.0, used))
         return out
 
+    def loose_candidates(self, s: str, taken: list[tuple[int, int]]) -> list[tuple[int, int, str, float]]:
+        """(start, end, key, similarity) of the word groups of `s` (1-4 words, outside `taken`)
+        that are spelled like a name or variant of the map (rapidfuzz ratio >= `LOOSE_CUTOFF`,
+        `LOOSE_OTHER_LETTER` with another first letter, even when they are English words; no
+        compact spelling of a name of several words) and that the matcher's
+        rules did not accept: the places a recognizer may confirm ("chand mase" for Champ de Mars).
+        Best first; none overlapping."""
+        if process is None or not self._loose_keys:
+            return []
+        toks = [(m.start(), m.end(), m.group()) for m in re.finditer(r"[^\W_]+", s)]
+        cands: list[tuple[float, int, int, int, str]] = []
+        for n in range(4, 0, -1):
+            for i in range(len(toks) - n + 1):
+                a, b = toks[i][0], toks[i + n - 1][1]
+                grams = [t[2] for t in toks[i:i + n]]
+                text = " ".join(grams)
+                if (_overlaps(a, b, taken) or grams[0] in _SMALL_STOP or grams[-1] in _SMALL_STOP or len(text) < 4
+                        or (n == 1 and (grams[0] in self.stop or grams[0] in GENERIC_HEADS or grams[0].isdigit()))
+                        or any(g.isdigit() for g in grams[:-1]) or re.search(r"[\n!?;.]", s[a:b])):
+                    continue
+                keys = [k for k in self._loose_keys if abs(len(k) - len(text)) <= max(2, len(text) // 3)
+                        and abs(len(k.split()) - n) <= 1]
+                cutoff = LOOSE_CUTOFF + (5 if len(text) <= 5 else 0)
+                hit = process.extractOne(text, keys, scorer=fuzz.ratio, score_cutoff=cutoff) if keys else None
+                if hit is None or (grams[-1].isdigit() and hit[0].split()[-1] != grams[-1]):
+                    continue
+                if hit[0][0] != text[0] and hit[1] < LOOSE_OTHER_LETTER:
+                    continue
+                cands.append((-hit[1], -(b - a), a, b, hit[0]))
+        out: list[tuple[int, int, str, float]] = []
+        for neg, _, a, b, key in sorted(cands):
+            if not _overlaps(a, b, [(x, y) for x, y, _, _ in out]):
+                out.append((a, b, key, -neg))
+        return out
+
+    def _recognized(self, s: str, recognized: list[tuple[int, int]], taken: list[tuple[int, int]]) -> list[Mention]:
+        """The `loose_candidates` at least half inside a recognized span: mentions of their names."""
+        out = []
+        for a, b, key, score in self.loose_candidates(s, taken):
+            inside = max((min(b, y) - max(a, x) for x, y in recognized), default=0)
+            if inside * 2 >= b - a and not _overlaps(a, b, taken):
+                out.append(self._mention(a, b, self.table[key][0], "recognized", 0.9 * score / 100.0, taken))
+        return out
+
     def _sounds_like(self, text: str, grams: list[str]) -> tuple[str, float, int] | None:
         """The one name `text` sounds like, by `sound` keys of 5+ letters with the same first letter
         that are equal (one typo apart for keys of 7+ letters, two for 10+): Kreyol and phonetic
@@ -512,6 +565,10 @@ class PlaceMatcher:
         return m
 
 
+LOOSE_CUTOFF = 80.0
+"""The rapidfuzz ratio a recognized place mention needs to a map name (85 for 5 letters or fewer)."""
+LOOSE_OTHER_LETTER = 90.0
+"""... and when its first letter is not the name's."""
 _WORD_GAP = r"(?:\.?\s+|,\s*)"
 _NUMBER_GAP = r"(?:\s*#\s*|-|\.?\s+(?:no|nr|number|num)\s*\.?\s*#?\s*|\.?\s+|,\s*)"  # "delmas #33", "santo-15"
 _NUMBER_SEP = re.compile(r"\s*#\s*|-|\s+(?:no|nr|number|num)\s*\.?\s*#?\s*(?=\d+$)")

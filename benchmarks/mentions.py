@@ -1,0 +1,164 @@
+"""How well the place-mention recognizer finds place mentions in disaster tweets it never saw.
+
+    python benchmarks/mentions.py [--quick] [--json FILE] [--folds 5] [--jobs 1] [--data DIR] [--cache DIR]
+
+A repository experiment (it reads ``data/idrisi_lmr_en/``, which is not in the wheel). Exact-span
+precision, recall and F1, micro over tweets (a predicted span counts only if both its ends are
+the gold span's), two ways:
+
+* **held out**, by leave-events-out rotation: the 15 events (sorted by name) in `folds` folds
+  (fold k holds events k, k + folds, k + 2 folds, ...; 3 events a fold with 5 folds); for each
+  fold a tagger is trained with the shipped recipe on the train files of the other events (the
+  epoch chosen on *their* dev files) and scored on the train files of the fold's events, which
+  it never saw, nor anything of their disaster. Reported per fold, pooled over all folds (micro)
+  and as the mean of the fold F1s.
+* **tuned**, on dev: the shipped recipe (all 15 events' train files, the epoch chosen on dev)
+  scored on the dev files it chose with (and the recipe was chosen on). Marked TUNED. These are
+  the shipped weights when they are this recipe's fit (else a refit).
+
+``--quick`` (CI, tests): the first 4 events, 40 train and 10 dev tweets each, one fold of one
+event, 2 epochs: it checks the pipeline, its numbers are no result. Token features are cached
+under ``--cache`` (``out/mentions-cache``), so rotations pay for the encoder once.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+if __package__ in (None, ""):  # run as a script: make the repository importable
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from sar_pz.language.mentions import WEIGHTS, MentionTagger, spans, viterbi  # noqa: E402
+from sar_pz.language.mentions_train import (  # noqa: E402
+    DEFAULT_CACHE,
+    DEFAULT_DATA,
+    RECIPE,
+    corpus_examples,
+    fit,
+    load_corpus,
+    prf,
+    with_tags_of,
+)
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def predict(model: Any, items: list[tuple]) -> list[list[tuple[int, int]]]:
+    return [spans(o, viterbi(model.logp(f), gl)) if len(o) else [] for o, f, _, gl in items]
+
+
+def folds_of(events: list[str], k: int) -> list[list[str]]:
+    return [events[i::k] for i in range(k)]
+
+
+_EX: dict = {}
+
+
+def _fold(task: tuple) -> tuple[dict[str, Any], list, list]:
+    """One rotation fold: fit on the other events' train files (epoch chosen on their dev files),
+    score on the fold's events' train files."""
+    k, test_events, events, recipe, seed = task
+    rest = [e for e in events if e not in test_events]
+    tr = with_tags_of([x for e in rest for x in _EX[e, "train"]])
+    dv = [x for e in rest for x in _EX[e, "dev"]]
+    te = [x for e in test_events for x in _EX[e, "train"]]
+    model, info = fit(tr, dv, recipe, seed=seed)
+    pred = predict(model, te)
+    gold = [x[2] for x in te]
+    per_event, i = {}, 0
+    for e in test_events:
+        n = len(_EX[e, "train"])
+        per_event[e] = prf(gold[i:i + n], pred[i:i + n])
+        i += n
+    row = {"test_events": test_events, "train_tweets": len(tr), "epochs": info["epochs"], "heldout": prf(gold, pred),
+           "per_event": per_event}
+    return row, gold, pred
+
+
+def run(quick: bool = False, folds: int = 5, data: Path = DEFAULT_DATA, cache: Path | None = DEFAULT_CACHE,
+        seed: int = 13, jobs: int = 1, log: Any = print) -> dict[str, Any]:
+    """Held-out (leave-events-out) and tuned (dev) exact-span figures of the recognizer's recipe."""
+    t0 = time.time()
+    corpus = load_corpus(data)
+    recipe = dict(RECIPE)
+    if quick:
+        corpus = {e: {"train": s["train"][:40], "dev": s["dev"][:10]} for e, s in list(corpus.items())[:4]}
+        recipe["max_epochs"], folds = 2, 1
+    events = sorted(corpus)
+    log(f"token features of {sum(len(t) for s in corpus.values() for t in s.values())} tweets ({len(events)} events)")
+    ex = corpus_examples(corpus, recipe["layers"], cache)
+    t_feat = time.time() - t0
+    plan = [[events[0]]] if quick else folds_of(events, folds)
+    result: dict[str, Any] = {"metric": "exact-span P/R/F1, micro over tweets", "recipe": recipe, "seed": seed,
+                              "quick": quick, "events": events, "folds": []}
+    global _EX
+    _EX = ex
+    jobs = max(1, min(jobs, len(plan)))
+    tasks = [(k, test_events, events, recipe, seed) for k, test_events in enumerate(plan)]
+    if jobs > 1:  # forked workers share the cached features
+        import multiprocessing
+
+        with multiprocessing.get_context("fork").Pool(jobs) as pool:
+            done = pool.map(_fold, tasks)
+    else:
+        done = [_fold(t) for t in tasks]
+    pooled_gold: list = []
+    pooled_pred: list = []
+    for (k, test_events, *_), (row, gold, pred) in zip(tasks, done):
+        pooled_gold += gold
+        pooled_pred += pred
+        result["folds"].append(row)
+        log(f"fold {k + 1}/{len(plan)}: test on {', '.join(test_events)} ({len(gold)} tweets, epoch {row['epochs']}): "
+            f"held out P {row['heldout']['precision']:.4f}  R {row['heldout']['recall']:.4f}  F1 {row['heldout']['f1']:.4f}")
+    f1s = [r["heldout"]["f1"] for r in result["folds"]]
+    result["heldout_pooled"] = prf(pooled_gold, pooled_pred)
+    result["heldout_mean_fold_f1"] = round(sum(f1s) / len(f1s), 4)
+    dv = [x for e in events for x in ex[e, "dev"]]
+    shipped = MentionTagger.load() if WEIGHTS.exists() and not quick else None
+    if shipped is not None and (shipped.meta.get("recipe"), shipped.meta.get("seed"), shipped.meta.get("events")) \
+            == (recipe, seed, events):  # the shipped weights are this recipe's fit on all events: score them
+        model, info = shipped, {"epochs": shipped.meta["epochs_chosen_on_dev"]}
+        result["dev_TUNED_model"] = "the shipped weights (sar_pz/language/data/mentions.npz)"
+    else:
+        model, info = fit(with_tags_of([x for e in events for x in ex[e, "train"]]), dv, recipe, seed=seed)
+        result["dev_TUNED_model"] = "refitted on every event's train files"
+    result["dev_TUNED"] = dict(prf([x[2] for x in dv], predict(model, dv)), epochs=info["epochs"])
+    log(f"dev (TUNED): P {result['dev_TUNED']['precision']:.4f}  R {result['dev_TUNED']['recall']:.4f}  "
+        f"F1 {result['dev_TUNED']['f1']:.4f}  (epoch {info['epochs']})")
+    log(f"held out, pooled over {len(plan)} folds: F1 {result['heldout_pooled']['f1']:.4f} "
+        f"(P {result['heldout_pooled']['precision']:.4f}, R {result['heldout_pooled']['recall']:.4f}); "
+        f"mean of fold F1s {result['heldout_mean_fold_f1']:.4f}")
+    result["seconds"] = {"features": round(t_feat, 1), "total": round(time.time() - t0, 1)}
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="a tiny run that checks the pipeline (no result)")
+    ap.add_argument("--json", type=Path, default=ROOT / "out" / "mentions.json", help="where to write the result")
+    ap.add_argument("--folds", type=int, default=5, help="folds of the leave-events-out rotation (default 5)")
+    ap.add_argument("--data", type=Path, default=DEFAULT_DATA, help="the IDRISI-R folder (default data/idrisi_lmr_en)")
+    ap.add_argument("--cache", type=Path, default=DEFAULT_CACHE, help="token-feature cache (default out/mentions-cache)")
+    ap.add_argument("--seed", type=int, default=13)
+    ap.add_argument("--jobs", type=int, default=1, help="folds trained in parallel (forked processes; default 1)")
+    args = ap.parse_args(argv)
+    if not args.data.is_dir():
+        print(f"benchmarks/mentions.py: error: {args.data}: no such folder (the IDRISI-R copy)", file=sys.stderr)
+        return 2
+    if not 2 <= args.folds <= 15:
+        ap.error("--folds must be between 2 and 15")
+    res = run(quick=args.quick, folds=args.folds, data=args.data, cache=args.cache, seed=args.seed, jobs=args.jobs)
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(json.dumps(res, indent=1) + "\n")
+    print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
