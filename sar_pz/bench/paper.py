@@ -1,0 +1,491 @@
+"""The paper benchmark: Table I and the learning curves of Fig. 2, reproduced.
+
+    sar-pz bench paper [--arms flat,flat-att,hrl,hrl-att,ppo,a2c,dqn,maskable-ppo,ppo-att,hrl-ppo,pkg.mod:make]
+                       [--reward dense|sparse|both]
+                       [--runs 50] [--episodes 1500] [--scenario paper] [--json FILE] [--out DIR]
+                       [--workers N] [--seed S] [--language oracle|embedded|none] [--quick]
+                       [--sb3-steps N] [--sb3-runs N] [--backend local|ray] [--address ADDR]
+
+(also ``python -m sar_pz.bench.paper ...``). Every (arm, reward) pair is trained for ``--runs``
+independent runs of ``--episodes`` episodes with the batched trainer (`sar_pz.robot.batched`),
+then each run's greedy policy plays one episode. Runs are split into a fixed number of shards
+(``--shards``, default 2), each with its own seed, so the results depend on the seed and the
+shards, never on how many workers run them nor on the backend (``--backend ray``: every shard is
+a Ray task; ``--address`` joins a cluster, else a local Ray is started).
+
+The deep arms (``ppo``, ``a2c``, ``dqn``, ``maskable-ppo``, ``ppo-att``, ``hrl-ppo``; `baselines`)
+and plug-in agents (``--arms package.module:make``: any factory ``make(env, seed)`` returning an
+object with SB3's ``learn`` / ``predict``) are arms of the same command, run by the protocol of
+`sar_pz.bench.deep`: each run trains for the environment steps the tabular ``flat`` arm took over
+the same number of episodes (``--sb3-steps`` overrides), logs its episode returns as the learning
+curve (the first ``--episodes`` of them), plays greedy episodes during and after training; every
+run is one unit (a process or a Ray task) with its own seed. They land in the same rows, table
+and plots, and every row (tabular or deep) carries ``success_vs_steps``: success against
+environment steps (``success_steps_<reward>.png``).
+
+Output: JSON ``{"wall_s", "rows": [{"arm", "reward", "runs", "episodes", "success_rate",
+"greedy_steps", "collisions", "curve_mean", "curve_ci95", "last100_mean", ...}], ...}`` (deep
+arms also ``checkpoint_success``: the share of runs in which some greedy checkpoint succeeded, what
+keeping the best checkpoint would report); a
+markdown table in the form of the paper's Table I (with success and confidence intervals);
+learning-curve PNGs in the form of Fig. 2; a PNG of the map.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from sar_pz.bench import deep
+from sar_pz.bench.backend import check_backend, init_ray, map_jobs, parse_arms
+from sar_pz.bench.options import add_backend_options, add_sb3_options
+from sar_pz.bench.stats import mean_ci95, steps_curve
+from sar_pz.extras import require
+
+DEFAULT_ARMS = ("flat", "flat-att", "hrl", "hrl-att")
+PAPER_TABLE = {  # the paper's Table I, for the report: collisions, steps, avg. reward
+    ("flat", "dense"): (3, 24, -19.8), ("flat-att", "dense"): (0, 26, 26.5),
+    ("hrl", "sparse"): (3, 24, 14.12), ("hrl-att", "sparse"): (0, 26, 22.8),
+}
+REPRODUCTION = {  # the authors' newest code rerun (shared/paper-scenario.md): curve mean, steps, collisions, success
+    ("flat", "dense"): 6.81, ("flat-att", "dense"): 40.87, ("hrl", "dense"): 24.94, ("hrl-att", "dense"): 45.12,
+    ("flat", "sparse"): -53.18, ("flat-att", "sparse"): -53.19, ("hrl", "sparse"): 6.50, ("hrl-att", "sparse"): 23.93,
+}
+
+
+def _train_shard(job: tuple, report: Callable[[int], None] | None = None) -> dict:
+    """One shard of tabular runs (a unit of `sar_pz.bench.backend.map_jobs`); plain arrays back.
+
+    Besides the curves and the greedy metrics it returns ``env_steps``: the environment steps
+    each run took over its training episodes (the budget the SB3 arms get)."""
+    from sar_pz.robot import batched
+    from sar_pz.robot.learner import Hyperparameters
+
+    scenario, specs, hp_dict, seed, facts = job
+    res = batched.train_batched(scenario, [batched.RunSpec(*s) for s in specs], Hyperparameters(**hp_dict),
+                                seed=seed, facts=facts, progress=report)
+    steps = res.env_steps
+    return {"curves": res.curves, "steps": res.greedy_steps, "collisions": res.greedy_collisions,
+            "success": res.greedy_success, "greedy_return": res.greedy_return, "env_steps": np.asarray(steps),
+            "episode_steps": res.episode_steps, "episode_success": res.episode_success,
+            "episode_held": res.episode_held}
+
+
+def run_tabular(scenario: Any, arms: Sequence[str], rewards: Sequence[str], runs: int, episodes: int, seed: int = 0,
+                workers: int = 2, shards: int = 2, facts: list | None = None, progress: bool = True,
+                hp_overrides: dict | None = None, backend: str = "local",
+                address: str | None = None) -> dict[tuple[str, str], dict]:
+    """Train and evaluate the tabular arms; returns per (arm, reward) the runs' arrays.
+
+    The shards (and so the results) depend on `runs`, `shards` and `seed` only: not on
+    `workers` nor on `backend` (``local`` processes or ``ray`` tasks, see `sar_pz.bench.backend`)."""
+    from sar_pz.robot.learner import Hyperparameters
+
+    hp = Hyperparameters(episodes=episodes, **(hp_overrides or {}))
+    groups = [(a, r) for a in arms for r in rewards]
+    # Shard k gets every shards-th run of every group: balanced, and fixed by (runs, shards).
+    shard_specs: list[list[tuple[str, str]]] = [[] for _ in range(shards)]
+    owner: dict[tuple[str, str], list[tuple[int, int]]] = {g: [] for g in groups}
+    for g in groups:
+        for i in range(runs):
+            k = i % shards
+            owner[g].append((k, len(shard_specs[k])))
+            shard_specs[k].append(g)
+    total = runs * len(groups) * episodes
+    bar = _progress_bar(total, "tabular") if progress else None
+    ks = [k for k in range(shards) if shard_specs[k]]
+    jobs = [(scenario, shard_specs[k], hp.as_dict(), seed * 1009 + k, facts) for k in ks]
+    try:
+        done = map_jobs(_train_shard, jobs, backend=backend, workers=workers, address=address, bar=bar,
+                        sizes=[len(shard_specs[k]) * episodes for k in ks])
+    finally:
+        if bar is not None:
+            bar.close()
+    results = dict(zip(ks, done))
+    out = {}
+    for g in groups:
+        pick = owner[g]
+        out[g] = {key: np.stack([results[k][key][j] for k, j in pick]) for key in done[0]}
+    return out
+
+
+def _progress_bar(total: int, desc: str) -> Any:
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, desc=desc, unit="ep", unit_scale=True, file=sys.stderr, mininterval=0.5,
+                disable=None)  # None: shown on a terminal, silent in logs
+
+
+def summarize(arm: str, reward: str, data: dict, episodes: int) -> dict:
+    """One JSON row from the runs' arrays. Curves may hold NaN past the episodes a run completed
+    (the SB3 arms train for a budget of steps, not episodes): the means then skip them, and
+    "last 100" is each run's last 100 completed episodes within the curve."""
+    curves = data["curves"]
+    if np.isnan(curves).any():
+        per_run_mean = np.array([np.nanmean(c) if np.isfinite(c).any() else math.nan for c in curves])
+        last = np.array([c[np.isfinite(c)][-min(100, episodes):].mean() if np.isfinite(c).any() else math.nan
+                         for c in curves])
+        curve_mean, curve_ci = mean_ci95(per_run_mean[np.isfinite(per_run_mean)])
+        last_mean, last_ci = mean_ci95(last[np.isfinite(last)])
+    else:
+        per_run_mean = curves.mean(axis=1)
+        curve_mean, curve_ci = mean_ci95(per_run_mean)
+        last = curves[:, -min(100, episodes):].mean(axis=1)
+        last_mean, last_ci = mean_ci95(last)
+    success = data["success"].astype(float)
+    succ_mean, succ_ci = mean_ci95(success)
+    ok = data["success"]
+    row = {
+        "arm": arm, "reward": reward, "runs": int(curves.shape[0]), "episodes": int(episodes),
+        "success_rate": float(success.mean()), "success_ci95": succ_ci,
+        "greedy_steps": float(data["steps"].mean()), "collisions": float(data["collisions"].mean()),
+        "greedy_steps_success": float(data["steps"][ok].mean()) if ok.any() else None,
+        "collisions_success": float(data["collisions"][ok].mean()) if ok.any() else None,
+        "greedy_return": float(data["greedy_return"].mean()),
+        "curve_mean": curve_mean, "curve_ci95": curve_ci,
+        "last100_mean": last_mean, "last100_ci95": last_ci,
+        "reproduction_curve_mean": REPRODUCTION.get((arm, reward)),
+    }
+    if "env_steps" in data and np.all(np.asarray(data["env_steps"]) >= 0):
+        row["env_steps"] = float(np.mean(data["env_steps"]))  # training steps per run
+    if "episodes_done" in data:  # a budget of steps: how many episodes each run completed
+        row["budget_steps"] = int(data["budget"])
+        row["episodes_done"] = [int(n) for n in data["episodes_done"]]
+        row["train_s"] = float(np.mean(data["train_s"]))
+    if data.get("checkpoints"):  # deep arms: runs whose best greedy checkpoint saved every victim
+        row["checkpoint_success"] = float(np.mean([any(c["success"]) for c in data["checkpoints"]]))
+    return row
+
+
+def markdown_table(rows: list[dict], reference: bool = True) -> str:
+    """The paper's Table I (collisions, steps, average reward over the learning curve), with
+    success and 95% confidence intervals, next to the paper's and the authors' rerun numbers."""
+    lines = [
+        "| model | reward | collisions | steps | avg. reward (95% CI) | last 100 | success | runs | train steps/run | paper (coll/steps/avg) | authors' rerun avg |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        paper = PAPER_TABLE.get((r["arm"], r["reward"])) if reference else None
+        paper_s = f"{paper[0]} / {paper[1]} / {paper[2]}" if paper else "-"
+        repro = r.get("reproduction_curve_mean")
+        lines.append(
+            f"| {r['arm']} | {r['reward']} | {r['collisions']:.2f} | {r['greedy_steps']:.1f} | "
+            f"{r['curve_mean']:.2f} ± {r['curve_ci95']:.2f} | {r['last100_mean']:.1f} | "
+            f"{100 * r['success_rate']:.0f}% ± {100 * r['success_ci95']:.0f} | {r['runs']} | {_steps_cell(r)} | {paper_s} | "
+            f"{repro if repro is not None else '-'} |")
+    return "\n".join(lines) + "\n"
+
+
+def _steps_cell(r: dict) -> str:
+    if "env_steps" not in r:
+        return "-"
+    if "episodes_done" in r:
+        done = r["episodes_done"]
+        return f"{r['env_steps']:.0f} ({min(done)}-{max(done)} ep)" if len(done) > 1 else f"{r['env_steps']:.0f} ({done[0]} ep)"
+    return f"{r['env_steps']:.0f}"
+
+
+def plot_curves(curves: dict[tuple[str, str], np.ndarray], out: Path, window: int = 10) -> list[Path]:
+    """Learning curves as in the paper's Fig. 2: mean return per episode over runs with a 95%
+    band, smoothed by a moving average of `window` episodes. Returns the files written."""
+    require("plots", "matplotlib")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    colors = {"flat": "tab:blue", "flat-att": "tab:orange", "hrl": "tab:green", "hrl-att": "tab:red",
+              "hrl-smdp": "tab:olive", "hrl-smdp-att": "tab:cyan", "ppo": "tab:purple", "a2c": "tab:brown",
+              "dqn": "tab:pink", "maskable-ppo": "tab:gray"}
+    figures = {
+        "fig2_dense_flat.png": ("Flat agents, dense reward", [(a, "dense") for a in ("flat", "flat-att")]),
+        "fig2_sparse.png": ("Sparse reward: hierarchical vs flat", [(a, "sparse") for a in ("hrl", "hrl-att", "flat", "flat-att")]),
+        "curves_dense.png": ("All arms, dense reward", [g for g in curves if g[1] == "dense"]),
+        "curves_sparse.png": ("All arms, sparse reward", [g for g in curves if g[1] == "sparse"]),
+    }
+    written = []
+    for name, (title, groups) in figures.items():
+        groups = [g for g in groups if g in curves]
+        if not groups:
+            continue
+        fig, ax = plt.subplots(figsize=(8.4, 4.2), dpi=110)
+        for arm, reward in groups:
+            c = curves[(arm, reward)]
+            if np.isnan(c).any():  # runs that completed fewer episodes than the curve is long
+                n = np.isfinite(c).sum(axis=0)
+                c = c[:, n > 0]
+                n = n[n > 0]
+                if c.size == 0:
+                    continue
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    mean = _smooth(np.nanmean(c, axis=0), window)
+                    sd = np.nan_to_num(np.nanstd(c, axis=0, ddof=1)) if c.shape[0] > 1 else np.zeros(c.shape[1])
+                    half = np.where(n > 1, 1.96 * sd / np.sqrt(np.maximum(n, 1)), 0.0)
+            else:
+                mean = _smooth(c.mean(axis=0), window)
+                if c.shape[0] > 1:
+                    half = 1.96 * c.std(axis=0, ddof=1) / math.sqrt(c.shape[0])
+                else:
+                    half = np.zeros(c.shape[1])
+            half = _smooth(half, window)
+            x = np.arange(1, mean.size + 1)
+            color = colors.get(arm.partition(":")[0])
+            ax.plot(x, mean, label=f"{arm} ({reward})", color=color, lw=1.4)
+            ax.fill_between(x, mean - half, mean + half, color=color, alpha=0.2, lw=0)
+        ax.set_xlabel("episode")
+        ax.set_ylabel(f"return (moving average of {window})")
+        ax.set_title(title)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)  # outside: never over a curve
+        fig.tight_layout()
+        path = out / name
+        fig.savefig(path)
+        plt.close(fig)
+        written.append(path)
+    return written
+
+
+def _add_steps_curves(rows: list[dict], data: dict) -> None:
+    """Each row's ``success_vs_steps`` (`sar_pz.bench.stats.steps_curve`), on one step axis per
+    reward: up to the largest training run of any arm, so tabular and deep arms line up."""
+    for reward in {r["reward"] for r in rows}:
+        mine = [r for r in rows if r["reward"] == reward and "episode_steps" in data[(r["arm"], reward)]]
+        if not mine:
+            continue
+        top = max(int(np.max([np.sum(n) for n in data[(r["arm"], reward)]["episode_steps"]])) for r in mine)
+        for r in mine:
+            r["success_vs_steps"] = steps_curve(data[(r["arm"], reward)], max(top, 1))
+
+
+def plot_success_steps(rows: list[dict], out: Path) -> list[Path]:
+    """``success_steps_<reward>.png``: training-episode success against environment steps
+    (log scale), every arm on one axis; deep arms also show their greedy checkpoints (mean over
+    runs, dashed). Returns the files written."""
+    require("plots", "matplotlib")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    for reward in dict.fromkeys(r["reward"] for r in rows if "success_vs_steps" in r):
+        fig, ax = plt.subplots(figsize=(8.4, 4.2), dpi=110)
+        mine = [r for r in rows if r["reward"] == reward and "success_vs_steps" in r]
+        colours = plt.cm.tab10.colors if len(mine) <= 10 else plt.cm.tab20.colors  # one colour per arm
+        for r, colour in zip(mine, colours * (len(mine) // len(colours) + 1)):
+            c = r["success_vs_steps"]
+            y = np.array([np.nan if v is None else v for v in c["training_success"]], float)
+            line, = ax.plot(c["steps"], y, lw=1.4, color=colour, label=f"{r['arm']} (training episodes)")
+            if c.get("greedy"):
+                pts: dict[int, list[bool]] = {}
+                for run in c["greedy"]:
+                    for k, (st, ok) in enumerate(zip(run["steps"], run["success"])):
+                        pts.setdefault(k, []).append((st, ok))
+                xs = [np.mean([p[0] for p in v]) for v in pts.values()]
+                ys = [np.mean([p[1] for p in v]) for v in pts.values()]
+                ax.plot(xs, ys, ls="--", marker="o", ms=3, color=line.get_color(), lw=1, label=f"{r['arm']} (greedy)")
+        ax.set_xscale("log")
+        ax.set_ylim(-0.03, 1.03)
+        ax.set_xlabel("environment steps (log scale)")
+        ax.set_ylabel("success rate")
+        ax.set_title(f"Success against environment steps, {reward} reward")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=7)
+        fig.tight_layout()
+        path = out / f"success_steps_{reward}.png"
+        fig.savefig(path)
+        plt.close(fig)
+        written.append(path)
+    return written
+
+
+def _smooth(x: np.ndarray, window: int) -> np.ndarray:
+    if window <= 1 or x.size < window:
+        return x
+    kernel = np.ones(window) / window
+    head = np.cumsum(x[: window - 1]) / np.arange(1, window)
+    return np.concatenate([head, np.convolve(x, kernel, mode="valid")])
+
+
+def save_map(scenario: Any, out: Path) -> Path:
+    from PIL import Image
+
+    from sar_pz.render import render_rgb, scenario_frame
+
+    path = out / "map.png"
+    Image.fromarray(render_rgb(scenario_frame(scenario, show_truth=True))).save(path)
+    return path
+
+
+QUICK_RUNS, QUICK_EPISODES = 10, 300  # --quick: tabular arms
+QUICK_SB3_RUNS, QUICK_SB3_STEPS = 1, 3000  # --quick: SB3 arms (runs, at most this many steps per run)
+
+
+def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50, episodes: int = 1500,
+        scenario: Any = "paper", json_path: str | None = None, out: str | None = None, workers: int = 2,
+        shards: int = 2, seed: int = 0, language: str = "oracle", progress: bool = True,
+        log: Callable[[str], None] = print, backend: str = "local", address: str | None = None,
+        sb3_steps: int | None = None, sb3_runs: int | None = None, sb3_max_steps: int | None = None) -> dict:
+    """Run the benchmark and write its outputs; returns the JSON document.
+
+    Deep arms (`sar_pz.baselines.DEEP_ARMS` or plug-ins ``package.module:make``; `sar_pz.bench.deep`), optionally ``arm:<language mode>`` (none, oracle, embedded, ollama) for the observation
+    mode; bare arms take `language`) train `sb3_runs` runs (default `runs`) of `sb3_steps`
+    environment steps each; by default the mean steps the tabular ``flat`` arm took over
+    `episodes` episodes under the same reward (taken from this benchmark's own ``flat`` runs
+    when it has them, else measured with a short batched training), capped at `sb3_max_steps`.
+    `backend`: ``local`` processes or ``ray`` tasks (`sar_pz.bench.backend`); the same seeds give
+    the same rows on both."""
+    from sar_pz import scenarios
+    from sar_pz.robot.batched import heard_facts
+    from sar_pz.robot.learner import ARMS
+
+    t0 = time.perf_counter()
+    sc = scenarios.load(scenario)
+    rewards = ("dense", "sparse") if reward == "both" else (reward,)
+    for r in rewards:
+        if r not in sc.rewards:
+            raise ValueError(f"--reward {r}: scenario {sc.name!r} has reward tables {sorted(sc.rewards)}")
+    if backend not in ("local", "ray"):
+        raise ValueError(f"--backend must be local or ray, got {backend!r}")
+    tabular = [a for a in arms if a in ARMS]
+    others = [a for a in arms if a not in ARMS]
+    unknown = [a for a in others if not deep.is_deep_arm(a)]
+    if unknown:
+        known = list(ARMS) + _deep_arm_names()
+        raise ValueError(f"unknown arm(s) {', '.join(unknown)}; known: {', '.join(known)} "
+                         "(a deep arm may end in :none, :oracle, :embedded or :ollama, its language mode), or your own agent "
+                         "as package.module:make")
+    if others:
+        for a in others:  # a plug-in that cannot be imported fails here, before any training
+            deep.resolve(a, language)
+    if backend == "ray":
+
+        init_ray(workers, address)
+    extractor = None
+    if language not in ("oracle", "none"):
+        from sar_pz.language import make_extractor
+
+        extractor = make_extractor(language, knowledge=sc)
+    facts = heard_facts(sc, language=language, extractor=extractor, seed=seed)
+    n_sb3 = (sb3_runs or runs) if others else 0
+    log(f"scenario {sc.name}: arms {', '.join(arms)}; rewards {', '.join(rewards)}; {runs} runs x {episodes} episodes"
+        + (f" ({n_sb3} run{'s' * (n_sb3 != 1)} of each SB3 arm)" if others else "")
+        + f"; language {language}: {sum(len(f) for f in facts)} facts heard; backend {backend}")
+    t_train = time.perf_counter()
+    data = run_tabular(sc, tabular, rewards, runs, episodes, seed=seed, workers=workers, shards=shards,
+                       facts=facts, progress=progress, backend=backend, address=address) if tabular else {}
+    train_s = time.perf_counter() - t_train
+    sb3_s, budget, budget_source = 0.0, None, None
+    if others:
+        if sb3_steps:
+            budget, budget_source = {r: int(sb3_steps) for r in rewards}, "--sb3-steps"
+        elif all(("flat", r) in data for r in rewards):
+            budget = {r: int(round(float(data[("flat", r)]["env_steps"].mean()))) for r in rewards}
+            budget_source = f"mean training steps of this benchmark's flat runs ({episodes} episodes)"
+        else:
+            budget = deep.measure_budget(sc, rewards, episodes, seed=seed)
+            budget_source = f"mean training steps of 4 flat runs of {episodes} episodes (measured)"
+        if sb3_max_steps:
+            budget = {r: min(b, int(sb3_max_steps)) for r, b in budget.items()}
+            budget_source += f", capped at {sb3_max_steps}"
+        log(f"SB3 budget (environment steps per run): {budget} ({budget_source})")
+        t_sb3 = time.perf_counter()
+        data.update(_run_sb3(sc, others, rewards, n_sb3, episodes, seed, language, progress, budget=budget,
+                             workers=workers, backend=backend, address=address))
+        sb3_s = time.perf_counter() - t_sb3
+    rows = [summarize(a, r, data[(a, r)], episodes) for a in arms for r in rewards if (a, r) in data]
+    _add_steps_curves(rows, data)
+    reference = sc.name == "paper"  # the paper's and the authors' numbers are of the paper scenario only
+    if not reference:
+        for row in rows:
+            row["reproduction_curve_mean"] = None
+    doc = {
+        "wall_s": 0.0, "train_s": train_s, "sb3_s": sb3_s, "rows": rows,
+        "config": {"arms": list(arms), "rewards": list(rewards), "runs": runs, "episodes": episodes,
+                   "scenario": sc.name, "scenario_fingerprint": sc.fingerprint(), "seed": seed, "shards": shards,
+                   "workers": workers, "language": language, "backend": backend,
+                   "sb3_runs": n_sb3, "sb3_budget": budget, "sb3_budget_source": budget_source},
+    }
+    table = markdown_table(rows, reference=reference)
+    doc["table"] = table
+    if out:
+        out_dir = Path(out)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        (out_dir / "table.md").write_text(table)
+        pngs = plot_curves({k: v["curves"] for k, v in data.items()}, out_dir)
+        pngs += plot_success_steps(rows, out_dir)
+        pngs.append(save_map(sc, out_dir))
+        doc["files"] = [str(p) for p in [out_dir / "table.md", *pngs]]
+    doc["wall_s"] = time.perf_counter() - t0
+    if json_path:
+        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
+        Path(json_path).write_text(json.dumps(doc, indent=2))
+    log("\n" + table)
+    log(f"tabular {train_s:.2f} s; SB3 {sb3_s:.2f} s; total {doc['wall_s']:.2f} s" + (f"; outputs in {out}" if out else ""))
+    return doc
+
+
+def _deep_arm_names() -> list[str]:
+    try:
+        from sar_pz.baselines import DEEP_ARMS
+    except ImportError:
+        return []
+    return list(DEEP_ARMS)
+
+
+def _run_sb3(scenario, arms, rewards, runs, episodes, seed, language, progress, **kwargs):
+    return deep.run_deep_arms(scenario, arms, rewards, runs, episodes, seed=seed, language=language,
+                              progress=progress, **kwargs)
+
+
+def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
+    p = parser or argparse.ArgumentParser(prog="sar-pz bench paper", description=__doc__.split("\n\n")[0])
+    p.add_argument("--arms", default=",".join(DEFAULT_ARMS),
+                   help="comma-separated arms: tabular, deep (ppo, a2c, dqn, maskable-ppo, ppo-att, hrl-ppo; "
+                        "optionally :<language mode>: none, oracle, embedded, ollama) or your own agent as package.module:make "
+                        "(default: %(default)s)")
+    p.add_argument("--reward", choices=("dense", "sparse", "both"), default="both")
+    p.add_argument("--runs", type=int, default=50)
+    p.add_argument("--episodes", type=int, default=1500)
+    p.add_argument("--scenario", default="paper")
+    p.add_argument("--json", dest="json_path", help="write the results as JSON here")
+    p.add_argument("--out", help="directory for table.md and the PNGs")
+    p.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    p.add_argument("--shards", type=int, default=2, help="independent seeded shards (default 2)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--language", choices=("oracle", "embedded", "ollama", "none"), default="oracle",
+                   help="how the robot grounds what it hears (default: oracle, the informant's own facts)")
+    p.add_argument("--quick", action="store_true",
+                   help=f"a reduced budget: {QUICK_RUNS} runs x {QUICK_EPISODES} episodes; SB3 arms "
+                        f"{QUICK_SB3_RUNS} runs of at most {QUICK_SB3_STEPS} steps")
+    add_sb3_options(p)
+    add_backend_options(p)
+    p.add_argument("--no-progress", action="store_true")
+    return p
+
+
+def main_args(args: argparse.Namespace) -> dict:
+    quick = args.quick
+    runs, episodes = (min(args.runs, QUICK_RUNS), min(args.episodes, QUICK_EPISODES)) if quick else (args.runs, args.episodes)
+    sb3_runs = args.sb3_runs if args.sb3_runs is not None else (min(runs, QUICK_SB3_RUNS) if quick else runs)
+    if runs < 1 or episodes < 1 or args.workers < 1 or args.shards < 1 or sb3_runs < 1:
+        raise ValueError("--runs, --episodes, --workers, --shards and --sb3-runs must be at least 1")
+    if args.sb3_steps is not None and args.sb3_steps < 1:
+        raise ValueError("--sb3-steps must be at least 1")
+    check_backend(args.backend, args.address)
+    arms = parse_arms(args.arms)
+    return run(arms, args.reward, runs, episodes, args.scenario, args.json_path, args.out, args.workers,
+               args.shards, args.seed, args.language, progress=not args.no_progress, backend=args.backend,
+               address=args.address, sb3_steps=args.sb3_steps, sb3_runs=sb3_runs,
+               sb3_max_steps=QUICK_SB3_STEPS if quick else None)
+
+
+if __name__ == "__main__":
+    main_args(build_parser().parse_args())
