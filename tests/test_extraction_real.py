@@ -181,11 +181,21 @@ def test_training_script_is_reproducible(tmp_path, capsys):
         w.writerow(cols)
         for i, (rid, msg, genre, event, req, aid, fire, flood) in enumerate(rows):
             w.writerow([str(i), "validation", msg, "", genre, event, req, aid, fire, flood])
+    humaid = tmp_path / "idrisi" / "some_flood"  # a tiny IDRISI-R-like folder: its HumAID classes join the examples
+    humaid.mkdir(parents=True)
+    tweets = [{"text": "Families evacuated from Houston need shelter", "humAID_class": "displaced_people_and_evacuations",
+               "location_mentions": [{"start_offset": 24, "end_offset": 31}]},
+              {"text": "Bridge collapsed in Mehar", "humAID_class": "infrastructure_and_utility_damage",
+               "location_mentions": []}]
+    (humaid / "train.jsonl").write_text("".join(json.dumps(t) + "\n" for t in tweets))
     outs = []
     for k in range(2):
         out = tmp_path / f"head{k}.npz"
-        assert train.main(["--data", str(data), "--exclude", "--out", str(out), "--cache", str(tmp_path / "c")]) == 0
+        assert train.main(["--data", str(data), "--exclude", "--out", str(out), "--cache", str(tmp_path / "c"),
+                           "--humaid", str(humaid.parent)]) == 0
         outs.append(CategoryHead.load(out))
+    assert train.humaid_examples(humaid.parent) == (["Families evacuated from the place need shelter",
+                                                     "Bridge collapsed in Mehar"], [[1, 0, 0], [0, 1, 0]])
     printed = capsys.readouterr().out
     assert "held-out 20%" in printed and "victim" in printed and "AUC" in printed
     assert (outs[0].W == outs[1].W).all() and (outs[0].b == outs[1].b).all()

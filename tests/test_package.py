@@ -58,7 +58,9 @@ def test_wheel_claims_only_its_own_names_and_carries_its_data(dist):
     assert {n.split("/")[0] for n in names if not n.startswith("sar_pz-")} == {"sar_pz", "informants"}
     # every data file the code reads
     for needed in ("sar_pz/scenarios/paper.json", "sar_pz/language/data/category_head.npz",
-                   "sar_pz/language/data/category_head.json", "sar_pz/baselines/hyperparams.yml",
+                   "sar_pz/language/data/category_head.json", "sar_pz/language/data/mentions.npz",
+                   "sar_pz/language/data/mentions.json", "sar_pz/language/data/IDRISI-ATTRIBUTION.md",
+                   "sar_pz/baselines/hyperparams.yml",
                    "sar_pz/bench/data/real/messages.jsonl", "sar_pz/bench/data/town.json"):
         assert needed in names, needed
     # the hyperparameters are the repository's file (the package holds a link to it)
