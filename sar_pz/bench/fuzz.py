@@ -291,12 +291,25 @@ def output_problem(out: Any, kb: Any) -> str | None:
 
 def _internal(ex: Any, texts: list[Any]) -> list[list[str]]:
     """The embedded extractor's stages run without its safety nets: the errors per text (the
-    retrieval stage runs once per batch; its error is charged to every text of the batch)."""
+    recognizer and retrieval stages run once per batch; their errors are charged to every text of
+    the batch)."""
     errors: list[list[str]] = [[] for _ in texts]
-    docs = []
+    places = []
     for k, t in enumerate(texts):
         try:
-            docs.append(ex._analyse(t))
+            places.append(ex._places(t))
+        except Exception as err:  # noqa: BLE001
+            errors[k].append(f"places: {type(err).__name__}: {err}"[:200])
+            places.append(None)
+    try:
+        ex._recognize(texts, places)
+    except Exception as err:  # noqa: BLE001
+        for e in errors:
+            e.append(f"recognize: {type(err).__name__}: {err}"[:200])
+    docs = []
+    for k, p in enumerate(places):
+        try:
+            docs.append(ex._analyse(*p) if p is not None else None)
         except Exception as err:  # noqa: BLE001
             errors[k].append(f"analyse: {type(err).__name__}: {err}"[:200])
             docs.append(None)
