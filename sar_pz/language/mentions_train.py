@@ -10,10 +10,12 @@ the first token inside a gold span is B, the others I, every other token O.
 
 Token features (MiniLM hidden states and orthographic features) are computed once and cached
 under ``--cache`` (``out/mentions-cache`` by default, not committed), so a second run, or the
-rotations of ``benchmarks/mentions.py``, pay only for the small network. The network: a 1-D
-convolution over the standardised token features (the `window` neighbours on each side, which
-is the run-time model's windowed linear layer), ReLU, dropout, a linear layer to O/B/I; Adam,
-cross-entropy, seeded (torch is needed to train, not to run).
+rotations of ``benchmarks/mentions.py``, pay only for the small network. The network: the
+standardised encoder features projected on their top ``components`` principal axes (the
+orthographic features kept as they are), a 1-D convolution over them (the `window` neighbours on
+each side), ReLU, dropout, a linear layer to O/B/I; Adam, cross-entropy, one thread, seeded. The
+projection and the convolution fold into the run-time model's one windowed linear layer (torch
+is needed to train, not to run). Set ``OPENBLAS_NUM_THREADS=1`` on a shared machine.
 """
 
 from __future__ import annotations
