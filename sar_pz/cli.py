@@ -2,8 +2,11 @@
 
     sar-pz demo [--scenario NAME|PATH] [--reward dense|sparse] [--episodes N] [--language ...] [--out DIR]
     sar-pz play [--scenario NAME|PATH] [--seat J] [--checkpoint FILE.npz] [--language embedded|ollama]
+    sar-pz serve [--scenario paper] [--seats informant_2[,...]] [--sessions N] [--host 127.0.0.1] [--port 8765]
+                 [--transcripts DIR] [--reply-seconds 30] [--step-seconds 0.5] [--checkpoint PATH] [--language embedded]
     sar-pz scenario show NAME|PATH [--format json|ansi|png] [--out FILE]
-    sar-pz scenario generate ROWS COLS [--seed N] [--victims N] [--informants N] [--robots N] [--out FILE]
+    sar-pz scenario generate ROWS COLS [--seed N] [--victims N] [--informants N] [--robots N] [--generator 1|2]
+                             [--out FILE]
     sar-pz validate PATH|NAME
     sar-pz report [--results DIR] [--out DIR]
     sar-pz bench paper [...] | bench scale [...] | bench ladder [...] | bench trust [...] | bench fuzz [--n N]
@@ -73,6 +76,18 @@ def cmd_play(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_serve(args: argparse.Namespace) -> int:
+    """People take informant seats from a browser (`sar_pz.serve`); bad input or a missing
+    ``serve`` extra exits 2."""
+    from sar_pz.robot.checkpoint import CheckpointError
+    from sar_pz.serve import main_args
+
+    try:
+        return main_args(args)
+    except (CheckpointError, ValueError, scenarios.ScenarioError) as err:
+        raise UsageError(" ".join(str(err).split())) from None
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     """``sar-pz bench <name>``: the module's `main_args`; bad input exits 2."""
     import importlib
@@ -128,7 +143,7 @@ def cmd_show(args: argparse.Namespace) -> int:
 def cmd_generate(args: argparse.Namespace) -> int:
     try:
         sc = scenarios.generate(args.rows, args.cols, seed=args.seed, n_victims=args.victims,
-                                n_informants=args.informants, n_robots=args.robots)
+                                n_informants=args.informants, n_robots=args.robots, generator=args.generator)
     except (ValueError, scenarios.ScenarioError) as err:
         raise UsageError(str(err)) from None
     _emit(scenarios.as_json(sc), args.out)
@@ -246,6 +261,7 @@ BENCHMARKS = [
     ("extraction", "extraction", "the extractor's accuracy on the labelled sets, its latency and cold start"),
     ("tune", "tune", "tune a deep arm with Optuna (RL Baselines3 Zoo style)"),
     ("explore", "exploration", "how far random exploration gets on the paper map"),
+    ("serve", "serve", "load test of sar-pz serve: N sessions x M bot seats over loopback"),
 ]
 
 
@@ -270,6 +286,11 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--language", default="embedded", choices=("embedded", "ollama"))
     pl.set_defaults(func=cmd_play)
 
+    from sar_pz.serve import build_parser as serve_parser
+
+    serve_parser(sub.add_parser("serve", help="people take informant seats from a browser (the serve extra)")
+                 ).set_defaults(func=cmd_serve)
+
     s = sub.add_parser("scenario", help="show or generate scenarios")
     ssub = s.add_subparsers(dest="action", required=True, parser_class=_Parser)
     show = ssub.add_parser("show", help="print a scenario as JSON or a map, or save a PNG")
@@ -284,6 +305,9 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--victims", type=int, default=1)
     gen.add_argument("--informants", type=int, default=3)
     gen.add_argument("--robots", type=int, default=1)
+    gen.add_argument("--generator", type=int, choices=(1, 2), default=2,
+                     help="map layout version: 2 (default) keeps every start's neighbours free of ditches; "
+                          "1 reproduces the maps of sar-pz 0.1.0")
     gen.add_argument("--out", help="write to this file instead of standard output")
     gen.set_defaults(func=cmd_generate)
 

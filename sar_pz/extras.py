@@ -4,12 +4,13 @@
 other part is an extra, named for what it enables::
 
     pip install 'sar-pz[language]'   # the embedded and Ollama extractors (language="embedded"/"ollama")
-    pip install 'sar-pz[plots]'      # PNG figures, GIFs and render_mode="rgb_array"
+    pip install 'sar-pz[plots]'      # PNG figures, GIFs, render_mode="rgb_array" and the "human" window
     pip install 'sar-pz[bench]'      # the benchmarks' statistics and figures (scipy + plots)
     pip install 'sar-pz[sb3]'        # the Stable-Baselines3 deep arms (install torch first)
     pip install 'sar-pz[tune]'       # sar-pz bench tune (Optuna + sb3)
     pip install 'sar-pz[ray]'        # --backend ray of the benchmarks
     pip install 'sar-pz[interop]'    # RLlib, TorchRL, SuperSuit (the interop examples and tests)
+    pip install 'sar-pz[serve]'      # sar-pz serve: people in the browser (Starlette, uvicorn, websockets)
     pip install 'sar-pz[docs]'       # make docs (MkDocs, Material, mkdocstrings)
     pip install 'sar-pz[all]'        # the library's extras together; [test] adds the test tools
 
@@ -24,7 +25,7 @@ import importlib.util
 # What each extra enables, as its one-line message says it.
 PURPOSE = {
     "language": "the embedded and Ollama extractors",
-    "plots": "figures, GIFs and rgb_array frames",
+    "plots": "figures, GIFs, rgb_array frames and the human window",
     "bench": "the benchmarks' statistics",
     "sb3": "the Stable-Baselines3 deep arms",
     "tune": "hyperparameter tuning",

@@ -5,6 +5,7 @@
                        [--runs 50] [--episodes 1500] [--scenario paper] [--json FILE] [--out DIR]
                        [--workers N] [--seed S] [--language oracle|embedded|none] [--quick]
                        [--sb3-steps N] [--sb3-runs N] [--backend local|ray] [--address ADDR]
+                       [--transcripts DIR] [--ditch-reward scenario|below_limit]
 
 (also ``python -m sar_pz.bench.paper ...``). Every (arm, reward) pair is trained for ``--runs``
 independent runs of ``--episodes`` episodes with the batched trainer (`sar_pz.robot.batched`),
@@ -23,12 +24,28 @@ run is one unit (a process or a Ray task) with its own seed. They land in the sa
 and plots, and every row (tabular or deep) carries ``success_vs_steps``: success against
 environment steps (``success_steps_<reward>.png``).
 
+Human language (``--transcripts DIR``): every ``DIR/*.jsonl`` transcript of ``sar-pz serve``
+(`sar_pz.serve.transcripts`, read by `replay`'s reader) is a condition of its own: the tabular
+arms train as in the scripted condition, except that each seat a person took hears the lines the
+person said in that session, in place of the seat's scripted answer (a person's seat that said
+nothing is silent), grounded by the benchmark's extractor (``--language``: ``embedded`` by default
+with transcripts; the oracle knows only what scripts said). The same table is printed for the
+scripted condition and for each session; the JSON gains ``human``: one entry per transcript with
+its ``session``, the ``lines`` replayed per seat, the ``facts`` heard and its ``rows``.
+
 Output: JSON ``{"wall_s", "rows": [{"arm", "reward", "runs", "episodes", "success_rate",
 "greedy_steps", "collisions", "curve_mean", "curve_ci95", "last100_mean", ...}], ...}`` (deep
 arms also ``checkpoint_success``: the share of runs in which some greedy checkpoint succeeded, what
 keeping the best checkpoint would report); a
 markdown table in the form of the paper's Table I (with success and confidence intervals);
 learning-curve PNGs in the form of Fig. 2; a PNG of the map.
+
+``--ditch-reward below_limit`` trains and evaluates every arm under `sar_pz.world`'s reward option
+in which entering a ditch scores below any episode that runs to the step limit (the paper's
+tables are the default, ``scenario``). Every row carries ``ditch_rate`` (the share of runs whose
+final greedy episode ended in a ditch) and ``training_ditch_share`` (the share of training
+episodes that did), so the two settings compare on what the option changes; returns and curve
+means are in each setting's own reward scale.
 """
 
 from __future__ import annotations
@@ -48,6 +65,7 @@ from sar_pz.bench.backend import check_backend, init_ray, map_jobs, parse_arms
 from sar_pz.bench.options import add_backend_options, add_sb3_options
 from sar_pz.bench.stats import mean_ci95, steps_curve
 from sar_pz.extras import require
+from sar_pz.world import DITCH_REWARDS, with_ditch_reward
 
 DEFAULT_ARMS = ("flat", "flat-att", "hrl", "hrl-att")
 PAPER_TABLE = {  # the paper's Table I, for the report: collisions, steps, avg. reward
@@ -123,10 +141,12 @@ def _progress_bar(total: int, desc: str) -> Any:
                 disable=None)  # None: shown on a terminal, silent in logs
 
 
-def summarize(arm: str, reward: str, data: dict, episodes: int) -> dict:
+def summarize(arm: str, reward: str, data: dict, episodes: int, max_cycles: int | None = None) -> dict:
     """One JSON row from the runs' arrays. Curves may hold NaN past the episodes a run completed
     (the SB3 arms train for a budget of steps, not episodes): the means then skip them, and
-    "last 100" is each run's last 100 completed episodes within the curve."""
+    "last 100" is each run's last 100 completed episodes within the curve. With `max_cycles`
+    (the step limit) the row also gets ``ditch_rate`` and ``training_ditch_share``: an episode
+    that neither succeeded nor reached the limit ended in a ditch."""
     curves = data["curves"]
     if np.isnan(curves).any():
         per_run_mean = np.array([np.nanmean(c) if np.isfinite(c).any() else math.nan for c in curves])
@@ -159,6 +179,12 @@ def summarize(arm: str, reward: str, data: dict, episodes: int) -> dict:
         row["budget_steps"] = int(data["budget"])
         row["episodes_done"] = [int(n) for n in data["episodes_done"]]
         row["train_s"] = float(np.mean(data["train_s"]))
+    if max_cycles is not None:
+        row["ditch_rate"] = float(np.mean(~ok & (data["steps"] < max_cycles)))
+        if "episode_steps" in data:
+            lengths = np.concatenate([np.asarray(x).reshape(-1) for x in data["episode_steps"]])
+            wins = np.concatenate([np.asarray(x).reshape(-1) for x in data["episode_success"]]).astype(bool)
+            row["training_ditch_share"] = float(np.mean(~wins & (lengths < max_cycles))) if lengths.size else None
     if data.get("checkpoints"):  # deep arms: runs whose best greedy checkpoint saved every victim
         row["checkpoint_success"] = float(np.mean([any(c["success"]) for c in data["checkpoints"]]))
     return row
@@ -332,7 +358,8 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
         scenario: Any = "paper", json_path: str | None = None, out: str | None = None, workers: int = 2,
         shards: int = 2, seed: int = 0, language: str = "oracle", progress: bool = True,
         log: Callable[[str], None] = print, backend: str = "local", address: str | None = None,
-        sb3_steps: int | None = None, sb3_runs: int | None = None, sb3_max_steps: int | None = None) -> dict:
+        sb3_steps: int | None = None, sb3_runs: int | None = None, sb3_max_steps: int | None = None,
+        transcripts: str | None = None, ditch_reward: str = "scenario") -> dict:
     """Run the benchmark and write its outputs; returns the JSON document.
 
     Deep arms (`sar_pz.baselines.DEEP_ARMS` or plug-ins ``package.module:make``; `sar_pz.bench.deep`), optionally ``arm:<language mode>`` (none, oracle, embedded, ollama) for the observation
@@ -341,13 +368,14 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
     `episodes` episodes under the same reward (taken from this benchmark's own ``flat`` runs
     when it has them, else measured with a short batched training), capped at `sb3_max_steps`.
     `backend`: ``local`` processes or ``ray`` tasks (`sar_pz.bench.backend`); the same seeds give
-    the same rows on both."""
+    the same rows on both. `ditch_reward`: `sar_pz.world`'s option (``"below_limit"``: a ditch
+    scores below any episode that runs to the limit), for every arm."""
     from sar_pz import scenarios
     from sar_pz.robot.batched import heard_facts
     from sar_pz.robot.learner import ARMS
 
     t0 = time.perf_counter()
-    sc = scenarios.load(scenario)
+    sc = with_ditch_reward(scenarios.load(scenario), ditch_reward)
     rewards = ("dense", "sparse") if reward == "both" else (reward,)
     for r in rewards:
         if r not in sc.rewards:
@@ -356,6 +384,7 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
         raise ValueError(f"--backend must be local or ray, got {backend!r}")
     tabular = [a for a in arms if a in ARMS]
     others = [a for a in arms if a not in ARMS]
+    files = _transcript_files(transcripts, language, others) if transcripts is not None else []
     unknown = [a for a in others if not deep.is_deep_arm(a)]
     if unknown:
         known = list(ARMS) + _deep_arm_names()
@@ -366,7 +395,6 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
         for a in others:  # a plug-in that cannot be imported fails here, before any training
             deep.resolve(a, language)
     if backend == "ray":
-
         init_ray(workers, address)
     extractor = None
     if language not in ("oracle", "none"):
@@ -400,9 +428,10 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
         data.update(_run_sb3(sc, others, rewards, n_sb3, episodes, seed, language, progress, budget=budget,
                              workers=workers, backend=backend, address=address))
         sb3_s = time.perf_counter() - t_sb3
-    rows = [summarize(a, r, data[(a, r)], episodes) for a in arms for r in rewards if (a, r) in data]
+    rows = [summarize(a, r, data[(a, r)], episodes, sc.max_cycles) for a in arms for r in rewards if (a, r) in data]
     _add_steps_curves(rows, data)
-    reference = sc.name == "paper"  # the paper's and the authors' numbers are of the paper scenario only
+    # the paper's and the authors' numbers are of the paper scenario (and its rewards) only
+    reference = sc.name == "paper" and ditch_reward == "scenario"
     if not reference:
         for row in rows:
             row["reproduction_curve_mean"] = None
@@ -410,10 +439,17 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
         "wall_s": 0.0, "train_s": train_s, "sb3_s": sb3_s, "rows": rows,
         "config": {"arms": list(arms), "rewards": list(rewards), "runs": runs, "episodes": episodes,
                    "scenario": sc.name, "scenario_fingerprint": sc.fingerprint(), "seed": seed, "shards": shards,
-                   "workers": workers, "language": language, "backend": backend,
+                   "workers": workers, "language": language, "backend": backend, "ditch_reward": ditch_reward,
+                   "reward_tables": {r: vars(sc.rewards[r]) for r in rewards},
                    "sb3_runs": n_sb3, "sb3_budget": budget, "sb3_budget_source": budget_source},
     }
     table = markdown_table(rows, reference=reference)
+    if files:
+        doc["human"] = _human_conditions(sc, files, facts, language, extractor, tabular, rewards, runs, episodes,
+                                         seed, workers, shards, progress, backend, address, log)
+        table = "### scripted informants\n\n" + table + "".join(
+            f"\n### {h['session']}: people at {', '.join(h['lines']) or 'no seat'}\n\n"
+            + markdown_table(h["rows"], reference=False) for h in doc["human"])
     doc["table"] = table
     if out:
         out_dir = Path(out)
@@ -430,6 +466,51 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
     log("\n" + table)
     log(f"tabular {train_s:.2f} s; SB3 {sb3_s:.2f} s; total {doc['wall_s']:.2f} s" + (f"; outputs in {out}" if out else ""))
     return doc
+
+
+def _transcript_files(directory: str, language: str, others: Sequence[str]) -> list[Path]:
+    """The transcripts of ``--transcripts DIR``, checked before any training."""
+    if language in ("oracle", "none"):
+        raise ValueError(f"--transcripts: people's lines are grounded by an extractor, not --language {language} "
+                         "(use embedded, the default with --transcripts, or ollama)")
+    if others:
+        raise ValueError(f"--transcripts replays people's lines to the tabular arms; drop {', '.join(others)}")
+    files = sorted(Path(directory).glob("*.jsonl")) if Path(directory).is_dir() else []
+    if not files:
+        raise ValueError(f"--transcripts {directory}: no transcript (*.jsonl) there")
+    from sar_pz.serve.transcripts import human_lines
+
+    for f in files:
+        human_lines(f)  # a malformed file fails now, naming the file and line
+    return files
+
+
+def _human_conditions(sc: Any, files: Sequence[Path], scripted: list, language: str, extractor: Any,
+                      arms: Sequence[str], rewards: Sequence[str], runs: int, episodes: int, seed: int, workers: int,
+                      shards: int, progress: bool, backend: str, address: str | None, log: Callable) -> list[dict]:
+    """One condition per transcript: the people's lines in place of their seats' scripted answers."""
+    from sar_pz.observation import Grounder
+    from sar_pz.serve.transcripts import human_lines
+
+    grounder = Grounder.for_trainers(sc, language, extractor)
+    out = []
+    for path in files:
+        lines = human_lines(path)
+        facts = [list(f) for f in scripted]
+        for seat, texts in lines.items():
+            if seat >= len(facts):
+                raise ValueError(f"{path}: informant_{seat} is not a seat of scenario {sc.name!r}")
+            facts[seat] = [fact for text in texts for fact in grounder.ground(seat + 1, text, [])]
+        log(f"{path.stem}: people at {', '.join(f'informant_{j}' for j in lines) or 'no seat'}; "
+            f"{sum(len(f) for f in facts)} facts heard")
+        data = run_tabular(sc, arms, rewards, runs, episodes, seed=seed, workers=workers, shards=shards, facts=facts,
+                           progress=progress, backend=backend, address=address)
+        rows = [summarize(a, r, data[(a, r)], episodes, sc.max_cycles) for a in arms for r in rewards]
+        for row in rows:
+            row["reproduction_curve_mean"] = None
+        out.append({"session": path.stem, "path": str(path), "lines": {f"informant_{j}": t for j, t in lines.items()},
+                    "facts": facts, "rows": rows})
+    return out
 
 
 def _deep_arm_names() -> list[str]:
@@ -460,13 +541,19 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     p.add_argument("--workers", type=int, default=2, help="processes (default 2)")
     p.add_argument("--shards", type=int, default=2, help="independent seeded shards (default 2)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--language", choices=("oracle", "embedded", "ollama", "none"), default="oracle",
-                   help="how the robot grounds what it hears (default: oracle, the informant's own facts)")
+    p.add_argument("--transcripts", metavar="DIR",
+                   help="also replay the people's lines of these sar-pz serve transcripts (DIR/*.jsonl), one "
+                        "condition per session, in place of their seats' scripted answers")
+    p.add_argument("--language", choices=("oracle", "embedded", "ollama", "none"), default=None,
+                   help="how the robot grounds what it hears (default: oracle, the informant's own facts; embedded with --transcripts)")
     p.add_argument("--quick", action="store_true",
                    help=f"a reduced budget: {QUICK_RUNS} runs x {QUICK_EPISODES} episodes; SB3 arms "
                         f"{QUICK_SB3_RUNS} runs of at most {QUICK_SB3_STEPS} steps")
     add_sb3_options(p)
     add_backend_options(p)
+    p.add_argument("--ditch-reward", choices=DITCH_REWARDS, default="scenario",
+                   help="scenario: the paper's tables (default); below_limit: a ditch scores below any episode "
+                        "that runs to the step limit (sar_pz.world)")
     p.add_argument("--no-progress", action="store_true")
     return p
 
@@ -482,9 +569,10 @@ def main_args(args: argparse.Namespace) -> dict:
     check_backend(args.backend, args.address)
     arms = parse_arms(args.arms)
     return run(arms, args.reward, runs, episodes, args.scenario, args.json_path, args.out, args.workers,
-               args.shards, args.seed, args.language, progress=not args.no_progress, backend=args.backend,
-               address=args.address, sb3_steps=args.sb3_steps, sb3_runs=sb3_runs,
-               sb3_max_steps=QUICK_SB3_STEPS if quick else None)
+               args.shards, args.seed, args.language or ("embedded" if args.transcripts else "oracle"),
+               progress=not args.no_progress, backend=args.backend, address=args.address, sb3_steps=args.sb3_steps,
+               sb3_runs=sb3_runs, sb3_max_steps=QUICK_SB3_STEPS if quick else None, transcripts=args.transcripts,
+               ditch_reward=args.ditch_reward)
 
 
 if __name__ == "__main__":
