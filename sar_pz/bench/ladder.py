@@ -80,7 +80,7 @@ import numpy as np
 from sar_pz.bench import deep
 from sar_pz.bench.backend import check_backend, map_jobs, parse_arms, progress_bar
 from sar_pz.bench.jsonsafe import json_safe
-from sar_pz.bench.options import add_backend_options
+from sar_pz.bench.options import add_backend_options, add_ditch_reward_option
 from sar_pz.bench.stats import mean_ci95, steps_to, wilson95
 from sar_pz.extras import require
 from sar_pz.scenarios.generate import GENERATOR, GENERATORS
@@ -588,9 +588,7 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     p.add_argument("--out", help="directory for table.md and the two PNGs")
     p.add_argument("--generator", type=int, choices=GENERATORS, default=GENERATOR,
                    help="map generator version (default %(default)s; 1: the maps of sar-pz 0.1.0)")
-    p.add_argument("--ditch-reward", choices=DITCH_REWARDS, default="scenario",
-                   help="scenario: the scenario's tables (default); below_limit: a ditch scores below any "
-                        "episode that runs to the step limit (sar_pz.world)")
+    add_ditch_reward_option(p)
     p.add_argument("--workers", type=int, default=2, help="processes (default 2)")
     p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
     p.add_argument("--quick", action="store_true",

@@ -15,3 +15,11 @@ def add_backend_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--backend", choices=("local", "ray"), default="local",
                    help="run the independent runs as local processes or as Ray tasks (default: local)")
     p.add_argument("--address", help="with --backend ray: the Ray cluster to join (default: start a local Ray)")
+
+
+def add_ditch_reward_option(p: argparse.ArgumentParser) -> None:
+    from sar_pz.world import DITCH_REWARDS
+
+    p.add_argument("--ditch-reward", choices=DITCH_REWARDS, default="scenario",
+                   help="scenario: the scenario's tables (default, the paper's); below_limit: a ditch scores below "
+                        "any episode that runs to the step limit (sar_pz.world)")

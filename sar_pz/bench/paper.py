@@ -62,10 +62,10 @@ import numpy as np
 
 from sar_pz.bench import deep
 from sar_pz.bench.backend import check_backend, init_ray, map_jobs, parse_arms
-from sar_pz.bench.options import add_backend_options, add_sb3_options
+from sar_pz.bench.options import add_backend_options, add_ditch_reward_option, add_sb3_options
 from sar_pz.bench.stats import mean_ci95, steps_curve
 from sar_pz.extras import require
-from sar_pz.world import DITCH_REWARDS, with_ditch_reward
+from sar_pz.world import with_ditch_reward
 
 DEFAULT_ARMS = ("flat", "flat-att", "hrl", "hrl-att")
 PAPER_TABLE = {  # the paper's Table I, for the report: collisions, steps, avg. reward
@@ -551,9 +551,7 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
                         f"{QUICK_SB3_RUNS} runs of at most {QUICK_SB3_STEPS} steps")
     add_sb3_options(p)
     add_backend_options(p)
-    p.add_argument("--ditch-reward", choices=DITCH_REWARDS, default="scenario",
-                   help="scenario: the paper's tables (default); below_limit: a ditch scores below any episode "
-                        "that runs to the step limit (sar_pz.world)")
+    add_ditch_reward_option(p)
     p.add_argument("--no-progress", action="store_true")
     return p
 

@@ -20,7 +20,6 @@ import sys
 from typing import Any, Callable
 
 from sar_pz.bench.backend import check_backend, parse_arms
-from sar_pz.world import DITCH_REWARDS
 
 DEFAULT_ARMS = ("flat", "hrl", "hrl-att", "ppo", "a2c", "dqn", "maskable-ppo")
 QUICK = {"runs": 4, "episodes": 300, "sb3_runs": 1, "sb3_max_steps": 2000}
@@ -73,7 +72,7 @@ def run(rows: int = 24, cols: int = 24, victims: int = 3, informants: int = 4, m
 
 
 def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
-    from sar_pz.bench.options import add_backend_options, add_sb3_options
+    from sar_pz.bench.options import add_backend_options, add_ditch_reward_option, add_sb3_options
 
     p = parser or argparse.ArgumentParser(prog="sar-pz bench scale", description=__doc__.split("\n\n")[0])
     p.add_argument("--rows", type=int, default=24)
@@ -95,9 +94,7 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     p.add_argument("--quick", action="store_true", help="4 runs x 300 episodes; SB3: 1 run of at most 2000 steps")
     add_sb3_options(p)
     add_backend_options(p)
-    p.add_argument("--ditch-reward", choices=DITCH_REWARDS, default="scenario",
-                   help="scenario: the generator's tables (default); below_limit: a ditch scores below any episode "
-                        "that runs to the step limit (sar_pz.world)")
+    add_ditch_reward_option(p)
     p.add_argument("--no-progress", action="store_true")
     return p
 
