@@ -6,33 +6,19 @@ world), SuperSuit's vector env with SB3 PPO (a few thousand steps). The examples
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from sar_pz import sar_v0, scenarios
 from sar_pz.scenarios import Scenario
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+from repo_scripts import repo_script
+
 WORLD = scenarios.generate(9, 9, seed=1, n_robots=3, n_victims=2)
 
 
 def example(name: str):
-    spec = importlib.util.spec_from_file_location(f"example_{name}", EXAMPLES / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-@pytest.fixture()
-def one_thread():
-    torch = pytest.importorskip("torch")
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+    return repo_script(name, "examples")
 
 
 # -- TorchRL -----------------------------------------------------------------------------------------
@@ -40,7 +26,7 @@ def one_thread():
 @pytest.mark.filterwarnings("ignore:PettingZoo in TorchRL is tested using version")
 @pytest.mark.parametrize("mode", ["vector", "box"])
 @pytest.mark.parametrize("world", ["paper", "9x9-3robots"])
-def test_torchrl_wrapper_specs_and_masked_rollout(world, mode, one_thread):
+def test_torchrl_wrapper_specs_and_masked_rollout(world, mode, one_torch_thread):
     import torch
     from torchrl.envs import PettingZooWrapper
     from torchrl.envs.utils import check_env_specs
@@ -66,7 +52,7 @@ def test_torchrl_wrapper_specs_and_masked_rollout(world, mode, one_thread):
 
 
 @pytest.mark.filterwarnings("ignore::UserWarning")
-def test_torchrl_mappo_example_trains(one_thread):
+def test_torchrl_mappo_example_trains(one_torch_thread):
     history = example("torchrl_mappo").train(iterations=2, frames=300, minibatch=100, epochs=1, log=lambda s: None)
     assert [h["frames"] for h in history] == [300, 600]
     for h in history:
@@ -100,7 +86,7 @@ def test_rllib_parallel_pettingzoo_env_takes_the_env(world):
 
 
 @pytest.mark.filterwarnings("ignore::DeprecationWarning")
-def test_rllib_ppo_shared_module_trains_two_iterations_on_three_robots(ray_session, one_thread):
+def test_rllib_ppo_shared_module_trains_two_iterations_on_three_robots(ray_session, one_torch_thread):
     history = example("rllib_ppo_shared_policy").train(iterations=2, robots=3, size=9, batch=400, log=lambda s: None)
     assert len(history) == 2 and history[-1]["env_steps"] >= 800
     assert set(history[-1]["agent_steps"]) == {"robot_0", "robot_1", "robot_2"}  # all three, one module
@@ -110,7 +96,7 @@ def test_rllib_ppo_shared_module_trains_two_iterations_on_three_robots(ray_sessi
 
 
 @pytest.mark.filterwarnings("ignore::DeprecationWarning")
-def test_rllib_takes_the_vector_form_through_its_flatten_connector(ray_session, one_thread):
+def test_rllib_takes_the_vector_form_through_its_flatten_connector(ray_session, one_torch_thread):
     history = example("rllib_ppo_shared_policy").train(iterations=1, robots=3, size=9, batch=200,
                                                        observation="vector", log=lambda s: None)
     assert history[0]["env_steps"] >= 200 and np.isfinite(history[0]["policy_loss"])
@@ -132,7 +118,7 @@ def test_supersuit_vec_env_keeps_every_robot_slot():
     vec.close()
 
 
-def test_supersuit_sb3_ppo_learns_a_few_thousand_steps(one_thread):
+def test_supersuit_sb3_ppo_learns_a_few_thousand_steps(one_torch_thread):
     model, summary = example("supersuit_sb3_ppo").train(steps=3000, robots=3, size=9, copies=2, log=lambda s: None)
     assert summary["timesteps"] >= 3000 and summary["slots"] == 6
     assert np.isfinite(summary["mean_reward_last_rollout"])

@@ -16,13 +16,7 @@ NEEDS = {"maskable-ppo": "sb3_contrib", "supersuit-ppo": "supersuit", "tianshou-
 loops = repo_script("tutorial_loops")
 
 
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    torch = pytest.importorskip("torch")
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.mark.parametrize("world", ["paper", "9x9-3robots"])
