@@ -73,9 +73,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> dict:
     args = parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
     import torch
     from torch import nn
 
+    from sar_pz.bench.record import meta
     from sar_pz.vector import SARVectorEnv
 
     torch.set_num_threads(args.threads)
@@ -119,6 +121,7 @@ def main(argv: list[str] | None = None) -> dict:
     evaluations: list[dict] = []
     interval = {"episodes": 0, "successes": 0, "returns": 0.0}
     steps, next_log, next_eval = 0, args.log_every, args.eval_every
+    run_meta = meta("ppo", argv, program="python baselines/ppo.py")
     start, cpu_start = time.perf_counter(), time.process_time()
     batch = N * T
     mb = batch // args.minibatches
@@ -129,7 +132,7 @@ def main(argv: list[str] | None = None) -> dict:
                "steps_per_s": steps / max(time.perf_counter() - start, 1e-9),
                "steps_per_cpu_s": steps / max(cpu, 1e-9), "curve": curve,
                "evaluations": evaluations, "final_greedy_success": evaluations[-1]["success"] if evaluations else None,
-               "done": steps >= args.total_steps}
+               "done": steps >= args.total_steps, "meta": run_meta}
         if args.out:
             os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
             with open(args.out + ".tmp", "w", encoding="utf-8") as f:

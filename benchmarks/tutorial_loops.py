@@ -27,7 +27,6 @@ import json
 import os
 import sys
 import time
-from datetime import datetime, timezone
 from typing import Any, Callable
 
 if __package__ in (None, ""):  # run as a script: make the repository importable
@@ -249,12 +248,9 @@ TITLE = "The tutorial loops, with and without ditch_reward=\"below_limit\""
 
 def meta(argv: list[str]) -> dict:
     """The result file's ``meta`` block, as `sar_pz.bench.record` writes it for ``sar-pz bench``."""
-    import sar_pz
-    from sar_pz.bench.record import hardware
+    from sar_pz.bench.record import meta as bench_meta
 
-    return {"bench": "tutorial_loops", "command": "python benchmarks/tutorial_loops.py " + " ".join(argv),
-            "version": sar_pz.__version__, "date": datetime.now(timezone.utc).strftime("%Y-%m-%d"),
-            "hardware": hardware()}
+    return bench_meta("tutorial_loops", argv, program="python benchmarks/tutorial_loops.py")
 
 
 def markdown_table(rows: list[dict]) -> str:

@@ -39,11 +39,11 @@ def hardware() -> dict[str, Any]:
             "os": f"{platform.system()} {platform.release()}", "python": platform.python_version()}
 
 
-def meta(bench: str, argv: list[str]) -> dict[str, Any]:
-    """The ``meta`` block of a result of ``sar-pz bench <bench>`` run with `argv`."""
+def meta(bench: str, argv: list[str], program: str = "sar-pz") -> dict[str, Any]:
+    """The ``meta`` block of a result of `program` (``sar-pz bench <bench>`` by default) run with `argv`."""
     from sar_pz import __version__
 
-    return {"bench": bench, "command": "sar-pz " + shlex.join(argv), "version": __version__,
+    return {"bench": bench, "command": f"{program} {shlex.join(argv)}", "version": __version__,
             "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d"), "hardware": hardware()}
 
 

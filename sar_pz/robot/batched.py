@@ -167,6 +167,7 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
             for c in range(len(modes)):
                 shaping[(j, c)] = (learner.lift(xs, c), acts, vals)
     speaking = [j for j, fs in enumerate(facts) if fs]
+    unshaped = {j: runs for j in speaking}  # how many runs informant j has not shaped yet (0: skip the check)
 
     start = worlds[0].start_states()[0] + offsets[copy_of]
     block = learner.block
@@ -180,9 +181,7 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
     shaped = np.zeros((runs, len(facts)), bool)
     curves = np.zeros((runs, hp.episodes))
     lengths = np.zeros((runs, hp.episodes), np.int32)
-    succeeded = np.zeros((runs, hp.episodes), bool)
-    held_end = np.zeros((runs, hp.episodes), np.int8)
-    env_steps = np.zeros(runs, np.int64)  # training steps per run (e.g. the SB3 arms' budget)
+    final_x = np.zeros((runs, hp.episodes), np.int64)  # the learner state each episode ended in
     done_episodes = 0
     active = np.ones(runs, bool)
     if hearing is not None:
@@ -192,6 +191,7 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
     limit = stops.pop(0)
     evaluations: list[dict] = []
     eval_args = lambda: (steps_of, start, timeout, shaping, speaking, shaped, copy_of, len(modes), attention)  # noqa: E731
+    ends_at = lengths.reshape(-1), curves.reshape(-1), final_x.reshape(-1)  # flat views: (run, episode) at run * episodes + episode
     while True:
         a, opts = learner.choose(x, greedy_only=heard & learner.att)
         i = x * N_ACTIONS + a
@@ -202,7 +202,6 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
         r = r + truncated * timeout
         learner.learn(x, a, r if hearing is None else hearing.shaped_rewards(r, x, x2, terminated), x2,
                       terminated, active, opts)
-        env_steps += active
         ret += r
         if hearing is not None:
             hearing.step(asked, x2 % block, active, ep, t)
@@ -211,6 +210,8 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
                 hit = (active & (asked == j + 1)).nonzero()[0]
                 if hit.size:
                     heard[hit] = True
+                    if not unshaped[j]:
+                        continue
                     new = hit[~shaped[hit, j] & learner.att[hit]]
                     for c in range(len(modes)) if new.size else ():
                         sel = np.zeros(runs, bool)
@@ -218,23 +219,21 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
                         if sel.any():
                             learner.attend(attention, shaping[(j, c)], sel)
                     shaped[hit, j] = True
+                    unshaped[j] = runs - int(np.count_nonzero(shaped[:, j]))
         done = (terminated | truncated) & active
         idx = done.nonzero()[0]
         if idx.size:
-            at = idx * hp.episodes + ep.take(idx)  # (run, episode) in the flat runs x episodes arrays
-            curves.reshape(-1)[at] = ret.take(idx)
-            lengths.reshape(-1)[at] = t.take(idx)
-            succeeded.reshape(-1)[at] = terminated.take(idx) & (x2.take(idx) // block == tables.all_saved)
-            held_end.reshape(-1)[at] = x2.take(idx) % n_held  # masks and copies are offset by whole states
-            learner.end_episodes(done, heard)
+            at = idx * hp.episodes + ep.take(idx)
+            ends_at[0][at], ends_at[1][at], ends_at[2][at] = t.take(idx), ret.take(idx), x2.take(idx)
+            learner.end_episodes(done, heard, idx)
             if hearing is not None:
                 hearing.record(done, ep)
             ep += done
             active = ep < limit
-            if not active.any():
+            if not np.count_nonzero(active):
                 if limit == hp.episodes:
                     break
-                evaluations.append(_checkpoint(limit, env_steps, learner, eval_args()))
+                evaluations.append(_checkpoint(limit, lengths[:, :limit].sum(axis=1), learner, eval_args()))
                 limit = stops.pop(0)
                 active = ep < limit
                 done = np.ones(runs, bool)  # every run resumes with a fresh episode
@@ -252,6 +251,10 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
         else:
             x = x2
 
+    # An episode saved everyone exactly when it ended with every victim saved (that terminates it).
+    succeeded = final_x // block == tables.all_saved
+    held_end = (final_x % n_held).astype(np.int8)  # masks and copies are offset by whole states
+    env_steps = lengths.sum(axis=1, dtype=np.int64)  # training steps per run (e.g. the SB3 arms' budget)
     steps, collisions, success, greedy_ret, entries = _evaluate(learner, steps_of, start, timeout, shaping, speaking,
                                                                  shaped, copy_of, len(modes), attention, hearing)
     return BatchResult(list(specs), curves, steps, collisions, success, greedy_ret, learner,

@@ -143,12 +143,17 @@ class TabularLearner:
         self.att = np.array([a.attention for a in self.arms])
         self.smdp = np.array([a.manager == "smdp" for a in self.arms])
         self.options = self._tile(rule_options(world))
+        # The option at learner state x of run k is _option_at[x + _option_base[k]] (-1: a flat run).
+        self._option_at = np.concatenate([self.options, np.full(self.n_states, -1, self.options.dtype)])
+        self._option_base = np.where(self.hier, 0, self.n_states)
         self._rows = np.arange(runs)
         self._lo = np.array([0] + [a for a, _ in OPTION_ACTIONS])  # by option + 1 (0: flat)
         self._width = np.array([N_ACTIONS] + [b - a for a, b in OPTION_ACTIONS])
         self._row_starts = self._rows * N_ACTIONS
         self._penalty_of: np.ndarray | None = None
         self._penalty_rows = np.zeros((runs, N_ACTIONS))
+        self._slots = np.zeros(runs, np.int64)
+        self._chosen: tuple[np.ndarray | None, np.ndarray] = (None, self._rows)  # (x, its rows of q viewed as 2-D)
         self.option = np.full(runs, -1)  # the learned manager's running option (-1: choose anew)
         self._any_smdp = bool(self.smdp.any())
         self._any_hier = bool(self.hier.any())
@@ -193,7 +198,7 @@ class TabularLearner:
     def current_options(self, x: np.ndarray, greedy_only: np.ndarray | None = None) -> np.ndarray:
         """The option each run is in (-1 for flat runs); a learned manager picks a new one where
         the last has ended, greedily for the runs in `greedy_only`."""
-        options = np.where(self.hier, self.options[x], -1) if self._any_hier else np.full(self.runs, -1)
+        options = self._option_at.take(x + self._option_base) if self._any_hier else np.full(self.runs, -1)
         if self._any_smdp:
             need = self.smdp & (self.option < 0)
             if need.any():
@@ -216,22 +221,27 @@ class TabularLearner:
         """Epsilon-greedy actions for learner states `x`; runs in `greedy_only` act greedily.
         Returns (actions, options)."""
         options = self.current_options(x, greedy_only)
-        scores = self.q.reshape(-1, N_ACTIONS).take(self._flat_index + x, axis=0)
+        penalty = self._penalty(options)
+        rows = self._flat_index + x
+        self._chosen = (x, rows)
+        scores = self.q.reshape(-1, N_ACTIONS).take(rows, axis=0)
         if self._any_hier:
-            scores += self._penalty(options)
+            scores += penalty
         greedy = scores.argmax(axis=1)
         eps = self.epsilon if greedy_only is None else np.where(greedy_only, 0.0, self.epsilon)
         explore = self.rng.random(self.runs) < eps
         u = self.rng.random(self.runs)
-        slot = options + 1  # 0: flat (all 14 actions), o + 1: option o's slice
+        slot = self._slots  # 0: flat (all 14 actions), o + 1: option o's slice
         random_a = self._lo.take(slot) + (u * self._width.take(slot)).astype(np.int64)
         return np.where(explore, random_a, greedy), options
 
     def _penalty(self, options: np.ndarray) -> np.ndarray:
         """(runs, 14): 0 for the actions of each run's option, -inf for the others (computed
-        once per step: `learn` reuses what `choose` computed for the same options)."""
+        once per step: `learn` reuses what `choose` computed for the same options). It also
+        keeps the options' rows of `_PENALTY` (option + 1) in ``_slots``."""
         if options is not self._penalty_of:
-            self._penalty_of, self._penalty_rows = options, _PENALTY.take(options + 1, axis=0)
+            self._slots = options + 1
+            self._penalty_of, self._penalty_rows = options, _PENALTY.take(self._slots, axis=0)
         return self._penalty_rows
 
     def _row_max(self, scores: np.ndarray) -> np.ndarray:
@@ -281,7 +291,8 @@ class TabularLearner:
         q2 = self._row_max(q_next)
         target = r + self.hp.gamma * np.where(terminated, 0.0, q2)
         flat = self.q.reshape(-1)
-        i = (self._flat_index + x) * N_ACTIONS + a
+        chosen_x, rows = self._chosen
+        i = (rows if chosen_x is x else self._flat_index + x) * N_ACTIONS + a
         old = flat.take(i)
         flat[i] = np.where(active, old + self.hp.alpha * (target - old), old)
         if self.hp.intra_option and self._any_hier:
@@ -334,11 +345,13 @@ class TabularLearner:
             self.q_manager[rows, self._opt_start, opt] = np.where(ends, old + self.hp.alpha * (target - old), old)
             self.option = np.where(ends, -1, self.option)
 
-    def end_episodes(self, done: np.ndarray, heard: np.ndarray) -> None:
-        """Advance epsilon for the runs whose episode ended (`done`); `heard`: runs that heard
-        the verbal input during it (attention arms then keep epsilon at its minimum)."""
+    def end_episodes(self, done: np.ndarray, heard: np.ndarray, idx: np.ndarray | None = None) -> None:
+        """Advance epsilon for the runs whose episode ended (`done`, whose indices `idx` a caller
+        may pass); `heard`: runs that heard the verbal input during it (attention arms then keep
+        epsilon at its minimum)."""
         hp = self.hp
-        idx = done.nonzero()[0]
+        if idx is None:
+            idx = done.nonzero()[0]
         eps = self.epsilon.take(idx)
         decayed = np.where(eps > hp.epsilon_floor, eps - hp.decay_rate / hp.episodes, hp.epsilon_min)
         self.epsilon[idx] = np.where(self.att.take(idx) & heard.take(idx), hp.epsilon_min, decayed)
