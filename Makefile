@@ -19,8 +19,9 @@ $(STAMP): pyproject.toml Makefile
 demo: setup
 	$(VENV)/bin/sar-pz demo
 
+# One pytest worker per core, each taking whole files (module fixtures are built once per file).
 test: setup
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n auto --dist loadfile
 
 # The wheel installed into fresh venvs outside the repository (core alone; [language]): minutes.
 test-package: setup

@@ -136,3 +136,17 @@ def test_benchmark_quick_form(tmp_path):
     for part in (res["folds"][0]["heldout"], res["heldout_pooled"], res["dev_TUNED"]):
         assert 0.0 <= part["f1"] <= 1.0 and part["tweets"] > 0
     assert res["metric"].startswith("exact-span")
+
+
+def test_finetune_experiment_quick_form(tmp_path):
+    """The fine-tuning experiment runs end to end: fold 0 of 5 events, trained on 4, scored per epoch."""
+    from benchmarks import mentions_finetune as ft
+
+    out = tmp_path / "finetune.json"
+    assert ft.main(["--quick", "--folds", "0", "--json", str(out), "--cache", str(tmp_path / "cache")]) == 0
+    res = json.loads(out.read_text())
+    assert res["quick"] is True and res["epochs"] == 1
+    (fold,) = res["folds"]
+    assert fold["test_events"] == [sorted(ft.load_corpus())[0]] and fold["epoch_chosen_on_dev"] == 1
+    for part in (fold["history"][0]["dev_TUNED"], fold["heldout_at_that_epoch"]):
+        assert 0.0 <= part["f1"] <= 1.0 and part["tweets"] > 0
