@@ -74,7 +74,7 @@ def token_tags(offsets: Any, gold: Sequence[tuple[int, int]]) -> list[int]:
 
 
 def features(tweets: list[dict], layers: Sequence[int], cache: Path | None) -> list[tuple[Any, Any]]:
-    """`encode` of the tweets' texts, cached per (texts, layers) as one float16 array."""
+    """`encode` of the tweets' texts, rounded to float16 and cached per (texts, layers) as one float16 array."""
     import numpy as np
 
     texts = [t["text"] for t in tweets]
@@ -85,7 +85,8 @@ def features(tweets: list[dict], layers: Sequence[int], cache: Path | None) -> l
             O, F, n = z["offsets"], z["features"].astype(np.float32), z["lengths"]
         cut = np.concatenate([[0], np.cumsum(n)])
         return [(O[cut[i]:cut[i + 1]], F[cut[i]:cut[i + 1]]) for i in range(len(texts))]
-    enc = encode(texts, layers)
+    # float16, as cached: a run with no cache trains on exactly what a run with one reads back
+    enc = [(o, f.astype(np.float16).astype(np.float32)) for o, f in encode(texts, layers)]
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
         np.savez(path, offsets=np.concatenate([o for o, _ in enc]), lengths=np.array([len(o) for o, _ in enc]),
