@@ -44,10 +44,11 @@ rock-paper-scissors, goal >= 2.0 on the paper map and >= 1.0 on the 32x32 world 
 native vector env / sync vector env of the same size, goal >= 30; batched tabular trainer / a
 NumPy loop of the trainer's shape with no learning in it (``numpy_loop``: 200-wide gathers, argmax
 and a table step; the trainer's speed is bound by such small NumPy calls, so the ratio moves less
-with the machine's load than a ratio to Taxi does), goal >= 0.09: measured 0.087-0.109 with
-``--quick`` at load 20+ when the goal was set, the trainer before issue 22's speed-ups 0.037-0.090
-(median 0.065, at the 0.063 floor: a slowdown of that size, about 1.4x on the quick run, is caught
-about half the time; a larger one always). One absolute goal:
+with the machine's load than a ratio to Taxi does), goal >= 0.11: measured 0.106-0.140 on an
+idle machine in the second session of issue 22 (0.087-0.109 with ``--quick`` at load 20+ before its
+last speed-up), the trainer before issue 22's speed-ups 0.037-0.090 (median 0.065). The floor,
+0.077, is under every figure of the current trainer seen so far and over a 1.6x slowdown of it
+(the regression issue 22 reported: 7.5 s -> 12.1 s). One absolute goal:
 the native vector env at >= 1,000,000 steps/s (with its 4096 worlds only; machine-dependent,
 reported, not checked).
 
@@ -108,7 +109,7 @@ ABSOLUTE_GOALS = {"vector_paper": 1_000_000.0}  # result name -> rate goal (repo
 # ratio name -> (numerator result, denominator result, goal)
 GOALS: dict[str, tuple[str, str, float]] = {
     "vector_paper/sync": ("vector_paper", "sync_paper", 30.0),
-    "tabular_paper/numpy": ("tabular_paper", "numpy_loop", 0.09),
+    "tabular_paper/numpy": ("tabular_paper", "numpy_loop", 0.11),
     "aec_paper/minimal": ("aec_paper", "minimal_aec", 1.0),
     "aec_32x32/minimal": ("aec_32x32", "minimal_aec", 1.0),
     "single_paper/taxi": ("single_paper", "taxi", 0.5),
