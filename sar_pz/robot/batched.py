@@ -191,7 +191,8 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
     limit = stops.pop(0)
     evaluations: list[dict] = []
     eval_args = lambda: (steps_of, start, timeout, shaping, speaking, shaped, copy_of, len(modes), attention)  # noqa: E731
-    ends_at = lengths.reshape(-1), curves.reshape(-1), final_x.reshape(-1)  # flat views: (run, episode) at run * episodes + episode
+    # Flat views of the per-episode records: (run, episode) is at run * episodes + episode.
+    lengths_at, curves_at, final_x_at = lengths.reshape(-1), curves.reshape(-1), final_x.reshape(-1)
     while True:
         a, opts = learner.choose(x, greedy_only=heard & learner.att)
         i = x * N_ACTIONS + a
@@ -224,7 +225,7 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
         idx = done.nonzero()[0]
         if idx.size:
             at = idx * hp.episodes + ep.take(idx)
-            ends_at[0][at], ends_at[1][at], ends_at[2][at] = t.take(idx), ret.take(idx), x2.take(idx)
+            lengths_at[at], curves_at[at], final_x_at[at] = t.take(idx), ret.take(idx), x2.take(idx)
             learner.end_episodes(done, heard, idx)
             if hearing is not None:
                 hearing.record(done, ep)

@@ -152,8 +152,6 @@ class TabularLearner:
         self._row_starts = self._rows * N_ACTIONS
         self._penalty_of: np.ndarray | None = None
         self._penalty_rows = np.zeros((runs, N_ACTIONS))
-        self._slots = np.zeros(runs, np.int64)
-        self._chosen: tuple[np.ndarray | None, np.ndarray] = (None, self._rows)  # (x, its rows of q viewed as 2-D)
         self.option = np.full(runs, -1)  # the learned manager's running option (-1: choose anew)
         self._any_smdp = bool(self.smdp.any())
         self._any_hier = bool(self.hier.any())
@@ -221,27 +219,22 @@ class TabularLearner:
         """Epsilon-greedy actions for learner states `x`; runs in `greedy_only` act greedily.
         Returns (actions, options)."""
         options = self.current_options(x, greedy_only)
-        penalty = self._penalty(options)
-        rows = self._flat_index + x
-        self._chosen = (x, rows)
-        scores = self.q.reshape(-1, N_ACTIONS).take(rows, axis=0)
+        scores = self.q.reshape(-1, N_ACTIONS).take(self._flat_index + x, axis=0)
         if self._any_hier:
-            scores += penalty
+            scores += self._penalty(options)
         greedy = scores.argmax(axis=1)
         eps = self.epsilon if greedy_only is None else np.where(greedy_only, 0.0, self.epsilon)
         explore = self.rng.random(self.runs) < eps
         u = self.rng.random(self.runs)
-        slot = self._slots  # 0: flat (all 14 actions), o + 1: option o's slice
+        slot = options + 1  # 0: flat (all 14 actions), o + 1: option o's slice
         random_a = self._lo.take(slot) + (u * self._width.take(slot)).astype(np.int64)
         return np.where(explore, random_a, greedy), options
 
     def _penalty(self, options: np.ndarray) -> np.ndarray:
         """(runs, 14): 0 for the actions of each run's option, -inf for the others (computed
-        once per step: `learn` reuses what `choose` computed for the same options). It also
-        keeps the options' rows of `_PENALTY` (option + 1) in ``_slots``."""
+        once per step: `learn` reuses what `choose` computed for the same options)."""
         if options is not self._penalty_of:
-            self._slots = options + 1
-            self._penalty_of, self._penalty_rows = options, _PENALTY.take(self._slots, axis=0)
+            self._penalty_of, self._penalty_rows = options, _PENALTY.take(options + 1, axis=0)
         return self._penalty_rows
 
     def _row_max(self, scores: np.ndarray) -> np.ndarray:
@@ -291,8 +284,7 @@ class TabularLearner:
         q2 = self._row_max(q_next)
         target = r + self.hp.gamma * np.where(terminated, 0.0, q2)
         flat = self.q.reshape(-1)
-        chosen_x, rows = self._chosen
-        i = (rows if chosen_x is x else self._flat_index + x) * N_ACTIONS + a
+        i = (self._flat_index + x) * N_ACTIONS + a
         old = flat.take(i)
         flat[i] = np.where(active, old + self.hp.alpha * (target - old), old)
         if self.hp.intra_option and self._any_hier:
