@@ -57,8 +57,7 @@ class Tuned:
         from sar_pz.language.index import model
 
         torch.manual_seed(seed)
-        bert = model()[0].auto_model
-        self.layers = torch.nn.ModuleList(copy.deepcopy(bert.encoder.layer[4:6]))
+        self.layers = torch.nn.ModuleList(copy.deepcopy(model().bert.layers[4:6]))
         self.head = torch.nn.Sequential(torch.nn.Dropout(0.1), torch.nn.Linear(WIDTH + len(ORTHO), 3))
         self.params = list(self.layers.parameters()) + list(self.head.parameters())
         self.opt = torch.optim.AdamW([{"params": self.layers.parameters(), "lr": lr},
@@ -67,11 +66,9 @@ class Tuned:
     def logits(self, states: Any, ortho: Any, mask: Any) -> Any:
         import torch
 
-        bias = torch.zeros(mask.shape).masked_fill(~mask, torch.finfo(torch.float32).min)[:, None, None, :]
         h = states
         for layer in self.layers:
-            out = layer(h, attention_mask=bias)
-            h = out[0] if isinstance(out, tuple) else out
+            h = layer(h, mask[:, None, None, :])
         return self.head(torch.cat([h, ortho], dim=-1))
 
     def train(self, on: bool) -> None:

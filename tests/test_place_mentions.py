@@ -77,10 +77,10 @@ def test_shipped_weights_are_small_attributed_and_load_offline():
     assert (mentions.DATA_DIR / "IDRISI-ATTRIBUTION.md").exists()
     env = dict(os.environ, HF_HUB_OFFLINE="1", TRANSFORMERS_OFFLINE="1", PYTHONPATH=str(ROOT))
     code = ("import sys; from sar_pz.language import place_mentions; t = 'Evacuations ordered in Tampa'; "
-            "print([t[a:b] for a, b in place_mentions(t)]); print('sentence_transformers' in sys.modules)")
+            "print([t[a:b] for a, b in place_mentions(t)]); print('torch' in sys.modules, 'transformers' in sys.modules)")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
     assert res.returncode == 0, res.stderr[-800:]
-    assert res.stdout.splitlines() == ["['Tampa']", "True"]
+    assert res.stdout.splitlines() == ["['Tampa']", "True False"]
 
 
 def test_the_package_imports_without_the_encoder():

@@ -1,0 +1,70 @@
+"""`sar_pz.language.minilm`, the plain-PyTorch all-MiniLM-L6-v2, computes what sentence-transformers
+computes for the same model folder: the same token ids and offsets, hidden states at every depth
+and sentence embeddings, bit for bit, on short, long (truncated), accented, empty and batched
+texts; and loading it imports neither sentence-transformers nor transformers."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from sar_pz.language.index import model  # noqa: E402
+from sar_pz.language.minilm import MAX_TOKENS, model_dir  # noqa: E402
+
+TEXTS = ["There is a fire at the bank.", "the walls of the shop are coming down", "EVACUATE NOW!! #Irma @fema",
+         "Ayiti: nou bezwen dlo nan Pòtoprens", "x", "", "help " * 400] + [
+    f"person {i} is trapped near the school by the bridge" for i in range(70)]
+
+
+@pytest.fixture(scope="module")
+def reference():
+    from sentence_transformers import SentenceTransformer
+
+    return SentenceTransformer(str(model_dir()), device="cpu")
+
+
+def test_sentence_embeddings_equal_sentence_transformers(reference):
+    ours = model().encode(TEXTS)
+    theirs = reference.encode(TEXTS, batch_size=64, normalize_embeddings=True, convert_to_numpy=True,
+                              show_progress_bar=False)
+    assert ours.dtype == np.float32 and ours.shape == (len(TEXTS), 384)
+    assert np.array_equal(ours, theirs)
+    assert np.allclose(np.linalg.norm(ours, axis=1), 1.0, atol=1e-6)
+
+
+def test_tokens_and_hidden_states_equal_the_transformers_model(reference):
+    import torch
+
+    tok, bert = reference[0].tokenizer, reference[0].auto_model
+    batch = TEXTS[:7]
+    enc = tok(batch, return_offsets_mapping=True, truncation=True, max_length=MAX_TOKENS, padding=True,
+              return_tensors="pt")
+    offsets = enc.pop("offset_mapping").numpy()
+    enc.pop("token_type_ids", None)
+    with torch.inference_mode():
+        theirs = bert(**enc, output_hidden_states=True).hidden_states
+    ids, mask, our_offsets = model().tokenize(batch)
+    assert torch.equal(ids, enc["input_ids"]) and torch.equal(mask, enc["attention_mask"])
+    assert np.array_equal(our_offsets, offsets)
+    assert ids.shape[1] == MAX_TOKENS  # the long text was truncated
+    ours = model().hidden_states(ids, mask)
+    assert len(ours) == len(theirs) == 7
+    for depth, (a, b) in enumerate(zip(ours, theirs)):
+        assert torch.equal(a, b), depth
+
+
+def test_loading_the_encoder_imports_no_sentence_transformers():
+    code = ("import sys; from sar_pz.language.index import model; v = model().encode(['a fire']); "
+            "print(v.shape, [m for m in ('sentence_transformers', 'transformers', 'sklearn') if m in sys.modules])")
+    env = dict(os.environ, HF_HUB_OFFLINE="1", PYTHONPATH=str(ROOT))
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert res.returncode == 0, res.stderr[-800:]
+    assert res.stdout.strip() == "(1, 384) []"
