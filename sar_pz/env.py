@@ -189,6 +189,10 @@ class raw_env(AECEnv):
         for clock in self._clock:
             clock.flags.writeable = False
         self._positions: tuple = ((), None)
+        # the robots' "information" for each count of pieces held, and "victims_saved" per saved mask
+        self._information_obs = [np.array([1] * held + [0] * (self.world.n_held - 1 - held), np.int8)
+                                 for held in range(self.world.n_held)]
+        self._saved_obs: dict[int, np.ndarray] = {}
         self.agents: list[str] = []
 
     # -- spaces -----------------------------------------------------------------------------
@@ -304,14 +308,15 @@ class raw_env(AECEnv):
             return {"observation": vec, "action_mask": self.world.action_mask(self.states[i], self.saved).copy()}
         w = self.world
         cell, held = divmod(self.states[i], w.n_held)
-        info = np.zeros(w.n_held - 1, np.int8)
-        info[:held] = 1
-        saved = np.array([(self.saved >> v) & 1 for v in range(w.n_victims)], np.int8)
+        saved = self._saved_obs.get(self.saved)
+        if saved is None:
+            saved = self._saved_obs[self.saved] = np.array([(self.saved >> v) & 1 for v in range(w.n_victims)],
+                                                           np.int8)
         text, speaker = self.heard[i]
         obs = {
             "position": np.array(divmod(cell, w.cols), np.int64),
-            "information": info,
-            "victims_saved": saved,
+            "information": self._information_obs[held].copy(),
+            "victims_saved": saved.copy(),
             "action_mask": w.action_mask(self.states[i], self.saved).copy(),
             "utterance": text,
             "speaker": speaker,
@@ -336,24 +341,33 @@ class raw_env(AECEnv):
     def _observe_informant(self, j: int) -> dict[str, Any]:
         known = self._knowledge[j]
         return {"hazards": known["hazards"], "victims": known["victims"], "safe_places": known["safe_places"],
-                "asked": self.informant_obs_item(j, "asked"), "time": self.informant_obs_item(j, "time"),
-                "position": known["position"], "robot_positions": self.informant_obs_item(j, "robot_positions")}
+                "asked": self._asked_obs(j), "time": self._clock[min(self.cycle, self.max_cycles)],
+                "position": known["position"], "robot_positions": self._robot_positions()}
 
     def informant_obs_item(self, j: int, key: str) -> Any:
         """One entry of informant `j`'s observation (scripts read them lazily)."""
         if key == "asked":
-            return np.array(self._asked[j], np.int8) if 1 in self._asked[j] else self._nobody_asked
+            return self._asked_obs(j)
         if key == "time":
             return self._clock[min(self.cycle, self.max_cycles)]
         if key == "robot_positions":
-            states = tuple(self.states)
-            if states != self._positions[0]:  # the informants of a cycle share one read-only array
-                w = self.world
-                grid = np.array([divmod(s // w.n_held, w.cols) for s in states], np.int64)
-                grid.flags.writeable = False
-                self._positions = (states, grid)
-            return self._positions[1]
+            return self._robot_positions()
         return self._knowledge[j][key]
+
+    def _asked_obs(self, j: int) -> np.ndarray:
+        """Which robots asked informant `j` this cycle (a shared read-only zero array when none did)."""
+        asked = self._asked[j]
+        return np.array(asked, np.int8) if 1 in asked else self._nobody_asked
+
+    def _robot_positions(self) -> np.ndarray:
+        """The robots' cells, (n_robots, 2): one read-only array shared until a robot moves."""
+        states = tuple(self.states)
+        if states != self._positions[0]:
+            w = self.world
+            grid = np.array([divmod(s // w.n_held, w.cols) for s in states], np.int64)
+            grid.flags.writeable = False
+            self._positions = (states, grid)
+        return self._positions[1]
 
     def robot_position(self, i: int) -> tuple[int, int]:
         """The cell of robot `i`."""
@@ -439,7 +453,6 @@ class raw_env(AECEnv):
         step limit."""
         order = self.possible_agents
         terms, truncs = self.terminations, self.truncations
-        live = lambda a: a in terms and not (terms[a] or truncs[a])  # noqa: E731
         for k in range(self._turn + 1, len(order)):
             agent = order[k]
             if agent in terms and not (terms[agent] or truncs[agent]):
@@ -448,10 +461,10 @@ class raw_env(AECEnv):
                 return
         self._end_cycle()
         for k, agent in enumerate(order):
-            if agent in self.terminations:
+            if agent in terms:
                 self._turn = k
                 self.agent_selection = agent
-                if live(agent):
+                if not (terms[agent] or truncs[agent]):
                     return
         # Nobody is live: keep the selection on a remaining agent for its dead step.
         for k, agent in enumerate(order):

@@ -86,3 +86,30 @@ def test_bad_arguments() -> None:
         run(seconds=0)
     with pytest.raises(ValueError):
         run(seconds=0.01, repeats=0)
+
+
+def test_a_figure_and_its_reference_are_measured_in_the_same_rounds() -> None:
+    names = sorted(NAMES)
+    cases = [(name, "", "", "steps/s", None, None) for name in names]
+    groups = throughput._groups(cases)
+    assert sorted(c[0] for group in groups for c in group) == names  # every case once
+    where = {c[0]: k for k, group in enumerate(groups) for c in group}
+    for num, den, _ in GOALS.values():
+        assert where[num] == where[den], (num, den)
+    assert where["parallel_paper"] != where["minimal_aec"]  # no ratio: measured on its own
+
+
+def test_rounds_alternate_the_cases_of_a_group() -> None:
+    calls = []
+
+    class Env:
+        def close(self) -> None:
+            calls.append("close")
+
+    def loop(name):
+        return lambda env, seconds: (calls.append(name), (10, 0.5))[1]
+
+    cases = [(name, "", "", "steps/s", Env, loop(name)) for name in ("ref", "fig")]
+    results = throughput._measure_rounds(cases, 1.0, 3, verbose=False)
+    assert calls == ["ref", "fig"] + ["ref", "fig"] * 3 + ["close", "close"]  # warm-ups, then 3 rounds
+    assert [r["rates"] for r in results] == [[20.0] * 3] * 2

@@ -57,7 +57,9 @@ times its goal, generous so that noise on a shared machine does not trip it but 
 does (CI runs ``sar-pz bench throughput --quick --check``).
 
 Every measurement warms up briefly, then runs its loop for a fixed wall time (2 s; 0.3 s with
-``--quick``), three times (once with ``--quick``), and reports the median rate. Random actions
+``--quick``), three times (once with ``--quick``), and reports the median rate. The three runs
+are rounds: a figure and its reference are measured in turn (each round runs each of them once),
+so a slow spell of a shared machine falls on both alike. Random actions
 are drawn before the clock starts (pre-generated lists cycled through), so the RNG cost stays
 outside the timed loops. The environments are used as they are, unmodified.
 """
@@ -330,25 +332,53 @@ def _speed_cases(n_envs: int, episodes: int) -> list[tuple]:
 
 
 # -- measurements --------------------------------------------------------------------------------
-def _measure(name: str, kind: str, scenario: str, unit: str, make: Callable[[], Any],
-             loop: Callable[[Any, float], tuple[int, float]], seconds: float, repeats: int) -> dict[str, Any]:
-    env = make()
+def _groups(cases: list[tuple]) -> list[list[tuple]]:
+    """`cases` split into groups measured together: the figures of a ratio (see `GOALS`) and
+    their reference share a group; a case in no ratio is a group of its own. In case order."""
+    root = {case[0]: case[0] for case in cases}
+
+    def find(name: str) -> str:
+        while root[name] != name:
+            name = root[name]
+        return name
+
+    for num, den, _ in GOALS.values():
+        if num in root and den in root:
+            root[find(num)] = find(den)
+    groups: dict[str, list[tuple]] = {}
+    for case in cases:
+        groups.setdefault(find(case[0]), []).append(case)
+    return list(groups.values())
+
+
+def _measure_rounds(cases: list[tuple], seconds: float, repeats: int, verbose: bool) -> list[dict[str, Any]]:
+    """Measure every case of a group `repeats` times, in rounds: each round runs every case once,
+    in order, so that a slow spell of a shared machine slows a figure and its reference alike
+    instead of one of them. The group's envs are made and warmed up first and closed at the end."""
+    envs: list[Any] = []
     try:
-        loop(env, min(0.5, max(0.01, seconds * WARMUP_FRACTION)))  # warm-up, not counted
-        runs = [loop(env, seconds) for _ in range(repeats)]
+        for _, _, _, _, make, loop in cases:
+            envs.append(make())
+            loop(envs[-1], min(0.5, max(0.01, seconds * WARMUP_FRACTION)))  # warm-up, not counted
+        runs: list[list[tuple[int, float]]] = [[] for _ in cases]
+        for r in range(repeats):
+            if verbose and repeats > 1 and len(cases) > 1:
+                print(f"round {r + 1}/{repeats}", file=sys.stderr, flush=True)
+            for (name, _, _, unit, _, loop), env, done in zip(cases, envs, runs):
+                done.append(loop(env, seconds))
+                if verbose:
+                    count, elapsed = done[-1]
+                    print(f"  {name:<24} {count / elapsed:>12,.0f} {unit}", file=sys.stderr, flush=True)
     finally:
-        env.close()
-    rates = [count / elapsed for count, elapsed in runs]
-    return {
-        "name": name,
-        "kind": kind,
-        "scenario": scenario,
-        "unit": unit,
-        "rate": statistics.median(rates),
-        "rates": rates,
-        "counts": [count for count, _ in runs],
-        "seconds": [elapsed for _, elapsed in runs],
-    }
+        for env in envs:
+            env.close()
+    results = []
+    for (name, kind, scenario, unit, _, _), done in zip(cases, runs):
+        rates = [count / elapsed for count, elapsed in done]
+        results.append({"name": name, "kind": kind, "scenario": scenario, "unit": unit,
+                        "rate": statistics.median(rates), "rates": rates,
+                        "counts": [count for count, _ in done], "seconds": [elapsed for _, elapsed in done]})
+    return results
 
 
 def _sar_cases(label: str, scenario: Any) -> list[tuple]:
@@ -441,12 +471,8 @@ def run(quick: bool = False, seconds: float | None = None, repeats: int | None =
                 _robots_parallel_case(f"{rows}x{cols}_{MULTI_ROBOTS}r",
                                       scenarios.generate(rows, cols, seed=gen_seed, n_robots=MULTI_ROBOTS), 41)]
              + _speed_cases(n_envs, episodes))
-    results = []
-    for name, kind, scenario, unit, make, loop in cases:
-        result = _measure(name, kind, scenario, unit, make, loop, seconds, repeats)
-        results.append(result)
-        if verbose:
-            print(f"  {name:<24} {result['rate']:>12,.0f} {unit}", file=sys.stderr, flush=True)
+    measured = {r["name"]: r for group in _groups(cases) for r in _measure_rounds(group, seconds, repeats, verbose)}
+    results = [measured[case[0]] for case in cases]
     return {
         "results": results,
         "ratios": _ratios(results),
