@@ -1,6 +1,7 @@
 """How well the place-mention recognizer finds place mentions in disaster tweets it never saw.
 
     python benchmarks/mentions.py [--quick] [--json FILE] [--folds 5] [--jobs 1] [--data DIR] [--cache DIR]
+                                  [--recipe KEY=VALUE ...]
 
 A repository experiment (it reads ``data/idrisi_lmr_en/``, which is not in the wheel). Exact-span
 precision, recall and F1, micro over tweets (a predicted span counts only if both its ends are
@@ -16,7 +17,9 @@ the gold span's), two ways:
   scored on the dev files it chose with (and the recipe was chosen on). Marked TUNED. These are
   the shipped weights when they are this recipe's fit (else a refit).
 
-``--quick`` (CI, tests): the first 4 events, 40 train and 10 dev tweets each, one fold of one
+``--recipe KEY=VALUE`` (repeatable) changes one entry of the shipped recipe
+(`sar_pz.language.mentions_train.RECIPE`) for the whole run, to measure a variant: for example
+``--recipe components=768 --recipe hidden=256`` (no projection, a wider layer). ``--quick`` (CI, tests): the first 4 events, 40 train and 10 dev tweets each, one fold of one
 event, 2 epochs: it checks the pipeline, its numbers are no result. Token features are cached
 under ``--cache`` (``out/mentions-cache``), so rotations pay for the encoder once.
 """
@@ -81,12 +84,29 @@ def _fold(task: tuple) -> tuple[dict[str, Any], list, list]:
     return row, gold, pred
 
 
+def parse_recipe(pairs: list[str]) -> dict[str, Any]:
+    """``["hidden=256", ...]`` as recipe entries; keys must be `RECIPE`'s, values JSON (numbers, lists)."""
+    out: dict[str, Any] = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or key not in RECIPE:
+            raise ValueError(f"--recipe {pair!r}: expected KEY=VALUE with KEY one of {', '.join(RECIPE)}")
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            raise ValueError(f"--recipe {pair!r}: the value must be a number or a JSON list") from None
+        if type(out[key]) is not type(RECIPE[key]) and not (isinstance(RECIPE[key], float) and isinstance(out[key], int)):
+            raise ValueError(f"--recipe {pair!r}: {key} is a {type(RECIPE[key]).__name__}")
+    return out
+
+
 def run(quick: bool = False, folds: int = 5, data: Path = DEFAULT_DATA, cache: Path | None = DEFAULT_CACHE,
-        seed: int = 13, jobs: int = 1, log: Any = print) -> dict[str, Any]:
-    """Held-out (leave-events-out) and tuned (dev) exact-span figures of the recognizer's recipe."""
+        seed: int = 13, jobs: int = 1, log: Any = print, recipe_changes: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Held-out (leave-events-out) and tuned (dev) exact-span figures of the recognizer's recipe
+    (with `recipe_changes` applied: a variant's figures)."""
     t0 = time.time()
     corpus = load_corpus(data)
-    recipe = dict(RECIPE)
+    recipe = dict(RECIPE, **(recipe_changes or {}))
     if quick:
         corpus = {e: {"train": s["train"][:40], "dev": s["dev"][:10]} for e, s in list(corpus.items())[:4]}
         recipe["max_epochs"], folds = 2, 1
@@ -147,13 +167,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cache", type=Path, default=DEFAULT_CACHE, help="token-feature cache (default out/mentions-cache)")
     ap.add_argument("--seed", type=int, default=13)
     ap.add_argument("--jobs", type=int, default=1, help="folds trained in parallel (forked processes; default 1)")
+    ap.add_argument("--recipe", action="append", default=[], metavar="KEY=VALUE",
+                    help="change one entry of the shipped recipe (repeatable), to measure a variant")
     args = ap.parse_args(argv)
+    try:
+        changes = parse_recipe(args.recipe)
+    except ValueError as err:
+        ap.error(str(err))
     if not args.data.is_dir():
         print(f"benchmarks/mentions.py: error: {args.data}: no such folder (the IDRISI-R copy)", file=sys.stderr)
         return 2
     if not 2 <= args.folds <= 15:
         ap.error("--folds must be between 2 and 15")
-    res = run(quick=args.quick, folds=args.folds, data=args.data, cache=args.cache, seed=args.seed, jobs=args.jobs)
+    res = run(quick=args.quick, folds=args.folds, data=args.data, cache=args.cache, seed=args.seed, jobs=args.jobs,
+              recipe_changes=changes)
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(res, indent=1) + "\n")
     print(f"wrote {args.json}")

@@ -138,6 +138,20 @@ def test_benchmark_quick_form(tmp_path):
     assert res["metric"].startswith("exact-span")
 
 
+def test_benchmark_recipe_variants(tmp_path, capsys):
+    from benchmarks import mentions as bench
+
+    assert bench.parse_recipe(["hidden=64", "dropout=0.1", "layers=[4, 6]", "lr=1"]) == {
+        "hidden": 64, "dropout": 0.1, "layers": [4, 6], "lr": 1}
+    for bad in (["hiden=64"], ["hidden"], ["hidden=abc"], ["hidden=0.5"]):
+        with pytest.raises(SystemExit):
+            bench.main(["--quick", "--recipe", *bad, "--json", str(tmp_path / "x.json")])
+        assert "--recipe" in capsys.readouterr().err
+    out = tmp_path / "variant.json"
+    assert bench.main(["--quick", "--recipe", "hidden=16", "--json", str(out), "--cache", str(tmp_path / "cache")]) == 0
+    assert json.loads(out.read_text())["recipe"]["hidden"] == 16
+
+
 def test_finetune_experiment_quick_form(tmp_path):
     """The fine-tuning experiment runs end to end: fold 0 of 5 events, trained on 4, scored per epoch."""
     from benchmarks import mentions_finetune as ft
