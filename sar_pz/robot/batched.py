@@ -168,6 +168,8 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
                 shaping[(j, c)] = (learner.lift(xs, c), acts, vals)
     speaking = [j for j, fs in enumerate(facts) if fs]
     unshaped = {j: runs for j in speaking}  # how many runs informant j has not shaped yet (0: skip the check)
+    speaks = np.zeros(len(facts) + 1, bool)  # by `asked` (0: nobody, j + 1: informant j): does it give facts?
+    speaks[[j + 1 for j in speaking]] = True
 
     start = worlds[0].start_states()[0] + offsets[copy_of]
     block = learner.block
@@ -206,12 +208,13 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
         ret += r
         if hearing is not None:
             hearing.step(asked, x2 % block, active, ep, t)
-        if speaking and np.count_nonzero(asked):
+        asking = (speaks.take(asked) & active).nonzero()[0] if speaking else ()  # runs that asked one who speaks
+        if len(asking):
+            heard[asking] = True
             for j in speaking:
-                hit = (active & (asked == j + 1)).nonzero()[0]
-                if hit.size:
-                    heard[hit] = True
-                    if not unshaped[j]:
+                if unshaped[j]:
+                    hit = asking[asked.take(asking) == j + 1]
+                    if not hit.size:
                         continue
                     new = hit[~shaped[hit, j] & learner.att[hit]]
                     for c in range(len(modes)) if new.size else ():
