@@ -35,6 +35,7 @@ def test_structure(report: dict) -> None:
         num, den, goal = GOALS[key]
         assert (ratio["numerator"], ratio["denominator"], ratio["goal"]) == (num, den, goal)
         assert ratio["pass"] == (ratio["value"] >= goal)
+        assert len(ratio["per_round"]) == report["repeats"] and ratio["value"] == ratio["per_round"][0]
     json.dumps(report)  # the report is JSON-serialisable
 
 

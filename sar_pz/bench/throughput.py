@@ -59,7 +59,8 @@ does (CI runs ``sar-pz bench throughput --quick --check``).
 Every measurement warms up briefly, then runs its loop for a fixed wall time (2 s; 0.3 s with
 ``--quick``), three times (once with ``--quick``), and reports the median rate. The three runs
 are rounds: a figure and its reference are measured in turn (each round runs each of them once),
-so a slow spell of a shared machine falls on both alike. Random actions
+so a slow spell of a shared machine falls on both alike, and a ratio is the median over the
+rounds of the ratio within a round. Random actions
 are drawn before the clock starts (pre-generated lists cycled through), so the RNG cost stays
 outside the timed loops. The environments are used as they are, unmodified.
 """
@@ -441,11 +442,15 @@ def _reference_cases() -> list[tuple]:
 
 
 def _ratios(results: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
-    rate = {r["name"]: r["rate"] for r in results}
+    """Each ratio of `GOALS`: the median over the rounds of the figure over its reference in the
+    same round (``per_round``), so that a round slowed by the machine is one vote of three."""
+    rates = {r["name"]: r["rates"] for r in results}
     out = {}
     for key, (num, den, goal) in GOALS.items():
-        value = rate[num] / rate[den]
-        out[key] = {"numerator": num, "denominator": den, "value": value, "goal": goal, "pass": value >= goal}
+        per_round = [a / b for a, b in zip(rates[num], rates[den])]
+        value = statistics.median(per_round)
+        out[key] = {"numerator": num, "denominator": den, "value": value, "per_round": per_round, "goal": goal,
+                    "pass": value >= goal}
     return out
 
 
@@ -511,8 +516,8 @@ def format_table(report: dict[str, Any]) -> str:
             verdict = (verdict + "; " if verdict else "") + f"{'PASS' if g['pass'] else 'below'} >= {g['goal']:,.0f} {r['unit']}"
         lines.append(f"{r['name']:<24} {r['kind'][:30]:<30} {r['rate']:>14,.0f}  {r['unit']:<9} {ratio:>7} {goal:>6}  {verdict}")
     mode = "quick" if report["quick"] else "full"
-    lines.append(f"({mode}: median of {report['repeats']} x {report['seconds']:g} s per row; "
-                 f"Python {report['python']})")
+    lines.append(f"({mode}: median of {report['repeats']} x {report['seconds']:g} s per row, in rounds; a ratio is "
+                 f"the median of its rounds' ratios; Python {report['python']})")
     return "\n".join(lines)
 
 
