@@ -11,8 +11,8 @@ the first token inside a gold span is B, the others I, every other token O.
 Token features (MiniLM hidden states and orthographic features) are computed once and cached
 under ``--cache`` (``out/mentions-cache`` by default, not committed), so a second run, or the
 rotations of ``benchmarks/mentions.py``, pay only for the small network. The network: the
-standardised encoder features projected on their top ``components`` principal axes (the
-orthographic features kept as they are), a 1-D convolution over them (the `window` neighbours on
+standardised encoder features projected on their top ``components`` principal axes (all of them
+in the shipped recipe; fewer make an epoch cheaper; the orthographic features kept as they are), a 1-D convolution over them (the `window` neighbours on
 each side), ReLU, dropout, a linear layer to O/B/I; Adam, cross-entropy, one thread, seeded. The
 projection and the convolution fold into the run-time model's one windowed linear layer (torch
 is needed to train, not to run). Set ``OPENBLAS_NUM_THREADS=1`` on a shared machine.
@@ -31,8 +31,10 @@ from sar_pz.language.mentions import ORTHO, TAGS, WEIGHTS, MentionTagger, encode
 ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_DATA = ROOT / "data" / "idrisi_lmr_en"
 DEFAULT_CACHE = ROOT / "out" / "mentions-cache"
-RECIPE = {"layers": [4, 6], "components": 96, "window": 1, "hidden": 128, "dropout": 0.3, "lr": 1e-3,
-          "weight_decay": 1e-5, "batch": 32, "max_epochs": 3}
+# Chosen on dev (tuned) among the variants of docs/reports/2026-12-19-place-mentions.md: 768
+# components are every axis of the two layers (a rotation, no reduction); up to 8 epochs.
+RECIPE = {"layers": [4, 6], "components": 768, "window": 1, "hidden": 128, "dropout": 0.3, "lr": 1e-3,
+          "weight_decay": 1e-5, "batch": 32, "max_epochs": 8}
 ATTRIBUTION = ("Trained on IDRISI-R (English, gold, random split; the train files of 15 events, dev files for "
                "choices): Reem Suwaileh, Tamer Elsayed and Muhammad Imran, IDRISI-RE: A generalizable dataset with "
                "benchmarks for location mention recognition on disaster tweets, Information Processing & "

@@ -162,8 +162,7 @@ def embed(texts: list[str], cache: Path | None) -> Any:
     path = cache / f"minilm-{key}.npy" if cache else None
     if path is not None and path.exists():
         return np.load(path)
-    X = model().encode(texts, batch_size=64, normalize_embeddings=True, show_progress_bar=False,
-                       convert_to_numpy=True).astype(np.float32)
+    X = model().encode(texts, batch_size=64)
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
         np.save(path, X)
