@@ -116,8 +116,8 @@ def fit(train: list[tuple], dev: list[tuple] | None,
 
     The standardised encoder features are first projected on their top ``components`` principal
     axes (fitted on a seeded sample of training tokens; the orthographic features are kept as they
-    are), which makes each epoch several times cheaper;
-    the projection is folded into the run-time weights, so `MentionTagger` never sees it."""
+    are): all of them in the shipped recipe, a rotation; fewer make an epoch cheaper. The
+    projection is folded into the run-time weights, so `MentionTagger` never sees it."""
     import numpy as np
     import torch
 
