@@ -182,3 +182,13 @@ def test_learned_manager_arms_play_their_greedy_policy():
     assert res.greedy_success.all()
     assert (res.greedy_steps[:3] == 24).all() and (res.greedy_steps[3:] == 26).all()
     assert (res.greedy_collisions[3:] == 0).all()
+
+
+def test_facts_for_fewer_informants_than_the_scenario_has():
+    """`facts=` may cover only the first informants: the others give nothing when asked."""
+    facts = heard_facts(PAPER)
+    short = train_batched(PAPER, [RunSpec("flat-att", "dense")] * 2, hp=Hyperparameters(episodes=60), seed=4,
+                          facts=facts[:1])
+    padded = train_batched(PAPER, [RunSpec("flat-att", "dense")] * 2, hp=Hyperparameters(episodes=60), seed=4,
+                           facts=facts[:1] + [[] for _ in facts[1:]])
+    assert np.array_equal(short.curves, padded.curves) and np.array_equal(short.episode_steps, padded.episode_steps)

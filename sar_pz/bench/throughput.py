@@ -371,8 +371,14 @@ def _measure_rounds(cases: list[tuple], seconds: float, repeats: int, verbose: b
                     count, elapsed = done[-1]
                     print(f"  {name:<24} {count / elapsed:>12,.0f} {unit}", file=sys.stderr, flush=True)
     finally:
+        errors = []
         for env in envs:
-            env.close()
+            try:
+                env.close()
+            except Exception as err:  # close the others; a measurement's own error stays the one raised
+                errors.append(err)
+        if errors and sys.exc_info()[0] is None:
+            raise errors[0]
     results = []
     for (name, kind, scenario, unit, _, _), done in zip(cases, runs):
         rates = [count / elapsed for count, elapsed in done]

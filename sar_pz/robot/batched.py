@@ -168,7 +168,7 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
                 shaping[(j, c)] = (learner.lift(xs, c), acts, vals)
     speaking = [j for j, fs in enumerate(facts) if fs]
     unshaped = {j: runs for j in speaking}  # how many runs informant j has not shaped yet (0: skip the check)
-    speaks = np.zeros(len(facts) + 1, bool)  # by `asked` (0: nobody, j + 1: informant j): does it give facts?
+    speaks = np.zeros(max(len(facts), scenario.n_informants) + 1, bool)  # by `asked` (0: nobody, j + 1: informant j)
     speaks[[j + 1 for j in speaking]] = True
 
     start = worlds[0].start_states()[0] + offsets[copy_of]
