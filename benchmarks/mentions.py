@@ -19,7 +19,9 @@ the gold span's), two ways:
 
 ``--recipe KEY=VALUE`` (repeatable) changes one entry of the shipped recipe
 (`sar_pz.language.mentions_train.RECIPE`) for the whole run, to measure a variant: for example
-``--recipe components=768 --recipe hidden=256`` (no projection, a wider layer). ``--quick`` (CI, tests): the first 4 events, 40 train and 10 dev tweets each, one fold of one
+``--recipe components=256 --recipe hidden=256`` (fewer axes, a wider layer).
+
+``--quick`` (CI, tests): the first 4 events, 40 train and 10 dev tweets each, one fold of one
 event, 2 epochs: it checks the pipeline, its numbers are no result. Token features are cached
 under ``--cache`` (``out/mentions-cache``), so rotations pay for the encoder once.
 """

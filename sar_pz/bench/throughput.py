@@ -54,7 +54,7 @@ reported, not checked).
 
 ``--check`` exits with status 1 when a ratio falls under its floor: ``--floor`` (default 0.7)
 times its goal, generous so that noise on a shared machine does not trip it but a real regression
-does (CI runs ``sar-pz bench throughput --quick --check``).
+does (CI runs ``sar-pz bench throughput --seconds 1 --repeats 3 --check --floor 0.7``).
 
 Every measurement warms up briefly, then runs its loop for a fixed wall time (2 s; 0.3 s with
 ``--quick``), three times (once with ``--quick``), and reports the median rate. The three runs
@@ -68,6 +68,7 @@ outside the timed loops. The environments are used as they are, unmodified.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import itertools
 import json
 import platform
@@ -355,11 +356,13 @@ def _groups(cases: list[tuple]) -> list[list[tuple]]:
 def _measure_rounds(cases: list[tuple], seconds: float, repeats: int, verbose: bool) -> list[dict[str, Any]]:
     """Measure every case of a group `repeats` times, in rounds: each round runs every case once,
     in order, so that a slow spell of a shared machine slows a figure and its reference alike
-    instead of one of them. The group's envs are made and warmed up first and closed at the end."""
+    instead of one of them. The group's envs are made and warmed up first and all closed at the
+    end, whatever fails."""
     envs: list[Any] = []
-    try:
+    with contextlib.ExitStack() as closing:
         for _, _, _, _, make, loop in cases:
             envs.append(make())
+            closing.callback(envs[-1].close)
             loop(envs[-1], min(0.5, max(0.01, seconds * WARMUP_FRACTION)))  # warm-up, not counted
         runs: list[list[tuple[int, float]]] = [[] for _ in cases]
         for r in range(repeats):
@@ -370,15 +373,6 @@ def _measure_rounds(cases: list[tuple], seconds: float, repeats: int, verbose: b
                 if verbose:
                     count, elapsed = done[-1]
                     print(f"  {name:<24} {count / elapsed:>12,.0f} {unit}", file=sys.stderr, flush=True)
-    finally:
-        errors = []
-        for env in envs:
-            try:
-                env.close()
-            except Exception as err:  # close the others; a measurement's own error stays the one raised
-                errors.append(err)
-        if errors and sys.exc_info()[0] is None:
-            raise errors[0]
     results = []
     for (name, kind, scenario, unit, _, _), done in zip(cases, runs):
         rates = [count / elapsed for count, elapsed in done]

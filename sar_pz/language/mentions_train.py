@@ -12,8 +12,8 @@ Token features (MiniLM hidden states and orthographic features) are computed onc
 under ``--cache`` (``out/mentions-cache`` by default, not committed), so a second run, or the
 rotations of ``benchmarks/mentions.py``, pay only for the small network. The network: the
 standardised encoder features projected on their top ``components`` principal axes (all of them
-in the shipped recipe; fewer make an epoch cheaper; the orthographic features kept as they are), a 1-D convolution over them (the `window` neighbours on
-each side), ReLU, dropout, a linear layer to O/B/I; Adam, cross-entropy, one thread, seeded. The
+in the shipped recipe; fewer make an epoch cheaper; the orthographic features kept as they are),
+a 1-D convolution over them (the `window` neighbours on each side), ReLU, dropout, a linear layer to O/B/I; Adam, cross-entropy, one thread, seeded. The
 projection and the convolution fold into the run-time model's one windowed linear layer (torch
 is needed to train, not to run). Set ``OPENBLAS_NUM_THREADS=1`` on a shared machine.
 """

@@ -113,6 +113,13 @@ def _checkpoint_name(name: str) -> str:
     return f"encoder.layer.{n}.{_RENAMES[module]}.{param}"
 
 
+def _batch(texts: Sequence[str]) -> list[str]:
+    """`texts` as a list; a bare string (a sequence of characters) is refused."""
+    if isinstance(texts, str):
+        raise TypeError("MiniLM takes a sequence of texts, not one string: wrap it in a list")
+    return list(texts)
+
+
 class MiniLM:
     """The tokenizer and the encoder, on CPU in eval mode; `encode` gives sentence embeddings."""
 
@@ -147,12 +154,11 @@ class MiniLM:
         and an int array (n, tokens, 2), where special and padding tokens have offsets (0, 0)."""
         import numpy as np
 
-        if isinstance(texts, str):
-            raise TypeError("tokenize takes a sequence of texts, not one string: wrap it in a list")
+        texts = _batch(texts)
         if not texts:
             empty = self._torch.zeros((0, 0), dtype=self._torch.long)
             return empty, empty.clone(), np.zeros((0, 0, 2), np.int64)
-        encodings = self.tokenizer.encode_batch(list(texts))
+        encodings = self.tokenizer.encode_batch(texts)
         ids = self._torch.tensor([e.ids for e in encodings], dtype=self._torch.long)
         mask = self._torch.tensor([e.attention_mask for e in encodings], dtype=self._torch.long)
         offsets = np.array([e.offsets for e in encodings], dtype=np.int64).reshape(len(encodings), -1, 2)
@@ -169,8 +175,7 @@ class MiniLM:
         ``normalize_embeddings``), as sentence-transformers does: the floats are the same, bit for bit."""
         import numpy as np
 
-        if isinstance(texts, str):
-            raise TypeError("encode takes a sequence of texts, not one string: wrap it in a list")
+        texts = _batch(texts)
         torch = self._torch
         out = np.zeros((len(texts), self.width), dtype=np.float32)
         order = np.argsort([-len(t) for t in texts])
