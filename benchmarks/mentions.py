@@ -39,7 +39,7 @@ from typing import Any
 if __package__ in (None, ""):  # run as a script: make the repository importable
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from sar_pz.language.mentions import WEIGHTS, MentionTagger, spans, viterbi  # noqa: E402
+from sar_pz.language.mentions import WEIGHTS, MentionTagger  # noqa: E402
 from sar_pz.language.mentions_train import (  # noqa: E402
     DEFAULT_CACHE,
     DEFAULT_DATA,
@@ -55,7 +55,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def predict(model: Any, items: list[tuple]) -> list[list[tuple[int, int]]]:
-    return [spans(o, viterbi(model.logp(f), gl)) if len(o) else [] for o, f, _, gl in items]
+    return [model.decode(o, f, gl) for o, f, _, gl in items]
 
 
 def folds_of(events: list[str], k: int) -> list[list[str]]:

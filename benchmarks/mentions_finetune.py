@@ -33,7 +33,7 @@ from typing import Any
 if __package__ in (None, ""):  # run as a script: make the repository importable
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from sar_pz.language.mentions import ORTHO, spans, viterbi  # noqa: E402
+from sar_pz.language.mentions import TOKEN_FEATURES, spans, viterbi  # noqa: E402
 from sar_pz.language.mentions_train import (  # noqa: E402
     DEFAULT_CACHE,
     DEFAULT_DATA,
@@ -43,7 +43,7 @@ from sar_pz.language.mentions_train import (  # noqa: E402
     with_tags_of,
 )
 
-LAYERS = [4, 6]  # the cache's layers: columns 0-383 are layer 4's states, 768- the orthographic features
+LAYERS = [4, 6]  # the cache's layers: columns 0-383 are layer 4's states, 768- the token features (orthographic, gazetteer)
 WIDTH = 384
 N_FOLDS = 5
 
@@ -58,7 +58,7 @@ class Tuned:
 
         torch.manual_seed(seed)
         self.layers = torch.nn.ModuleList(copy.deepcopy(model().bert.layers[4:6]))
-        self.head = torch.nn.Sequential(torch.nn.Dropout(0.1), torch.nn.Linear(WIDTH + len(ORTHO), 3))
+        self.head = torch.nn.Sequential(torch.nn.Dropout(0.1), torch.nn.Linear(WIDTH + len(TOKEN_FEATURES), 3))
         self.params = list(self.layers.parameters()) + list(self.head.parameters())
         self.opt = torch.optim.AdamW([{"params": self.layers.parameters(), "lr": lr},
                                       {"params": self.head.parameters(), "lr": 1e-3}], weight_decay=0.01)
@@ -83,7 +83,7 @@ def batch(items: list[tuple], with_tags: bool) -> tuple[Any, Any, Any, Any]:
 
     n, L = len(items), max(len(x[0]) for x in items)
     H = np.zeros((n, L, WIDTH), np.float32)
-    O = np.zeros((n, L, len(ORTHO)), np.float32)
+    O = np.zeros((n, L, len(TOKEN_FEATURES)), np.float32)
     M = np.zeros((n, L), bool)
     Y = np.full((n, L), -1, np.int64)
     for j, (offsets, feats, tags, _) in enumerate(items):

@@ -164,3 +164,50 @@ def test_finetune_experiment_quick_form(tmp_path):
     assert fold["test_events"] == [sorted(ft.load_corpus())[0]] and fold["epoch_chosen_on_dev"] == 1
     for part in (fold["history"][0]["dev_TUNED"], fold["heldout_at_that_epoch"]):
         assert 0.0 <= part["f1"] <= 1.0 and part["tweets"] > 0
+
+
+def test_crf_likelihood_and_viterbi_agree_with_brute_force():
+    """The CRF loss is the exact negative log-likelihood (every tag path enumerated) under the
+    rules `viterbi` decodes with (no I after O or at the start; a glued token keeps its word's
+    tag), and `viterbi` with the learned transitions finds the best path."""
+    import itertools
+
+    import torch
+
+    from sar_pz.language.mentions_train import _BANNED, _STUCK, crf_nll, trainable_glue
+
+    torch.manual_seed(0)
+    z, T = torch.randn(2, 5, 3), torch.randn(3, 3)
+    tags = torch.tensor([[1, 2, 0, 1, 0], [0, 1, 2, -1, -1]])
+    glue = torch.tensor([[0, 1, 0, 0, 0], [0, 0, 1, 0, 0]]).bool()
+
+    def score(b, path):
+        s = z[b, 0, path[0]] + (_BANNED if path[0] == 2 else 0.0)
+        for i in range(1, len(path)):
+            step = _STUCK[path[i - 1]][path[i]] if glue[b, i] else T[path[i - 1], path[i]] + (
+                _BANNED if (path[i - 1], path[i]) == (0, 2) else 0.0)
+            s = s + step + z[b, i, path[i]]
+        return s
+
+    want = 0.0
+    for b in range(2):
+        n = int((tags[b] >= 0).sum())
+        paths = itertools.product(range(3), repeat=n)
+        want += float(torch.logsumexp(torch.stack([score(b, p) for p in paths]), 0) - score(b, tags[b, :n].tolist()))
+    assert abs(float(crf_nll(z, tags, glue, T)) - want) < 1e-4
+    best = max(itertools.product(range(3), repeat=5), key=lambda p: float(score(0, p)))
+    assert mentions.viterbi(z[0].numpy(), glue[0].tolist(), T.numpy()) == list(best)
+    # a gold span that ends inside a word ("Florida" of "Floridas") frees that step for training
+    assert trainable_glue([1, 0], [False, True]) == [False, False]
+    assert trainable_glue([1, 2], [False, True]) == [False, True]
+
+
+def test_shipped_weights_decode_with_their_crf_transitions_and_gazetteer():
+    import hashlib
+
+    from sar_pz.language.geonames import NAMES
+
+    tagger = mentions.tagger()
+    assert tagger.p["T"].shape == (3, 3) and tagger.meta["recipe"]["crf"] is True
+    assert tagger.meta["gazetteer_features"] == list(mentions.NAME_FEATURES)
+    assert tagger.meta["gazetteer"]["sha256"] == hashlib.sha256(NAMES.read_bytes()).hexdigest()
