@@ -13,6 +13,10 @@ the gold span's), two ways:
   epoch chosen on *their* dev files) and scored on the train files of the fold's events, which
   it never saw, nor anything of their disaster. Reported per fold, pooled over all folds (micro)
   and as the mean of the fold F1s.
+* **left-out dev** (``left_out_dev_TUNED``): the same fold models scored on the *dev* files of
+  the fold's events. Dev files are for choices, so this is a tuned figure; it is the one that
+  chooses between recipes, as it asks what the held-out figure asks (events never trained on)
+  without touching the held-out tweets.
 * **tuned**, on dev: the shipped recipe (all 15 events' train files, the epoch chosen on dev)
   scored on the dev files it chose with (and the recipe was chosen on). Marked TUNED. These are
   the shipped weights when they are this recipe's fit (else a refit).
@@ -65,9 +69,10 @@ def folds_of(events: list[str], k: int) -> list[list[str]]:
 _EX: dict = {}
 
 
-def _fold(task: tuple) -> tuple[dict[str, Any], list, list]:
+def _fold(task: tuple) -> tuple[dict[str, Any], list, list, list, list]:
     """One rotation fold: fit on the other events' train files (epoch chosen on their dev files),
-    score on the fold's events' train files."""
+    score on the fold's events' train files (held out) and dev files (for choices): gold and
+    predicted spans of both."""
     k, test_events, events, recipe, seed = task
     rest = [e for e in events if e not in test_events]
     tr = with_tags_of([x for e in rest for x in _EX[e, "train"]])
@@ -75,6 +80,8 @@ def _fold(task: tuple) -> tuple[dict[str, Any], list, list]:
     te = [x for e in test_events for x in _EX[e, "train"]]
     model, info = fit(tr, dv, recipe, seed=seed)
     pred = predict(model, te)
+    left_dev = [x for e in test_events for x in _EX[e, "dev"]]
+    left_dev_pred = predict(model, left_dev)
     gold = [x[2] for x in te]
     per_event, i = {}, 0
     for e in test_events:
@@ -82,8 +89,8 @@ def _fold(task: tuple) -> tuple[dict[str, Any], list, list]:
         per_event[e] = prf(gold[i:i + n], pred[i:i + n])
         i += n
     row = {"test_events": test_events, "train_tweets": len(tr), "epochs": info["epochs"], "heldout": prf(gold, pred),
-           "per_event": per_event}
-    return row, gold, pred
+           "per_event": per_event, "left_out_dev_TUNED": prf([x[2] for x in left_dev], left_dev_pred)}
+    return row, gold, pred, [x[2] for x in left_dev], left_dev_pred
 
 
 def parse_recipe(pairs: list[str]) -> dict[str, Any]:
@@ -132,14 +139,19 @@ def run(quick: bool = False, folds: int = 5, data: Path = DEFAULT_DATA, cache: P
         done = [_fold(t) for t in tasks]
     pooled_gold: list = []
     pooled_pred: list = []
-    for (k, test_events, *_), (row, gold, pred) in zip(tasks, done):
+    dev_gold: list = []
+    dev_pred: list = []
+    for (k, test_events, *_), (row, gold, pred, d_gold, d_pred) in zip(tasks, done):
         pooled_gold += gold
         pooled_pred += pred
+        dev_gold += d_gold
+        dev_pred += d_pred
         result["folds"].append(row)
         log(f"fold {k + 1}/{len(plan)}: test on {', '.join(test_events)} ({len(gold)} tweets, epoch {row['epochs']}): "
             f"held out P {row['heldout']['precision']:.4f}  R {row['heldout']['recall']:.4f}  F1 {row['heldout']['f1']:.4f}")
     f1s = [r["heldout"]["f1"] for r in result["folds"]]
     result["heldout_pooled"] = prf(pooled_gold, pooled_pred)
+    result["left_out_dev_TUNED"] = prf(dev_gold, dev_pred)
     result["heldout_mean_fold_f1"] = round(sum(f1s) / len(f1s), 4)
     dv = [x for e in events for x in ex[e, "dev"]]
     shipped = MentionTagger.load() if WEIGHTS.exists() and not quick else None
@@ -153,6 +165,7 @@ def run(quick: bool = False, folds: int = 5, data: Path = DEFAULT_DATA, cache: P
     result["dev_TUNED"] = dict(prf([x[2] for x in dv], predict(model, dv)), epochs=info["epochs"])
     log(f"dev (TUNED): P {result['dev_TUNED']['precision']:.4f}  R {result['dev_TUNED']['recall']:.4f}  "
         f"F1 {result['dev_TUNED']['f1']:.4f}  (epoch {info['epochs']})")
+    log(f"dev files of the left-out events (TUNED: for choices), pooled: F1 {result['left_out_dev_TUNED']['f1']:.4f}")
     log(f"held out, pooled over {len(plan)} folds: F1 {result['heldout_pooled']['f1']:.4f} "
         f"(P {result['heldout_pooled']['precision']:.4f}, R {result['heldout_pooled']['recall']:.4f}); "
         f"mean of fold F1s {result['heldout_mean_fold_f1']:.4f}")

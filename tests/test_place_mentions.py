@@ -133,7 +133,8 @@ def test_benchmark_quick_form(tmp_path):
     assert bench.main(["--quick", "--json", str(out), "--cache", str(tmp_path / "cache")]) == 0
     res = json.loads(out.read_text())
     assert res["quick"] is True and len(res["folds"]) == 1 and len(res["events"]) == 4
-    for part in (res["folds"][0]["heldout"], res["heldout_pooled"], res["dev_TUNED"]):
+    for part in (res["folds"][0]["heldout"], res["heldout_pooled"], res["dev_TUNED"], res["left_out_dev_TUNED"],
+                 res["folds"][0]["left_out_dev_TUNED"]):
         assert 0.0 <= part["f1"] <= 1.0 and part["tweets"] > 0
     assert res["metric"].startswith("exact-span")
 

@@ -8,14 +8,17 @@ train files of every event; the dev files choose the number of epochs (the epoch
 exact-span F1 on dev; the recipe's other choices, `RECIPE`, were made on dev too). Token labels:
 the first token inside a gold span is B, the others I, every other token O.
 
-Token features (MiniLM hidden states and orthographic features) are computed once and cached
-under ``--cache`` (``out/mentions-cache`` by default, not committed), so a second run, or the
-rotations of ``benchmarks/mentions.py``, pay only for the small network. The network: the
+Token features: the MiniLM hidden states, computed once and cached under ``--cache``
+(``out/mentions-cache`` by default, not committed), so a second run, or the rotations of
+``benchmarks/mentions.py``, pay only for the small network; and the orthographic and gazetteer
+features (`sar_pz.language.mentions.TOKEN_FEATURES`), computed afresh each run. The network: the
 standardised encoder features projected on their top ``components`` principal axes (all of them
-in the shipped recipe; fewer make an epoch cheaper; the orthographic features kept as they are),
-a 1-D convolution over them (the `window` neighbours on each side), ReLU, dropout, a linear layer to O/B/I; Adam, cross-entropy, one thread, seeded. The
-projection and the convolution fold into the run-time model's one windowed linear layer (torch
-is needed to train, not to run). Set ``OPENBLAS_NUM_THREADS=1`` on a shared machine.
+in the shipped recipe; fewer make an epoch cheaper; the token features kept as they are), a 1-D
+convolution over them (the `window` neighbours on each side), ReLU, dropout, a linear layer to
+O/B/I scores, and a linear-chain CRF over them (learned tag-to-tag transitions, the BIO rule and
+whole words enforced as `viterbi` enforces them); Adam, one thread, seeded. The projection and
+the convolution fold into the run-time model's one windowed linear layer (torch is needed to
+train, not to run). Set ``OPENBLAS_NUM_THREADS=1`` on a shared machine.
 """
 
 from __future__ import annotations
@@ -44,10 +47,12 @@ from sar_pz.language.mentions import (
 ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_DATA = ROOT / "data" / "idrisi_lmr_en"
 DEFAULT_CACHE = ROOT / "out" / "mentions-cache"
-# Chosen on dev (tuned) among the variants of docs/reports/2026-12-19-place-mentions.md: 768
-# components are every axis of the two layers (a rotation, no reduction); up to 8 epochs.
+# Chosen on dev (tuned): components and max_epochs among the variants of
+# docs/reports/2026-12-19-place-mentions.md (768 components are every axis of the two layers: a
+# rotation, no reduction), on in-event dev; the CRF and the gazetteer (with its first-level
+# divisions and run-together names) on the dev files of left-out events (its fourth addendum).
 RECIPE = {"layers": [4, 6], "components": 768, "window": 1, "hidden": 128, "dropout": 0.3, "lr": 1e-3,
-          "weight_decay": 1e-5, "batch": 32, "max_epochs": 8, "crf": False}
+          "weight_decay": 1e-5, "batch": 32, "max_epochs": 8, "crf": True}
 ATTRIBUTION = ("Trained on IDRISI-R (English, gold, random split; the train files of 15 events, dev files for "
                "choices): Reem Suwaileh, Tamer Elsayed and Muhammad Imran, IDRISI-RE: A generalizable dataset with "
                "benchmarks for location mention recognition on disaster tweets, Information Processing & "
@@ -157,6 +162,24 @@ def crf_nll(z: Any, tags: Any, glue: Any, transitions: Any) -> Any:
     return (torch.logsumexp(alpha, dim=1) - gold).sum()
 
 
+def projection(items: list[tuple], components: int, rng: Any) -> tuple[Any, Any, Any]:
+    """(mean, std, P) of the training tokens' features: standardise, then project the encoder's
+    part on its top `components` principal axes (fitted on a seeded sample of 60,000 tokens) and
+    keep the `TOKEN_FEATURES` as they are; P is (features, components + len(TOKEN_FEATURES))."""
+    import numpy as np
+
+    allF = np.concatenate([x[1] for x in items])
+    mean, std = allF.mean(axis=0), allF.std(axis=0) + 1e-4
+    n_tok = len(TOKEN_FEATURES)
+    sample = (allF[rng.choice(len(allF), min(len(allF), 60_000), replace=False), :-n_tok] - mean[:-n_tok]) / std[:-n_tok]
+    del allF
+    _, vecs = np.linalg.eigh(sample.T @ sample / len(sample))
+    P = np.zeros((len(mean), components + n_tok), np.float32)
+    P[:-n_tok, :components] = vecs[:, ::-1][:, :components]
+    P[-n_tok:, components:] = np.eye(n_tok, dtype=np.float32)
+    return mean, std, P
+
+
 def fit(train: list[tuple], dev: list[tuple] | None,
         recipe: dict[str, Any] = RECIPE, seed: int = 13, epochs: int | None = None,
         log: Any = None) -> tuple[MentionTagger, dict[str, Any]]:
@@ -164,9 +187,10 @@ def fit(train: list[tuple], dev: list[tuple] | None,
     keep the epoch of best dev F1, else train `epochs` (default ``max_epochs``) epochs.
 
     The standardised encoder features are first projected on their top ``components`` principal
-    axes (fitted on a seeded sample of training tokens; the orthographic features are kept as they
-    are): all of them in the shipped recipe, a rotation; fewer make an epoch cheaper. The
-    projection is folded into the run-time weights, so `MentionTagger` never sees it."""
+    axes (`projection`): all of them in the shipped recipe, a rotation; fewer make an epoch
+    cheaper. The projection is folded into the run-time weights, so `MentionTagger` never sees
+    it. With ``crf`` in the recipe, the loss is a linear-chain CRF's (`crf_nll`) and the learned
+    transitions are shipped with the weights; else per-token cross-entropy."""
     import numpy as np
     import torch
 
@@ -174,17 +198,7 @@ def fit(train: list[tuple], dev: list[tuple] | None,
     torch.set_num_threads(int(recipe.get("threads", 1)))  # the machine is shared: one thread does not spin
     rng = np.random.default_rng(seed)
     items = [x for x in train if len(x[1])]
-    allF = np.concatenate([x[1] for x in items])
-    mean, std = allF.mean(axis=0), allF.std(axis=0) + 1e-4
-    n_ortho = len(TOKEN_FEATURES)
-    sample = (allF[rng.choice(len(allF), min(len(allF), 60_000), replace=False), :-n_ortho] - mean[:-n_ortho]) \
-        / std[:-n_ortho]
-    del allF
-    vals, vecs = np.linalg.eigh(sample.T @ sample / len(sample))
-    c = int(recipe["components"])
-    P = np.zeros((len(mean), c + n_ortho), np.float32)  # (d, components + ortho): the encoder's part projected,
-    P[:-n_ortho, :c] = vecs[:, ::-1][:, :c]              # the orthographic features kept as they are
-    P[-n_ortho:, c:] = np.eye(n_ortho, dtype=np.float32)
+    mean, std, P = projection(items, int(recipe["components"]), rng)
     k, w, H = P.shape[1], int(recipe["window"]), int(recipe["hidden"])
     conv = torch.nn.Conv1d(k, H, 2 * w + 1, padding=w)
     out = torch.nn.Linear(H, len(TAGS))
