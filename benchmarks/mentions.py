@@ -5,7 +5,7 @@
 
 A repository experiment (it reads ``data/idrisi_lmr_en/``, which is not in the wheel). Exact-span
 precision, recall and F1, micro over tweets (a predicted span counts only if both its ends are
-the gold span's), two ways:
+the gold span's), three ways:
 
 * **held out**, by leave-events-out rotation: the 15 events (sorted by name) in `folds` folds
   (fold k holds events k, k + folds, k + 2 folds, ...; 3 events a fold with 5 folds); for each
@@ -50,6 +50,7 @@ from sar_pz.language.mentions_train import (  # noqa: E402
     RECIPE,
     corpus_examples,
     fit,
+    gazetteer_meta,
     load_corpus,
     prf,
     with_tags_of,
@@ -155,8 +156,9 @@ def run(quick: bool = False, folds: int = 5, data: Path = DEFAULT_DATA, cache: P
     result["heldout_mean_fold_f1"] = round(sum(f1s) / len(f1s), 4)
     dv = [x for e in events for x in ex[e, "dev"]]
     shipped = MentionTagger.load() if WEIGHTS.exists() and not quick else None
-    if shipped is not None and (shipped.meta.get("recipe"), shipped.meta.get("seed"), shipped.meta.get("events")) \
-            == (recipe, seed, events):  # the shipped weights are this recipe's fit on all events: score them
+    fit_of = (shipped.meta.get("recipe"), shipped.meta.get("seed"), shipped.meta.get("events"),
+              shipped.meta.get("gazetteer", {}).get("sha256")) if shipped is not None else None
+    if fit_of == (recipe, seed, events, gazetteer_meta()["sha256"]):  # the shipped weights are this fit: score them
         model, info = shipped, {"epochs": shipped.meta["epochs_chosen_on_dev"]}
         result["dev_TUNED_model"] = "the shipped weights (sar_pz/language/data/mentions.npz)"
     else:

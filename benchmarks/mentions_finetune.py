@@ -5,7 +5,8 @@
 The shipped recognizer (`sar_pz.language.mentions`) reads the *frozen* encoder's layers 4 and 6.
 This script asks how much fine-tuning buys: it trains copies of the encoder's layers 5 and 6
 (initialised from all-MiniLM-L6-v2) together with a linear O/B/I head over their output and the
-15 orthographic features, on the cached layer-4 states of `benchmarks/mentions.py`'s cache (the
+token features (orthographic and, since the fourth session, gazetteer: the 0.781 of the report
+had the 15 orthographic ones only), on the cached layer-4 states of `benchmarks/mentions.py`'s cache (the
 two layers attend over the text's tokens, special tokens left out, as at layer 4's output in the
 cache). AdamW (encoder layers at ``--lr``, the head at 1e-3), linear warm-up over 10 % of the
 steps then linear decay, batches of 32 tweets of similar length, one thread, seeded.
@@ -77,7 +78,7 @@ class Tuned:
 
 
 def batch(items: list[tuple], with_tags: bool) -> tuple[Any, Any, Any, Any]:
-    """Padded (layer-4 states, orthographic features, mask, tags) of (offsets, features, tags|gold, glue) items."""
+    """Padded (layer-4 states, token features, mask, tags) of (offsets, features, tags|gold, glue) items."""
     import numpy as np
     import torch
 

@@ -16,7 +16,7 @@ the learned tag-to-tag scores of a linear-chain CRF, under the BIO constraint (n
 whole words (a WordPiece continuation keeps the tag of its word, except at a camel-case or
 letter/digit boundary: "Nebraska" in "#NebraskaFlood"). Spans run from the first character of a
 B token to the last of the I tokens after it. Run time is numpy plus the encoder; the weights
-(``data/mentions.npz``, about 2 MB) were trained by ``python -m sar_pz.language.train --task
+(``data/mentions.npz``, about 0.6 MB) were trained by ``python -m sar_pz.language.train --task
 mentions`` on IDRISI-R (English gold; Suwaileh, Elsayed and Imran 2023, CC BY 4.0: see
 ``data/mentions.json`` for the attribution, recipe and figures).
 
