@@ -34,7 +34,7 @@ from typing import Any
 if __package__ in (None, ""):  # run as a script: make the repository importable
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from sar_pz.language.mentions import TOKEN_FEATURES, spans, viterbi  # noqa: E402
+from sar_pz.language.mentions import TOKEN_FEATURES, decode_spans  # noqa: E402
 from sar_pz.language.mentions_train import (  # noqa: E402
     DEFAULT_CACHE,
     DEFAULT_DATA,
@@ -107,7 +107,7 @@ def predict(model: Tuned, items: list[tuple]) -> list[list[tuple[int, int]]]:
             H, O, M, _ = batch([items[i] for i in part], False)
             logp = torch.log_softmax(model.logits(H, O, M), -1).numpy()
             for j, i in enumerate(part):
-                pred[i] = spans(items[i][0], viterbi(logp[j, :len(items[i][0])], items[i][3]))
+                pred[i] = decode_spans(items[i][0], logp[j, :len(items[i][0])], items[i][3])
     return pred
 
 

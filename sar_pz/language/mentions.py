@@ -216,6 +216,14 @@ def spans(offsets: Any, tags: Sequence[int]) -> list[tuple[int, int]]:
     return [(a, b) for a, b in out]
 
 
+def decode_spans(offsets: Any, logp: Any, glue: Sequence[bool], transitions: Any = None) -> list[tuple[int, int]]:
+    """The spans of one text from its tokens' offsets, O/B/I log-probabilities and `glued` flags,
+    decoded by `viterbi` (with a CRF's `transitions`, if any)."""
+    if not len(offsets):
+        return []
+    return spans(offsets, viterbi(logp, glue, transitions))
+
+
 class MentionTagger:
     """The tagger's weights and recipe; ``logp(features)`` -> (n, 3) log-probabilities of O/B/I."""
 
@@ -261,7 +269,7 @@ class MentionTagger:
         """The spans of one text from its tokens' offsets, features and `glued` flags."""
         if not len(offsets):
             return []
-        return spans(offsets, viterbi(self.logp(features), glue, self.p.get("T")))
+        return decode_spans(offsets, self.logp(features), glue, self.p.get("T"))
 
     def tag(self, texts: Sequence[str], encoded: Sequence[tuple[Any, Any]]) -> list[list[tuple[int, int]]]:
         """The spans of each text from its `encode` output."""

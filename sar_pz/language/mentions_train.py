@@ -37,11 +37,10 @@ from sar_pz.language.mentions import (
     TOKEN_FEATURES,
     WEIGHTS,
     MentionTagger,
+    decode_spans,
     glued,
     hidden_states,
-    spans,
     token_features,
-    viterbi,
 )
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -238,14 +237,14 @@ def fit(train: list[tuple], dev: list[tuple] | None,
         assert dev is not None
         pred: list[list[tuple[int, int]]] = [[] for _ in dev]
         rows = [i for i in range(len(dev)) if len(Zdev[i])]
+        T = trans.detach().numpy() if crf else None
         with torch.no_grad():
             for s in range(0, len(rows), 256):
                 part = rows[s:s + 256]
                 X, _, _ = batch(part, Zdev, None)
                 logp = torch.log_softmax(out(torch.relu(conv(X)).transpose(1, 2)), dim=-1).numpy()
-                T = trans.detach().numpy() if crf else None
                 for j, i in enumerate(part):
-                    pred[i] = spans(dev[i][0], viterbi(logp[j, :len(Zdev[i])], dev[i][3], T))
+                    pred[i] = decode_spans(dev[i][0], logp[j, :len(Zdev[i])], dev[i][3], T)
         return pred
 
     ys = [x[2] for x in items]
