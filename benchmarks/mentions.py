@@ -17,6 +17,9 @@ the gold span's), three ways:
   the fold's events. Dev files are for choices, so this is a tuned figure; it is the one that
   chooses between recipes, as it asks what the held-out figure asks (events never trained on)
   without touching the held-out tweets.
+* **held out, in lower and in upper case** (``heldout_lower``, ``heldout_upper``): the same fold
+  models on the same held-out tweets written all in lower case and all in capitals, as many text
+  messages are (a tweet whose length would change is kept as written). Same gold spans.
 * **tuned**, on dev: the shipped recipe (all 15 events' train files, the epoch chosen on dev)
   scored on the dev files it chose with (and the recipe was chosen on). Marked TUNED. These are
   the shipped weights when they are this recipe's fit (else a refit).
@@ -70,7 +73,21 @@ def folds_of(events: list[str], k: int) -> list[list[str]]:
 _EX: dict = {}
 
 
-def _fold(task: tuple) -> tuple[dict[str, Any], list, list, list, list]:
+CASES = {"lower": str.lower, "upper": str.upper}
+"""The case-changed copies of the held-out tweets that the fold models are also scored on."""
+
+
+def recased(corpus: dict[str, dict[str, list[dict]]]) -> dict[str, dict[str, list[dict]]]:
+    """Each event's train tweets under "lower" and "upper": their text in that case (kept as
+    written when the change would move the gold offsets, as "İ".lower() does)."""
+    def copy(tweet: dict, f: Any) -> dict:
+        text = f(tweet["text"])
+        return dict(tweet, text=text) if len(text) == len(tweet["text"]) else tweet
+
+    return {e: {case: [copy(t, f) for t in parts["train"]] for case, f in CASES.items()} for e, parts in corpus.items()}
+
+
+def _fold(task: tuple) -> tuple[dict[str, Any], list, list, list, list, dict[str, list]]:
     """One rotation fold: fit on the other events' train files (epoch chosen on their dev files),
     score on the fold's events' train files (held out) and dev files (for choices): gold and
     predicted spans of both."""
@@ -81,6 +98,7 @@ def _fold(task: tuple) -> tuple[dict[str, Any], list, list, list, list]:
     te = [x for e in test_events for x in _EX[e, "train"]]
     model, info = fit(tr, dv, recipe, seed=seed)
     pred = predict(model, te)
+    cased = {case: predict(model, [x for e in test_events for x in _EX[e, case]]) for case in CASES}
     left_dev = [x for e in test_events for x in _EX[e, "dev"]]
     left_dev_pred = predict(model, left_dev)
     gold = [x[2] for x in te]
@@ -91,7 +109,8 @@ def _fold(task: tuple) -> tuple[dict[str, Any], list, list, list, list]:
         i += n
     row = {"test_events": test_events, "train_tweets": len(tr), "epochs": info["epochs"], "heldout": prf(gold, pred),
            "per_event": per_event, "left_out_dev_TUNED": prf([x[2] for x in left_dev], left_dev_pred)}
-    return row, gold, pred, [x[2] for x in left_dev], left_dev_pred
+    row.update({f"heldout_{case}": prf(gold, p) for case, p in cased.items()})
+    return row, gold, pred, [x[2] for x in left_dev], left_dev_pred, cased
 
 
 def parse_recipe(pairs: list[str]) -> dict[str, Any]:
@@ -123,6 +142,7 @@ def run(quick: bool = False, folds: int = 5, data: Path = DEFAULT_DATA, cache: P
     events = sorted(corpus)
     log(f"token features of {sum(len(t) for s in corpus.values() for t in s.values())} tweets ({len(events)} events)")
     ex = corpus_examples(corpus, recipe["layers"], cache)
+    ex.update(corpus_examples(recased(corpus), recipe["layers"], cache))
     t_feat = time.time() - t0
     plan = [[events[0]]] if quick else folds_of(events, folds)
     result: dict[str, Any] = {"metric": "exact-span P/R/F1, micro over tweets", "recipe": recipe, "seed": seed,
@@ -142,9 +162,12 @@ def run(quick: bool = False, folds: int = 5, data: Path = DEFAULT_DATA, cache: P
     pooled_pred: list = []
     dev_gold: list = []
     dev_pred: list = []
-    for (k, test_events, *_), (row, gold, pred, d_gold, d_pred) in zip(tasks, done):
+    cased_pred: dict[str, list] = {case: [] for case in CASES}
+    for (k, test_events, *_), (row, gold, pred, d_gold, d_pred, cased) in zip(tasks, done):
         pooled_gold += gold
         pooled_pred += pred
+        for case, p in cased.items():
+            cased_pred[case] += p
         dev_gold += d_gold
         dev_pred += d_pred
         result["folds"].append(row)
@@ -153,6 +176,7 @@ def run(quick: bool = False, folds: int = 5, data: Path = DEFAULT_DATA, cache: P
     f1s = [r["heldout"]["f1"] for r in result["folds"]]
     result["heldout_pooled"] = prf(pooled_gold, pooled_pred)
     result["left_out_dev_TUNED"] = prf(dev_gold, dev_pred)
+    result.update({f"heldout_pooled_{case}": prf(pooled_gold, p) for case, p in cased_pred.items()})
     result["heldout_mean_fold_f1"] = round(sum(f1s) / len(f1s), 4)
     dv = [x for e in events for x in ex[e, "dev"]]
     shipped = MentionTagger.load() if WEIGHTS.exists() and not quick else None
@@ -171,6 +195,8 @@ def run(quick: bool = False, folds: int = 5, data: Path = DEFAULT_DATA, cache: P
     log(f"held out, pooled over {len(plan)} folds: F1 {result['heldout_pooled']['f1']:.4f} "
         f"(P {result['heldout_pooled']['precision']:.4f}, R {result['heldout_pooled']['recall']:.4f}); "
         f"mean of fold F1s {result['heldout_mean_fold_f1']:.4f}")
+    log("held out, pooled, the same tweets " + ", ".join(
+        f"in {case} case: F1 {result[f'heldout_pooled_{case}']['f1']:.4f}" for case in CASES))
     result["seconds"] = {"features": round(t_feat, 1), "total": round(time.time() - t0, 1)}
     return result
 

@@ -42,6 +42,11 @@ def test_words_of_a_name_join_only_across_short_separators():
     assert _found("#Québec #Edmonton's") == [("Québec", 1), ("Edmonton", 1)]
 
 
+def test_a_decomposed_accent_stays_in_its_word():
+    nfd = "Que\u0301bec"  # "Québec" as macOS and some keyboards write it: e + a combining acute accent
+    assert _found(f"snow in {nfd} tonight") == [(nfd, 1)]
+
+
 def test_a_name_of_several_words_counts_written_as_one():
     assert _found("#FortMcMurray and #NewYorkCity, #Edmonton") == [("FortMcMurray", 2), ("NewYorkCity", 3), ("Edmonton", 1)]
     assert _found("#FortMcMurrayFire") == []  # a name inside a longer word is not read
@@ -56,6 +61,12 @@ def test_token_features_mark_the_start_and_inside_of_a_hit():
     assert F[:, start].tolist() == [1, 0, 0, 0] and F[:, inside].tolist() == [0, 1, 1, 0]
     assert F[:, multi].tolist() == [1, 1, 1, 0]
     assert name_features(text, []).shape == (0, 3)
+
+
+def test_a_symbol_glued_to_a_name_puts_the_start_on_the_token_that_holds_it():
+    text = "\u26d1\ufe0fCALIFORNIA FIRE"  # the tokenizer reads "⛑️CALIFORNIA" as one unknown token
+    F = name_features(text, [(0, 12), (13, 17)])
+    assert F[:, FEATURES.index("name_start")].tolist() == [1, 0]
 
 
 @pytest.mark.parametrize("text", ["", "!!!", "\x00\u202e\u200b", "🇺🇸" * 40, "a" * 5000, "Paris " * 2000, "\ud800 Paris"])

@@ -41,7 +41,9 @@ MAX_WORDS = 4
 FEATURES = ("name_start", "name_inside", "name_multiword")
 """Token features from the gazetteer: the token starts a name hit, lies inside one after its
 start, or lies in a hit of two words or more."""
-_WORD = re.compile(r"[^\W_]+")
+LETTERS = r"(?:[^\W_][\u0300-\u036f]*)+"
+"""A run of letters and digits, a decomposed accent ("e" + U+0301) kept with its letter."""
+_WORD = re.compile(LETTERS)
 _JOIN = re.compile(r"[\s.\-'\u2019]{1,3}")
 
 
@@ -132,16 +134,16 @@ def name_hits(text: str, known: frozenset[str] | None = None) -> list[tuple[int,
 
 
 def name_features(text: str, offsets: Any) -> Any:
-    """One row of `FEATURES` (0/1) per token span of `text`: a hit marks the tokens that start
-    inside it, the first of them as its start."""
+    """One row of `FEATURES` (0/1) per token span of `text`: a hit marks the tokens from the one
+    that holds its first letter to the last that starts inside it, the first of them as its start."""
     import numpy as np
 
     F = np.zeros((len(offsets), len(FEATURES)), dtype=np.float32)
     if not len(offsets):
         return F
-    starts = np.asarray(offsets)[:, 0]
-    for a, b, n in name_hits(text):
-        lo, hi = np.searchsorted(starts, a), np.searchsorted(starts, b)
+    offsets = np.asarray(offsets)
+    for a, b, n in name_hits(text):  # the token holding the hit's first letter ("⛑️CALIFORNIA" is one token) starts it
+        lo, hi = np.searchsorted(offsets[:, 1], a, side="right"), np.searchsorted(offsets[:, 0], b)
         if lo >= hi:
             continue
         F[lo:hi, 1] = 1.0

@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import Any, Iterable, Sequence
 
 from sar_pz.language.geonames import FEATURES as NAME_FEATURES
-from sar_pz.language.geonames import name_features
+from sar_pz.language.geonames import LETTERS, name_features
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 WEIGHTS = DATA_DIR / "mentions.npz"
@@ -47,7 +47,7 @@ ORTHO = ("upper_initial", "all_caps", "all_lower", "has_digit", "continues_word"
          "punctuation", "sentence_start", "shouted_text", "title_text", "word_upper_initial", "prev_word_upper",
          "next_word_upper", "long_word")
 TOKEN_FEATURES = ORTHO + NAME_FEATURES
-_WORD = re.compile(r"[^\W_]+(?:['\u2019][^\W_]+)*")
+_WORD = re.compile(rf"{LETTERS}(?:['\u2019]{LETTERS})*")
 _SENT_END = re.compile(r"[.!?]\s*$")
 _SURROGATE = re.compile(r"[\ud800-\udfff]")  # lone surrogates: no tokenizer takes them
 

@@ -225,10 +225,11 @@ def fit(train: list[tuple], dev: list[tuple] | None,
         return torch.from_numpy(X).transpose(1, 2), torch.from_numpy(Y), torch.from_numpy(G)
 
     def snapshot() -> MentionTagger:
+        """The tagger as it stands, in arrays of its own (a view would follow the later epochs)."""
         Wc = conv.weight.detach().numpy()  # (H, k, K): block j of W1 is the neighbour at offset j - w
         W1 = np.concatenate([P @ Wc[:, :, j].T for j in range(2 * w + 1)], axis=0)
-        p = {"mean": mean, "std": std, "W1": W1, "b1": conv.bias.detach().numpy(),
-             "W2": out.weight.detach().numpy().T, "b2": out.bias.detach().numpy()}
+        p = {"mean": mean, "std": std, "W1": W1, "b1": conv.bias.detach().numpy().copy(),
+             "W2": out.weight.detach().numpy().T.copy(), "b2": out.bias.detach().numpy().copy()}
         if crf:
             p["T"] = trans.detach().numpy().copy()
         return MentionTagger(p, {"layers": list(recipe["layers"]), "window": w})
