@@ -135,9 +135,21 @@ def test_benchmark_quick_form(tmp_path):
     res = json.loads(out.read_text())
     assert res["quick"] is True and len(res["folds"]) == 1 and len(res["events"]) == 4
     for part in (res["folds"][0]["heldout"], res["heldout_pooled"], res["dev_TUNED"], res["left_out_dev_TUNED"],
-                 res["folds"][0]["left_out_dev_TUNED"]):
+                 res["folds"][0]["left_out_dev_TUNED"], res["heldout_pooled_lower"], res["heldout_pooled_upper"]):
         assert 0.0 <= part["f1"] <= 1.0 and part["tweets"] > 0
+    assert res["heldout_pooled_lower"]["gold"] == res["heldout_pooled"]["gold"]  # the same tweets, recased
     assert res["metric"].startswith("exact-span")
+
+
+def test_case_changed_copies_keep_the_gold_offsets():
+    from benchmarks import mentions as bench
+
+    tweets = [{"text": "Floods in Houston", "location_mentions": [{"start_offset": 10, "end_offset": 17}]},
+              {"text": "Straße in İzmir"}]  # upper "ß" and lower "İ" change the length: kept as written
+    copies = bench.recased({"e": {"train": tweets, "dev": []}})["e"]
+    assert [t["text"] for t in copies["lower"]] == ["floods in houston", "Straße in İzmir"]
+    assert [t["text"] for t in copies["upper"]] == ["FLOODS IN HOUSTON", "Straße in İzmir"]
+    assert copies["lower"][0]["location_mentions"] == tweets[0]["location_mentions"]
 
 
 def test_benchmark_recipe_variants(tmp_path, capsys):
