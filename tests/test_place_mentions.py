@@ -252,3 +252,15 @@ def test_fit_returns_the_model_of_the_epoch_it_chose():
     assert info["epochs"] < recipe["max_epochs"]  # else the test shows nothing: pick another seed
     chosen = info["history"][info["epochs"] - 1]["dev"]
     assert prf([x[2] for x in dev], [model.decode(o, f, g) for o, f, _, g in dev]) == chosen
+
+
+def test_the_training_command_caches_where_it_is_told(tmp_path, monkeypatch):
+    from sar_pz.language import mentions_train, train
+
+    seen = {}
+    monkeypatch.setattr(mentions_train, "train_main", lambda data, out, seed, cache: seen.setdefault("cache", cache) and 0)
+    assert train.main(["--task", "mentions", "--cache", str(tmp_path / "c")]) == 0
+    assert seen["cache"] == tmp_path / "c"
+    seen.clear()
+    assert train.main(["--task", "mentions"]) == 0
+    assert seen["cache"] == mentions_train.DEFAULT_CACHE

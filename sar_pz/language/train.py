@@ -1,7 +1,7 @@
 """Train the embedded extractor's category head (`sar_pz.language.classifier`) reproducibly.
 
-    python -m sar_pz.language.train [--data CSV] [--exclude JSONL ...] [--out NPZ] [--seed 13]
-    python -m sar_pz.language.train --task mentions [--data DIR] [--out NPZ] [--seed 13]
+    python -m sar_pz.language.train [--data CSV] [--exclude JSONL ...] [--out NPZ] [--seed 13] [--cache DIR]
+    python -m sar_pz.language.train --task mentions [--data DIR] [--out NPZ] [--seed 13] [--cache DIR]
     python -m sar_pz.language.train --task geonames [--out TXT.GZ]
 
 ``--task mentions`` trains the place-mention recognizer instead (`sar_pz.language.mentions_train`);
@@ -248,7 +248,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=None, help="where to write the weights (.npz; .json beside)")
     ap.add_argument("--seed", type=int, default=13)
     ap.add_argument("--l2", type=float, default=1e-3)
-    ap.add_argument("--cache", type=Path, default=ROOT / "out" / "train-cache", help="embedding cache directory")
+    ap.add_argument("--cache", type=Path, default=None,
+                    help="the encoder's cache directory (default out/train-cache for categories, out/mentions-cache "
+                         "for mentions)")
     ap.add_argument("--humaid", type=Path, nargs="?", const=DEFAULT_HUMAID, default=None,
                     help="categories: add the HumAID classes of this IDRISI-R folder (default data/idrisi_lmr_en); "
                          "off by default: they lowered the extraction sets (docs/reports/2026-12-19-place-mentions.md)")
@@ -263,8 +265,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"sar-pz train: error: {data}: no such folder (the IDRISI-R copy; see --data)", file=sys.stderr)
             return 2
         return mentions_train.train_main(data, args.out or mentions_train.WEIGHTS, args.seed,
-                                         args.cache.parent / "mentions-cache")
+                                         args.cache or mentions_train.DEFAULT_CACHE)
     args.data, args.out = args.data or DEFAULT_DATA, args.out or WEIGHTS
+    args.cache = args.cache or ROOT / "out" / "train-cache"
     import numpy as np
 
     if not args.data.exists():
