@@ -5,7 +5,7 @@
 
 A repository experiment (it reads ``data/idrisi_lmr_en/``, which is not in the wheel). Exact-span
 precision, recall and F1, micro over tweets (a predicted span counts only if both its ends are
-the gold span's), three ways:
+the gold span's), four ways:
 
 * **held out**, by leave-events-out rotation: the 15 events (sorted by name) in `folds` folds
   (fold k holds events k, k + folds, k + 2 folds, ...; 3 events a fold with 5 folds); for each
@@ -19,7 +19,8 @@ the gold span's), three ways:
   without touching the held-out tweets.
 * **held out, in lower and in upper case** (``heldout_lower``, ``heldout_upper``): the same fold
   models on the same held-out tweets written all in lower case and all in capitals, as many text
-  messages are (a tweet whose length would change is kept as written). Same gold spans.
+  messages are (`recase`: a character whose other case is longer stays as written). Same gold
+  spans.
 * **tuned**, on dev: the shipped recipe (all 15 events' train files, the epoch chosen on dev)
   scored on the dev files it chose with (and the recipe was chosen on). Marked TUNED. These are
   the shipped weights when they are this recipe's fit (else a refit).
@@ -77,20 +78,24 @@ CASES = {"lower": str.lower, "upper": str.upper}
 """The case-changed copies of the held-out tweets that the fold models are also scored on."""
 
 
-def recased(corpus: dict[str, dict[str, list[dict]]]) -> dict[str, dict[str, list[dict]]]:
-    """Each event's train tweets under "lower" and "upper": their text in that case (kept as
-    written when the change would move the gold offsets, as "İ".lower() does)."""
-    def copy(tweet: dict, f: Any) -> dict:
-        text = f(tweet["text"])
-        return dict(tweet, text=text) if len(text) == len(tweet["text"]) else tweet
+def recase(text: str, case: str) -> str:
+    """`text` in lower or upper `case`, character by character; a character whose other case is
+    longer ("ß".upper() is "SS", "İ".lower() two characters) stays as written, so the gold offsets
+    still hold."""
+    f = CASES[case]
+    return "".join(c2 if len(c2) == 1 else c for c in text for c2 in (f(c),))
 
-    return {e: {case: [copy(t, f) for t in parts["train"]] for case, f in CASES.items()} for e, parts in corpus.items()}
+
+def recased(corpus: dict[str, dict[str, list[dict]]]) -> dict[str, dict[str, list[dict]]]:
+    """Each event's train tweets under "lower" and "upper": their text in that case (`recase`)."""
+    return {e: {case: [dict(t, text=recase(t["text"], case)) for t in parts["train"]] for case in CASES}
+            for e, parts in corpus.items()}
 
 
 def _fold(task: tuple) -> tuple[dict[str, Any], list, list, list, list, dict[str, list]]:
     """One rotation fold: fit on the other events' train files (epoch chosen on their dev files),
-    score on the fold's events' train files (held out) and dev files (for choices): gold and
-    predicted spans of both."""
+    score on the fold's events' train files (held out), on their lower- and upper-case copies, and
+    on their dev files (for choices): gold and predicted spans of each."""
     k, test_events, events, recipe, seed = task
     rest = [e for e in events if e not in test_events]
     tr = with_tags_of([x for e in rest for x in _EX[e, "train"]])

@@ -69,6 +69,13 @@ def test_a_symbol_glued_to_a_name_puts_the_start_on_the_token_that_holds_it():
     assert F[:, FEATURES.index("name_start")].tolist() == [1, 0]
 
 
+
+def test_a_token_marked_by_one_hit_is_not_taken_by_the_next():
+    text = "\U0001f525Fort McMurray\U0001f525Edmonton"  # tokens: "🔥Fort", "McMurray🔥Edmonton"
+    F = name_features(text, [(0, 5), (6, 23)])
+    assert F.tolist() == [[1, 0, 1], [0, 1, 1]]  # both tokens are Fort McMurray's; Edmonton has none of its own
+
+
 @pytest.mark.parametrize("text", ["", "!!!", "\x00\u202e\u200b", "🇺🇸" * 40, "a" * 5000, "Paris " * 2000, "\ud800 Paris"])
 def test_any_text_reads_safely(text):
     hits = name_hits(text)

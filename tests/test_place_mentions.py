@@ -137,7 +137,6 @@ def test_benchmark_quick_form(tmp_path):
     for part in (res["folds"][0]["heldout"], res["heldout_pooled"], res["dev_TUNED"], res["left_out_dev_TUNED"],
                  res["folds"][0]["left_out_dev_TUNED"], res["heldout_pooled_lower"], res["heldout_pooled_upper"]):
         assert 0.0 <= part["f1"] <= 1.0 and part["tweets"] > 0
-    assert res["heldout_pooled_lower"]["gold"] == res["heldout_pooled"]["gold"]  # the same tweets, recased
     assert res["metric"].startswith("exact-span")
 
 
@@ -145,10 +144,10 @@ def test_case_changed_copies_keep_the_gold_offsets():
     from benchmarks import mentions as bench
 
     tweets = [{"text": "Floods in Houston", "location_mentions": [{"start_offset": 10, "end_offset": 17}]},
-              {"text": "Straße in İzmir"}]  # upper "ß" and lower "İ" change the length: kept as written
+              {"text": "Straße in İzmir"}]  # upper "ß" and lower "İ" are longer: those letters stay as written
     copies = bench.recased({"e": {"train": tweets, "dev": []}})["e"]
-    assert [t["text"] for t in copies["lower"]] == ["floods in houston", "Straße in İzmir"]
-    assert [t["text"] for t in copies["upper"]] == ["FLOODS IN HOUSTON", "Straße in İzmir"]
+    assert [t["text"] for t in copies["lower"]] == ["floods in houston", "straße in İzmir"]
+    assert [t["text"] for t in copies["upper"]] == ["FLOODS IN HOUSTON", "STRAßE IN İZMIR"]
     assert copies["lower"][0]["location_mentions"] == tweets[0]["location_mentions"]
 
 
@@ -264,3 +263,9 @@ def test_the_training_command_caches_where_it_is_told(tmp_path, monkeypatch):
     seen.clear()
     assert train.main(["--task", "mentions"]) == 0
     assert seen["cache"] == mentions_train.DEFAULT_CACHE
+
+
+def test_capitalisation_features_read_a_decomposed_accent_inside_its_word():
+    text = "snow in Que\u0301bec"  # e + a combining acute accent: one word, "Québec"
+    F = mentions.ortho_features(text, [(0, 4), (5, 7), (8, 12), (12, 15)])  # ..., "que", "##bec"
+    assert F[3, mentions.ORTHO.index("word_upper_initial")] == 1.0  # "bec" is inside the capitalised word

@@ -41,8 +41,10 @@ MAX_WORDS = 4
 FEATURES = ("name_start", "name_inside", "name_multiword")
 """Token features from the gazetteer: the token starts a name hit, lies inside one after its
 start, or lies in a hit of two words or more."""
-LETTERS = r"(?:[^\W_][\u0300-\u036f]*)+"
-"""A run of letters and digits, a decomposed accent ("e" + U+0301) kept with its letter."""
+LETTERS = r"(?:[^\W_][\u0300-\u036f\u1ab0-\u1aff\u1dc0-\u1dff\ufe20-\ufe2f]*)+"
+"""A run of letters and digits, a decomposed accent ("e" + U+0301) kept with its letter (the
+Unicode blocks of combining diacritical marks for letters; marks for symbols, such as the keycap
+of "1⃣", and marks of other scripts still part a word)."""
 _WORD = re.compile(LETTERS)
 _JOIN = re.compile(r"[\s.\-'\u2019]{1,3}")
 
@@ -135,17 +137,20 @@ def name_hits(text: str, known: frozenset[str] | None = None) -> list[tuple[int,
 
 def name_features(text: str, offsets: Any) -> Any:
     """One row of `FEATURES` (0/1) per token span of `text`: a hit marks the tokens from the one
-    that holds its first letter to the last that starts inside it, the first of them as its start."""
+    that holds its first letter to the last that starts inside it, the first of them as its start;
+    a token already marked by an earlier hit stays that hit's."""
     import numpy as np
 
     F = np.zeros((len(offsets), len(FEATURES)), dtype=np.float32)
     if not len(offsets):
         return F
     offsets = np.asarray(offsets)
+    done = 0  # tokens before this one belong to earlier hits ("🔥Fort McMurray🔥Edmonton": two tokens, two hits)
     for a, b, n in name_hits(text):  # the token holding the hit's first letter ("⛑️CALIFORNIA" is one token) starts it
-        lo, hi = np.searchsorted(offsets[:, 1], a, side="right"), np.searchsorted(offsets[:, 0], b)
+        lo, hi = max(done, int(np.searchsorted(offsets[:, 1], a, side="right"))), int(np.searchsorted(offsets[:, 0], b))
         if lo >= hi:
             continue
+        done = hi
         F[lo:hi, 1] = 1.0
         F[lo, 0], F[lo, 1] = 1.0, 0.0
         F[lo:hi, 2] = float(n > 1)

@@ -1,6 +1,6 @@
 """Training the place-mention tagger (`sar_pz.language.mentions`) on IDRISI-R, reproducibly.
 
-    python -m sar_pz.language.train --task mentions [--data DIR] [--out NPZ] [--seed 13]
+    python -m sar_pz.language.train --task mentions [--data DIR] [--out NPZ] [--seed 13] [--cache DIR]
 
 Data: the repository's copy of IDRISI-R, English gold (``data/idrisi_lmr_en/<event>/train.jsonl.gz``
 and ``dev.jsonl.gz``; Suwaileh, Elsayed and Imran 2023, CC BY 4.0). The tagger is fitted on the
