@@ -105,6 +105,7 @@ from pettingzoo import AECEnv
 
 from informants import MAX_UTTERANCE
 from sar_pz import scenarios
+from sar_pz.scenarios.model import FACT_CATEGORIES
 from sar_pz.observation import (
     LANGUAGE_MODES,
     OBSERVATION_MODES,
@@ -112,12 +113,12 @@ from sar_pz.observation import (
     VectorLayout,
     apply_facts,
     check_mode,
+    informant_knowledge,
 )
 from sar_pz.world import EV_DITCH, EVENTS, N_ACTIONS, SENSE_SAFE, SENSE_UNSEEN, World, episode_end, transition
 
 CHARSET = string.printable
 _CHARSET_SET = frozenset(CHARSET)
-FACT_CATEGORIES = ("hazard", "victim", "poi")
 _SILENCE = ("", 0)
 INFORMANT_OBS_KEYS = ("hazards", "victims", "safe_places", "asked", "time", "position", "robot_positions")
 REWARD_SHARING = ("individual", "team")
@@ -179,10 +180,7 @@ class raw_env(AECEnv):
         self.layout = (VectorLayout(self.world, self.n_robots, told=language != "none")
                        if observation != "dict" else None)
         self._build_spaces()
-        self._knowledge = [self._knowledge_grids(seat) for seat in sc.informants]
-        for grids, seat in zip(self._knowledge, sc.informants):
-            grids["position"] = np.array(seat.cell, np.int64)
-            grids["position"].flags.writeable = False
+        self._knowledge = informant_knowledge(sc)
         self._nobody_asked = np.zeros(self.n_robots, np.int8)
         self._nobody_asked.flags.writeable = False
         self._clock = [np.array([c], np.int64) for c in range(self.max_cycles + 1)]  # informants' "time"
@@ -245,16 +243,6 @@ class raw_env(AECEnv):
             return self.action_spaces[agent]
         except KeyError:
             raise KeyError(f"unknown agent {agent!r}; agents are {self.possible_agents}") from None
-
-    def _knowledge_grids(self, seat: scenarios.InformantSeat) -> dict[str, np.ndarray]:
-        sc = self.scenario
-        grids = {c: np.zeros((sc.rows, sc.cols), np.int8) for c in FACT_CATEGORIES}
-        for fact in seat.knows:
-            if fact.category in grids:  # retractions ("clear") have no grid
-                grids[fact.category][fact.cell] = 1
-        for g in grids.values():
-            g.flags.writeable = False
-        return {"hazards": grids["hazard"], "victims": grids["victim"], "safe_places": grids["poi"]}
 
     # -- episode ----------------------------------------------------------------------------
     def reset(self, seed: int | None = None, options: dict | None = None) -> None:

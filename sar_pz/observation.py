@@ -18,6 +18,7 @@ from typing import Any, Mapping
 import numpy as np
 from gymnasium import spaces
 
+from sar_pz.scenarios.model import FACT_CATEGORIES
 from sar_pz.world import SENSE_HAZARD, SENSE_SAFE, SENSE_VICTIM, World
 
 OBSERVATION_MODES = ("dict", "vector", "box")
@@ -25,6 +26,24 @@ LANGUAGE_MODES = ("none", "oracle", "embedded", "ollama")
 CHANNELS = ("hazard", "poi", "victim")  # the ``told`` channels, in order
 SENSED_CHANNELS = ("hazard", "victim", "safe")  # the ``sensed`` channels, in order
 _SENSE_CHANNEL = {SENSE_HAZARD: 0, SENSE_VICTIM: 1, SENSE_SAFE: 2}
+
+
+def informant_knowledge(scenario: Any) -> list[dict[str, np.ndarray]]:
+    """Each informant seat's share of the ground truth, as its observation gives it: 0/1 grids
+    ``hazards``, ``victims`` and ``safe_places`` (retractions have none) and its ``position``;
+    every array read-only (shared by the observations)."""
+    out = []
+    for seat in scenario.informants:
+        grids = {c: np.zeros((scenario.rows, scenario.cols), np.int8) for c in FACT_CATEGORIES}
+        for fact in seat.knows:
+            if fact.category in grids:
+                grids[fact.category][fact.cell] = 1
+        known = {"hazards": grids["hazard"], "victims": grids["victim"], "safe_places": grids["poi"],
+                 "position": np.array(seat.cell, np.int64)}
+        for a in known.values():
+            a.flags.writeable = False
+        out.append(known)
+    return out
 
 
 def check_mode(name: str, value: Any, allowed: tuple[str, ...]) -> str:

@@ -33,17 +33,14 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-import informants as informant_kinds
 from informants import Informant
 from sar_pz import scenarios
 from sar_pz.env import EPISODE_ENDS
-from sar_pz.observation import LANGUAGE_MODES, Grounder, VectorLayout, apply_facts, check_mode
-from sar_pz.world import EV_DITCH, EVENTS, N_ACTIONS, SAVE, World, transition, truncation
-from sar_pz.wrappers import InformantView, clean_utterance, script_seed
+from sar_pz.observation import LANGUAGE_MODES, Grounder, VectorLayout, apply_facts, check_mode, informant_knowledge
+from sar_pz.world import EV_DITCH, EVENTS, N_ACTIONS, SAVE, World, episode_end, transition
+from sar_pz.wrappers import InformantView, clean_utterance, episode_script_seed, make_script
 
 __all__ = ["SARVectorEnv", "SB3VecEnv"]
-
-_EPISODE_STRIDE = 104_729  # as `sar_pz.wrappers.ScriptedInformants`: episode k of a seed base
 
 
 class SARVectorEnv(VectorEnv):
@@ -96,16 +93,15 @@ class SARVectorEnv(VectorEnv):
         self._events = np.array(EVENTS, object)
         told = self.layout.blocks.get("told")
         self._told = np.zeros((N, told[1] - told[0]), np.float32) if told else None
-        self._seats = [(seat.kind, seat.params) for seat in self.scenario.informants]
         self._proactive: list[int] = []
         self._scripts: list[list[Informant]] = [self._new_scripts() for _ in range(N)]
         self._proactive = [j for j, s in enumerate(self._scripts[0]) if not s.speaks_only_when_asked]
-        self._knowledge = _knowledge_grids(self.scenario)
+        self._knowledge = informant_knowledge(self.scenario)
         self._rng_seeds: list[np.random.Generator] = [np.random.default_rng() for _ in range(N)]
         self._has_base = np.zeros(N, bool)
         self._base = [0] * N
         self._episode = np.zeros(N, np.int64)
-        self._fresh = np.zeros((N, len(self._seats)), bool)  # a script's reset is still due
+        self._fresh = np.zeros((N, self.scenario.n_informants), bool)  # a script's reset is still due
         self.s = np.zeros(N, np.int64)
         self.saved = np.zeros(N, np.int64)
         self.cycle = np.zeros(N, np.int64)
@@ -123,12 +119,7 @@ class SARVectorEnv(VectorEnv):
 
     # -- scripts ------------------------------------------------------------------------------
     def _new_scripts(self) -> list[Informant]:
-        scripts = []
-        for j, (kind, params) in enumerate(self._seats):
-            script = informant_kinds.create(kind, **params)
-            script.attach(self.scenario, j)
-            scripts.append(script)
-        return scripts
+        return [make_script(self.scenario, j) for j in range(self.scenario.n_informants)]
 
     def _script(self, i: int, j: int) -> Informant:
         """World `i`'s script of seat `j`, reset for its episode when it first speaks in it (its
@@ -136,7 +127,7 @@ class SARVectorEnv(VectorEnv):
         changes nothing)."""
         script = self._scripts[i][j]
         if self._fresh[i, j]:
-            script.reset(seed=script_seed(self._base[i] + int(self._episode[i]) * _EPISODE_STRIDE, j))
+            script.reset(seed=episode_script_seed(self._base[i], int(self._episode[i]), j))
             self._fresh[i, j] = False
         return script
 
@@ -199,8 +190,7 @@ class SARVectorEnv(VectorEnv):
         stepping = ~self._autoreset
         s2, ev, r, saved2, entered, collided, asked = transition(t, self.s, a, self.saved)
         self.cycle += 1
-        terminated = (ev == EV_DITCH) | (saved2 == t.all_saved)  # one robot: its end is everyone's
-        truncated = truncation(t, terminated, self.cycle)
+        terminated, truncated = episode_end(t, ev, saved2, self.cycle)  # one robot: its end is everyone's
         reward = r + truncated * t.timeout_reward
         resetting = self._autoreset
         keep = np.where(stepping)
@@ -251,7 +241,7 @@ class SARVectorEnv(VectorEnv):
         for i in spoke:
             del self._log[i]
         for i in speaking:
-            for j in range(len(self._seats)):
+            for j in range(self.scenario.n_informants):
                 is_asked = asked[i] == j + 1
                 script = self._script(i, j) if (is_asked or j in self._proactive) else None
                 if script is None or (script.speaks_only_when_asked and not is_asked):
@@ -343,14 +333,6 @@ class _Slot:
         if key == "robot_positions":
             return np.array([divmod(int(env.s[i]) // w.n_held, w.cols)], np.int64)
         return env._knowledge[j][key]
-
-
-def _knowledge_grids(sc: scenarios.Scenario) -> list[dict[str, np.ndarray]]:
-    """Every seat's share of the ground truth, as the env gives its informants."""
-    from sar_pz.env import raw_env
-
-    probe = raw_env(scenario=sc)
-    return probe._knowledge
 
 
 def _lists(n: int) -> np.ndarray:

@@ -62,9 +62,30 @@ class InformantView(Mapping):
         return len(INFORMANT_OBS_KEYS)
 
 
+EPISODE_STRIDE = 104_729  # episode k after a reset with seed b is reset as if with b + k * EPISODE_STRIDE
+
+
 def script_seed(seed: int, seat: int) -> int:
     """The seed of seat `seat`'s script in an episode reset with `seed` (distinct per seat)."""
     return (int(seed) * 1_000_003 + seat * 7_919 + 1) % 2**63
+
+
+def episode_script_seed(base: int, episode: int, seat: int) -> int:
+    """The seed of seat `seat`'s script in episode `episode` (0, 1, ...) after a reset with seed
+    `base` followed by unseeded resets (as `ScriptedInformants` runs them)."""
+    return script_seed(base + episode * EPISODE_STRIDE, seat)
+
+
+def make_script(scenario: Any, seat: int) -> Informant:
+    """A new script of seat `seat`'s kind and params in `scenario` (a ValueError for an unknown
+    kind), attached to its seat."""
+    spec = scenario.informants[seat]
+    try:
+        script = informant_kinds.create(spec.kind, **spec.params)
+    except KeyError as err:
+        raise ValueError(f"informants[{seat}].kind: {err.args[0]}") from None
+    script.attach(scenario, seat)
+    return script
 
 
 def build_scripts(env: raw_env, overrides: Mapping[Any, Informant] | None = None) -> list[Informant]:
@@ -75,10 +96,8 @@ def build_scripts(env: raw_env, overrides: Mapping[Any, Informant] | None = None
     for j, seat in enumerate(env.scenario.informants):
         script = overrides.pop(j, None) or overrides.pop(f"informant_{j}", None)
         if script is None:
-            try:
-                script = informant_kinds.create(seat.kind, **seat.params)
-            except KeyError as err:
-                raise ValueError(f"informants[{j}].kind: {err.args[0]}") from None
+            scripts.append(make_script(env.scenario, j))
+            continue
         if not isinstance(script, Informant):
             raise TypeError(f"informant_{j}: a script must be an informants.Informant, got {type(script).__name__}")
         script.attach(env.scenario, j)
@@ -133,9 +152,8 @@ class ScriptedInformants(AECEnv):
             self._episode = 0
         else:
             self._episode += 1
-        base = self._seed_base + self._episode * 104_729
         for j, script in enumerate(self.scripts):
-            script.reset(seed=script_seed(base, j))
+            script.reset(seed=episode_script_seed(self._seed_base, self._episode, j))
         self.facts_by_utterance = {}
         self._log: list[dict] = []
         self._last_log: list[dict] = []

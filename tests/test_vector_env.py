@@ -154,6 +154,10 @@ def test_bad_arguments() -> None:
         env.step(np.zeros(3, np.int64))
     with pytest.raises(ValueError, match="autoreset_mode"):
         SARVectorEnv(num_envs=2, autoreset_mode="sometimes")
+    bogus = scenarios.load("paper").to_dict()
+    bogus["informants"][0]["kind"] = "nosuch"
+    with pytest.raises(ValueError, match=r"informants\[0\]\.kind: unknown informant kind 'nosuch'"):
+        SARVectorEnv(num_envs=2, scenario=bogus)
 
 
 def test_sb3_adapter() -> None:

@@ -222,15 +222,13 @@ class Voices:
     """The informant scripts of `scenario` answering robots' questions, for every run.
 
     Run `r` hears the scripts as `sar_pz.wrappers.ScriptedInformants` runs them in an env reset
-    with seed ``seeds[r]``: reset every episode (episode ``e`` seeds from ``seeds[r] + e *
-    104729``; episode -1 is the greedy episode, played in an env reset with seed 0). An answer
+    with seed ``seeds[r]``: reset every episode (episode ``e`` as `sar_pz.wrappers.episode_script_seed`
+    gives it; episode -1 is the greedy episode, played in an env reset with seed 0). An answer
     is a function of the seed, the episode and the questions asked before in it (true of every
     script that speaks exactly when asked), so runs with the same seed share the answers: each
     is computed once, by a real script. Answers are grounded by the oracle (the script's `said`)
     or by `extractor`, cached per (seat, said) or (seat, text). A script that speaks between questions (`late`, a
     proactive witness) cannot be heard this way: use the env trainer."""
-
-    EPISODE_STRIDE = 104_729  # as ScriptedInformants.reset
 
     def __init__(self, scenario: Any, seeds: Sequence[int], language: str = "oracle", extractor: Any = None) -> None:
         from sar_pz.env import raw_env
@@ -275,13 +273,12 @@ class Voices:
         return self._answers[key]
 
     def _ask(self, seed: int, seat: int, episode: int, q: int, cycle: int) -> tuple[str, list[dict]] | None:
-        from sar_pz.wrappers import InformantView, clean_utterance, script_seed
+        from sar_pz.wrappers import InformantView, clean_utterance, episode_script_seed, script_seed
 
         script = self.scripts[seed][seat]
         at, done = self._state[seed][seat]
         if at != episode or done > q:  # scripts draw only when they speak: reset lazily, replay the earlier answers
-            base = 0 if episode < 0 else seed + episode * self.EPISODE_STRIDE
-            script.reset(seed=script_seed(base, seat))
+            script.reset(seed=script_seed(0, seat) if episode < 0 else episode_script_seed(seed, episode, seat))
             at, done = episode, 0
         env = self.env
         env._asked[seat] = [1] * env.n_robots
