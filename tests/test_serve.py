@@ -379,3 +379,16 @@ def test_a_non_loopback_host_is_warned_about(capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert err[0].startswith("sar-pz: warning: --host 0.0.0.0 is not a loopback address")
     assert "not a seat of 'paper'" in err[1]
+
+
+def test_a_line_the_session_cannot_take_costs_no_rate():
+    from sar_pz.serve.security import RateLimiter
+
+    limiter = RateLimiter(burst=2, seconds=60.0)
+    assert limiter.allow("s/informant_2") == 0.0 and limiter.allow("s/informant_2") == 0.0
+    assert limiter.allow("s/informant_2") > 0.0  # the burst is spent
+    limiter.refund("s/informant_2")  # the last line counted was refused by the session (409 / queue full)
+    assert limiter.allow("s/informant_2") == 0.0
+    assert limiter.allow("s/informant_2") > 0.0
+    limiter.refund("s/nobody")  # a key never counted: nothing to give back
+    assert limiter.allow("s/nobody") == 0.0 and limiter.allow("s/nobody") == 0.0 and limiter.allow("s/nobody") > 0.0

@@ -113,15 +113,19 @@ def build_app(study: Study) -> Any:
             return error(400, 'the body must be JSON: {"text": "..."}')
         try:
             text = check_text(payload)
-            wait = limiter.allow(f"{session.name}/{s.name}")
-            if wait:
-                return error(429, f"too many lines: wait {wait:.1f} s", retry_after_s=round(wait, 2))
-            return JSONResponse({"cycle": session.say(s, text)})
         except TextError as err:
             return error(err.status, err.reason)
+        key = f"{session.name}/{s.name}"
+        wait = limiter.allow(key)
+        if wait:
+            return error(429, f"too many lines: wait {wait:.1f} s", retry_after_s=round(wait, 2))
+        try:
+            return JSONResponse({"cycle": session.say(s, text)})
         except SessionOver as err:
+            limiter.refund(key)
             return error(409, str(err))
         except QueueFull as err:
+            limiter.refund(key)
             return error(429, str(err))
 
     async def seat_ws(websocket: WebSocket) -> None:

@@ -3,11 +3,12 @@
 * Every seat of every session, and the operator, has its own token (`new_token`:
   ``secrets.token_urlsafe(24)``, 192 random bits). A token opens only what it was made for;
   anything else is 403 with no detail. Tokens are compared in constant time and never logged
-  (`redact` is applied to every path the server logs).
+  (the server keeps no access log; its start lists the seats' links for the operator).
 * An utterance is at most `MAX_UTTERANCE` printable characters (`check_text`: 413 when longer,
   400 when it holds anything else); a request body is at most `MAX_BODY` bytes (413).
 * Each seat may say `RATE_BURST` lines at once and then one every `RATE_SECONDS` (429); a
-  rejected line does not count (rejecting it costs nothing).
+  rejected line does not count: neither one the checks refuse nor one the session cannot take
+  (409, or 429 when its queue is full: `RateLimiter.refund`).
 * WebSocket handshakes (and POSTs) that carry an ``Origin`` must come from the server's own
   origin (`same_origin`).
 * The server binds to 127.0.0.1 unless told otherwise; `is_loopback` tells when to warn.
@@ -17,7 +18,6 @@ from __future__ import annotations
 
 import hmac
 import ipaddress
-import re
 import secrets
 import string
 import threading
@@ -91,6 +91,13 @@ class RateLimiter:
             self._buckets[key] = (level, now)
             return (1.0 - level) * self.seconds
 
+    def refund(self, key: str) -> None:
+        """Give back the line `allow` counted for `key` (the line was not taken after all)."""
+        with self._lock:
+            if key in self._buckets:
+                level, at = self._buckets[key]
+                self._buckets[key] = (min(float(self.burst), level + 1.0), at)
+
 
 def same_origin(origin: str | None, host: str | None) -> bool:
     """Whether a request's ``Origin`` header is the server's own (``Host`` header); a request
@@ -111,11 +118,3 @@ def is_loopback(host: str) -> bool:
         return ipaddress.ip_address(host.strip("[]")).is_loopback
     except ValueError:
         return False
-
-
-_TOKEN_IN_PATH = re.compile(r"(/(?:seat|operator|api/seat|api/operator|ws/seat)/)[^/?#\s]+")
-
-
-def redact(path: str) -> str:
-    """`path` with any token in it replaced by ``***`` (for logs)."""
-    return _TOKEN_IN_PATH.sub(r"\1***", path)
