@@ -42,3 +42,20 @@ def test_the_repository_pages_are_generated_from_its_result_files():
         if "meta" in doc:
             assert (ROOT / PAGES / f"{f.stem}.md").read_text() == page(doc, f.relative_to(ROOT).as_posix()), f
     assert report  # the command that regenerates them: sar-pz report
+
+
+def test_result_files_are_valid_json_whatever_the_numbers(tmp_path):
+    import math
+
+    import numpy as np
+
+    from sar_pz.bench.jsonsafe import write_json
+
+    def strict(constant):
+        raise ValueError(f"not JSON: {constant}")
+
+    path = tmp_path / "new" / "folder" / "result.json"  # folders are made
+    write_json(path, {"mean": float("nan"), "ci": [np.float32(1.5), -math.inf], "n": np.int64(3), 4: "key"})
+    doc = json.loads(path.read_text(), parse_constant=strict)
+    assert doc == {"mean": None, "ci": [1.5, None], "n": 3, "4": "key"}
+    assert path.read_text().endswith("}\n")

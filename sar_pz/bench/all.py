@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from sar_pz.bench.backend import check_backend
-from sar_pz.bench.jsonsafe import json_safe
+from sar_pz.bench.jsonsafe import json_safe, write_json
 
 SECTIONS = ("paper", "scale", "throughput", "extraction", "trust")
 OPTIONAL_SECTIONS = ("ladder",)  # only when named in --sections (the ladder's quick form adds about 30 s)
@@ -145,7 +145,7 @@ def run(out: str, quick: bool = False, sections=SECTIONS, runs: int | None = Non
     md += ["## Timings", "", "| section | wall s |", "|---|---|"]
     md += [f"| {k} | {v:.1f} |" for k, v in doc["timings_s"].items()] + [f"| total | {doc['wall_s']:.1f} |", ""]
     (out_dir / "report.md").write_text("\n".join(md))
-    (out_dir / "report.json").write_text(json.dumps(json_safe(doc), indent=2))
+    write_json(out_dir / "report.json", doc)
     log(f"report: {out_dir / 'report.md'} ({doc['wall_s']:.1f} s)")
     return doc
 

@@ -20,13 +20,13 @@ information types, and the mean return and length.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from sar_pz.bench.jsonsafe import write_json
 POLICIES = ("uniform", "useful", "moves")
 START_DITCH = (5, 1)
 
@@ -106,8 +106,7 @@ def run(episodes: int = 100_000, seed: int = 0, out: str | None = None, json_pat
         (Path(out) / "paper_no_start_ditch.json").write_text(scenarios.as_json(maps["paper-no-start-ditch"]))
         (Path(out) / "random_policies.md").write_text(doc["table"])
     if json_path:
-        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
-        Path(json_path).write_text(json.dumps(doc, indent=2))
+        write_json(json_path, doc)
     log(doc["table"])
     return doc
 

@@ -47,6 +47,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from sar_pz.bench.jsonsafe import write_json
+
 ROOT = Path(__file__).resolve().parents[2]  # the folder that holds sar_pz
 DATA = Path(__file__).resolve().parent / "data"
 DEV = DATA / "extraction_dev.jsonl"
@@ -356,7 +358,7 @@ def main_args(args: argparse.Namespace) -> int:
             for e in errs:
                 print(f"[{set_name}/{e['map']}] {e['text']!r} missing={e['missing']} extra={e['extra']}")
     if args.json:
-        Path(args.json).write_text(json.dumps(res, indent=2))
+        write_json(args.json, res)
     return 0
 
 

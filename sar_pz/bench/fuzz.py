@@ -33,6 +33,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from sar_pz.bench.jsonsafe import write_json
 TOWN = Path(__file__).resolve().parent / "data" / "town.json"
 SCHEMA_KEYS = frozenset({"location", "cell", "category", "confidence"})
 CATEGORIES = ("hazard", "victim", "poi", "clear")
@@ -456,7 +457,7 @@ def main_args(args: argparse.Namespace) -> int:
     for e in res["examples"]:
         print(f"  ! {e['kind']} [{e['family']}/{e['map']}] {e['text']}: {e['detail']}")
     if args.json:
-        Path(args.json).write_text(json.dumps(res, indent=2))
+        write_json(args.json, res)
         print(f"wrote {args.json}")
     bad = res["exceptions"] + res["invalid_facts"] + res["internal_errors"] + res["mismatches"]
     return 1 if bad else 0

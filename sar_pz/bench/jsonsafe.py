@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import json
 import math
+import os
+from pathlib import Path
 from typing import Any
 
 
@@ -18,3 +21,10 @@ def json_safe(x: Any) -> Any:
     if hasattr(x, "item") and callable(x.item):  # numpy scalars
         return json_safe(x.item())
     return x
+
+
+def write_json(path: str | os.PathLike, doc: Any) -> None:
+    """Write `doc` to `path` as indented, valid JSON (`json_safe`), making its folder first."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    p.write_text(json.dumps(json_safe(doc), indent=2) + "\n")

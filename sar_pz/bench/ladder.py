@@ -67,7 +67,6 @@ success), the JSON document ``{"rows": [...], "table", "config", "wall_s", ...}`
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
@@ -79,7 +78,7 @@ import numpy as np
 
 from sar_pz.bench import deep
 from sar_pz.bench.backend import check_backend, map_jobs, parse_arms, progress_bar
-from sar_pz.bench.jsonsafe import json_safe
+from sar_pz.bench.jsonsafe import write_json
 from sar_pz.bench.options import add_backend_options, add_ditch_reward_option
 from sar_pz.bench.stats import mean_ci95, steps_to, wilson95
 from sar_pz.extras import require
@@ -365,8 +364,7 @@ def run(sizes: Sequence[int] = SIZES, maps_per_size: int = 3, map_seed: int = 0,
     }
     doc["wall_s"] = time.perf_counter() - t0
     if json_path:  # the rows first: nothing after the training may lose them
-        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
-        Path(json_path).write_text(json.dumps(json_safe(doc), indent=2))
+        write_json(json_path, doc)
     if out:
         out_dir = Path(out)
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -374,7 +372,7 @@ def run(sizes: Sequence[int] = SIZES, maps_per_size: int = 3, map_seed: int = 0,
         doc["files"] = [str(out_dir / "table.md")] + [str(p) for p in plot(rows, out_dir)]
         doc["wall_s"] = time.perf_counter() - t0
         if json_path:
-            Path(json_path).write_text(json.dumps(json_safe(doc), indent=2))
+            write_json(json_path, doc)
     log("\n" + table)
     if checked:
         failed = [c for c in checked if not c["holds"]]

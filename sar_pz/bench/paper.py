@@ -51,7 +51,6 @@ means are in each setting's own reward scale.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
@@ -62,6 +61,7 @@ import numpy as np
 
 from sar_pz.bench import deep
 from sar_pz.bench.backend import check_backend, init_ray, map_jobs, parse_arms
+from sar_pz.bench.jsonsafe import write_json
 from sar_pz.bench.options import add_backend_options, add_ditch_reward_option, add_sb3_options
 from sar_pz.bench.stats import mean_ci95, steps_curve
 from sar_pz.extras import require
@@ -461,8 +461,7 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
         doc["files"] = [str(p) for p in [out_dir / "table.md", *pngs]]
     doc["wall_s"] = time.perf_counter() - t0
     if json_path:
-        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
-        Path(json_path).write_text(json.dumps(doc, indent=2))
+        write_json(json_path, doc)
     log("\n" + table)
     log(f"tabular {train_s:.2f} s; SB3 {sb3_s:.2f} s; total {doc['wall_s']:.2f} s" + (f"; outputs in {out}" if out else ""))
     return doc

@@ -18,6 +18,8 @@ import shlex
 from pathlib import Path
 from typing import Any, Callable
 
+from sar_pz.bench.jsonsafe import write_json
+
 RESULTS = Path("benchmarks") / "results"
 PAGES = Path("docs") / "results"
 
@@ -56,7 +58,7 @@ def stamp(path: str | os.PathLike, bench: str, argv: list[str]) -> None:
         return
     if isinstance(doc, dict):
         doc["meta"] = meta(bench, argv)
-        p.write_text(json.dumps(doc, indent=2) + "\n")
+        write_json(p, doc)
 
 
 # -- pages ----------------------------------------------------------------------------------

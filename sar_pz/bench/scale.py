@@ -20,6 +20,7 @@ import sys
 from typing import Any, Callable
 
 from sar_pz.bench.backend import check_backend, parse_arms
+from sar_pz.bench.jsonsafe import write_json
 
 DEFAULT_ARMS = ("flat", "hrl", "hrl-att", "ppo", "a2c", "dqn", "maskable-ppo")
 QUICK = {"runs": 4, "episodes": 300, "sb3_runs": 1, "sb3_max_steps": 2000}
@@ -63,11 +64,7 @@ def run(rows: int = 24, cols: int = 24, victims: int = 3, informants: int = 4, m
                     sb3_max_steps=sb3_max_steps, ditch_reward=ditch_reward)
     doc["world"] = info
     if json_path:
-        import json
-        from pathlib import Path
-
-        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
-        Path(json_path).write_text(json.dumps(doc, indent=2))
+        write_json(json_path, doc)
     return doc
 
 

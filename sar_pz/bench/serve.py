@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from sar_pz.bench.jsonsafe import write_json
 QUICK_SESSIONS, QUICK_STEP = 4, 0.2
 NOTHING = "I have not seen anything here."
 
@@ -179,8 +180,7 @@ def run(sessions: int = 20, seats: int = 3, scenario: Any = "paper", step_second
         Path(out).mkdir(parents=True, exist_ok=True)
         (Path(out) / "serve.md").write_text(table)
     if json_path:
-        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
-        Path(json_path).write_text(json.dumps(doc, indent=2))
+        write_json(json_path, doc)
     log("\n" + table)
     return doc
 

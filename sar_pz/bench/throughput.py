@@ -70,12 +70,11 @@ from __future__ import annotations
 import argparse
 import contextlib
 import itertools
-import json
 import platform
 import statistics
 import sys
 import time
-from typing import Any, Callable, Iterator
+from typing import Any, Iterator
 
 import gymnasium as gym
 import numpy as np
@@ -90,6 +89,7 @@ except ImportError:  # PettingZoo before 1.25
 
 import sar_pz  # noqa: F401  (registers sar_pz/SAR-v0)
 from sar_pz import sar_v0, scenarios
+from sar_pz.bench.jsonsafe import write_json
 
 __all__ = ["MinimalGame", "minimal_env", "run", "main", "check", "GOALS", "GENERATED", "FLOOR"]
 
@@ -545,9 +545,7 @@ def main_args(args: argparse.Namespace) -> int:
                  vector_envs=args.vector_envs, tabular_episodes=args.tabular_episodes)
     print(format_table(report))
     if args.json:
-        with open(args.json, "w", encoding="utf-8") as f:
-            json.dump(report, f, indent=2)
-            f.write("\n")
+        write_json(args.json, report)
     if args.check:
         failed = check(report, args.floor)
         for key in failed:

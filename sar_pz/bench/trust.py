@@ -69,7 +69,6 @@ with ``--sweep``, ``trust_sweep.png``.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import time
 from pathlib import Path
@@ -77,6 +76,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from sar_pz.bench.jsonsafe import write_json
 from sar_pz.extras import require
 
 ARMS = ("flat-att", "hrl-att", "hrl-att-trust", "hrl-att-pbrs")
@@ -314,8 +314,7 @@ def run(arms: Sequence[str] = ARMS, conditions: Sequence[str] = CONDITIONS, maps
            "sweep": sweep_rows, "goals": check_goals(rows), "batches": batch_rows}
     table = markdown(doc)
     if json_path:
-        Path(json_path).parent.mkdir(parents=True, exist_ok=True)
-        Path(json_path).write_text(json.dumps(doc, indent=2))
+        write_json(json_path, doc)
     if out:
         d = Path(out)
         d.mkdir(parents=True, exist_ok=True)

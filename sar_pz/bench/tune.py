@@ -22,13 +22,13 @@ return, plus 100 for a greedy success (a success outranks every failure).
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
 from pathlib import Path
 from typing import Any, Callable
 
+from sar_pz.bench.jsonsafe import write_json
 from sar_pz.extras import require
 
 # generator 1: the world the stored settings (hyperparams.yml, docs/tuning) were tuned on
@@ -186,7 +186,7 @@ def run(arm: str, world_name: str = "paper", trials: int = 10, steps: int = 30_0
                                                "settings": settings_of(arm, best.params), **best.user_attrs},
            "all": [{"number": t.number, "state": t.state.name, "value": t.value, "params": t.params, **t.user_attrs}
                    for t in study.trials]}
-    (out_dir / f"{arm}-{world_name}.json").write_text(json.dumps(doc, indent=2))
+    write_json(out_dir / f"{arm}-{world_name}.json", doc)
     if write and best is not None:
         from sar_pz.baselines.sb3 import env_key
 
