@@ -145,9 +145,11 @@ def test_unwritable_output_paths_exit_2_before_any_work(capsys, tmp_path):
 
 @pytest.mark.parametrize("bench, bad, message", [
     (bench, ["--address", "127.0.0.1:1"], "--address needs --backend ray") for bench in ("paper", "scale", "ladder", "all")
-] + [(bench, ["--arms", " , "], "--arms needs at least one arm") for bench in ("paper", "scale", "ladder")])
+] + [(bench, ["--arms", " , "], "--arms needs at least one arm") for bench in ("paper", "scale", "ladder")]
+  + [(bench, [option, "0"], f"{option} must be at least 1") for bench in ("paper", "scale", "all")
+     for option in ("--sb3-runs", "--sb3-steps")])
 def test_bench_option_errors_are_one_line(capsys, tmp_path, bench, bad, message):
-    """The benchmarks share their --backend/--address and --arms checks (sar_pz.bench.backend)."""
+    """The benchmarks share their --backend/--address, --arms and SB3 budget checks."""
     out = ["--out", str(tmp_path)] if bench == "all" else []
     assert main(["bench", bench, "--quick", *out, *bad]) == 2
     err = capsys.readouterr().err.strip()

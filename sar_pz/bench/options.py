@@ -5,10 +5,22 @@ from __future__ import annotations
 import argparse
 
 
-def add_sb3_options(p: argparse.ArgumentParser) -> None:
+def add_sb3_options(p: argparse.ArgumentParser, runs_default: str = "--runs") -> None:
     p.add_argument("--sb3-steps", type=int, metavar="N",
                    help="environment steps per SB3 run (default: the mean steps of the flat arm's runs)")
-    p.add_argument("--sb3-runs", type=int, metavar="N", help="runs of each SB3 arm (default: --runs; 1 with --quick)")
+    p.add_argument("--sb3-runs", type=int, metavar="N",
+                   help=f"runs of each SB3 arm (default: {runs_default}; 1 with --quick)")
+
+
+def resolve_sb3_runs(args: argparse.Namespace, default: int, quick_default: int) -> int:
+    """The runs of each SB3 arm: ``--sb3-runs`` when given, else `default` (`quick_default` with
+    ``--quick``); a ValueError when it, or ``--sb3-steps``, is below 1."""
+    runs = args.sb3_runs if args.sb3_runs is not None else (quick_default if args.quick else default)
+    if runs < 1:
+        raise ValueError("--sb3-runs must be at least 1")
+    if args.sb3_steps is not None and args.sb3_steps < 1:
+        raise ValueError("--sb3-steps must be at least 1")
+    return runs
 
 
 def add_backend_options(p: argparse.ArgumentParser) -> None:

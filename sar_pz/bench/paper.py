@@ -62,7 +62,7 @@ import numpy as np
 from sar_pz.bench import deep
 from sar_pz.bench.backend import check_backend, init_ray, map_jobs, parse_arms
 from sar_pz.bench.jsonsafe import write_json
-from sar_pz.bench.options import add_backend_options, add_ditch_reward_option, add_sb3_options
+from sar_pz.bench.options import add_backend_options, add_ditch_reward_option, add_sb3_options, resolve_sb3_runs
 from sar_pz.bench.stats import mean_ci95, steps_curve
 from sar_pz.extras import require
 from sar_pz.world import with_ditch_reward
@@ -558,17 +558,15 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
 def main_args(args: argparse.Namespace) -> dict:
     quick = args.quick
     runs, episodes = (min(args.runs, QUICK_RUNS), min(args.episodes, QUICK_EPISODES)) if quick else (args.runs, args.episodes)
-    sb3_runs = args.sb3_runs if args.sb3_runs is not None else (min(runs, QUICK_SB3_RUNS) if quick else runs)
-    if runs < 1 or episodes < 1 or args.workers < 1 or args.shards < 1 or sb3_runs < 1:
-        raise ValueError("--runs, --episodes, --workers, --shards and --sb3-runs must be at least 1")
-    if args.sb3_steps is not None and args.sb3_steps < 1:
-        raise ValueError("--sb3-steps must be at least 1")
+    if runs < 1 or episodes < 1 or args.workers < 1 or args.shards < 1:
+        raise ValueError("--runs, --episodes, --workers and --shards must be at least 1")
+    n_sb3 = resolve_sb3_runs(args, runs, min(runs, QUICK_SB3_RUNS))
     check_backend(args.backend, args.address)
     arms = parse_arms(args.arms)
     return run(arms, args.reward, runs, episodes, args.scenario, args.json_path, args.out, args.workers,
                args.shards, args.seed, args.language or ("embedded" if args.transcripts else "oracle"),
                progress=not args.no_progress, backend=args.backend, address=args.address, sb3_steps=args.sb3_steps,
-               sb3_runs=sb3_runs, sb3_max_steps=QUICK_SB3_STEPS if quick else None, transcripts=args.transcripts,
+               sb3_runs=n_sb3, sb3_max_steps=QUICK_SB3_STEPS if quick else None, transcripts=args.transcripts,
                ditch_reward=args.ditch_reward)
 
 

@@ -23,6 +23,7 @@ from sar_pz.bench.backend import check_backend, parse_arms
 from sar_pz.bench.jsonsafe import write_json
 
 DEFAULT_ARMS = ("flat", "hrl", "hrl-att", "ppo", "a2c", "dqn", "maskable-ppo")
+SB3_RUNS = 3  # runs of each SB3 arm unless --sb3-runs says otherwise
 QUICK = {"runs": 4, "episodes": 300, "sb3_runs": 1, "sb3_max_steps": 2000}
 
 
@@ -89,7 +90,7 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--language", choices=("oracle", "embedded", "ollama", "none"), default="oracle")
     p.add_argument("--quick", action="store_true", help="4 runs x 300 episodes; SB3: 1 run of at most 2000 steps")
-    add_sb3_options(p)
+    add_sb3_options(p, runs_default=str(SB3_RUNS))
     add_backend_options(p)
     add_ditch_reward_option(p)
     p.add_argument("--no-progress", action="store_true")
@@ -98,15 +99,17 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
 
 def main_args(args: argparse.Namespace) -> dict:
     arms = parse_arms(args.arms)
-    runs, episodes, sb3_runs, cap = args.runs, args.episodes, args.sb3_runs or 3, None
+    from sar_pz.bench.options import resolve_sb3_runs
+
+    runs, episodes, cap = args.runs, args.episodes, None
     if args.quick:
-        runs, episodes = min(runs, QUICK["runs"]), min(episodes, QUICK["episodes"])
-        sb3_runs, cap = min(sb3_runs, QUICK["sb3_runs"]), QUICK["sb3_max_steps"]
-    if min(runs, episodes, sb3_runs, args.workers) < 1:
-        raise ValueError("--runs, --episodes, --sb3-runs and --workers must be at least 1")
+        runs, episodes, cap = min(runs, QUICK["runs"]), min(episodes, QUICK["episodes"]), QUICK["sb3_max_steps"]
+    if min(runs, episodes, args.workers) < 1:
+        raise ValueError("--runs, --episodes and --workers must be at least 1")
+    n_sb3 = resolve_sb3_runs(args, SB3_RUNS, QUICK["sb3_runs"])
     check_backend(args.backend, args.address)
     return run(args.rows, args.cols, args.victims, args.informants, args.map_seed, arms, args.reward, runs, episodes,
-               sb3_runs, args.sb3_steps, cap, args.out, args.json_path, args.workers, args.seed, args.language,
+               n_sb3, args.sb3_steps, cap, args.out, args.json_path, args.workers, args.seed, args.language,
                args.backend, args.address, progress=not args.no_progress, generator=args.generator,
                ditch_reward=args.ditch_reward)
 
