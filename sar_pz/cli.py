@@ -131,9 +131,11 @@ def cmd_show(args: argparse.Namespace) -> int:
 
         _emit(render_ansi(scenario_frame(sc, show_truth=True), color=args.out is None and sys.stdout.isatty()), args.out)
     else:
-        from PIL import Image
-
+        from sar_pz.extras import require
         from sar_pz.render import render_rgb, scenario_frame
+
+        require("plots", "PIL")
+        from PIL import Image
 
         out = args.out or f"{sc.name}.png"
         Image.fromarray(render_rgb(scenario_frame(sc, show_truth=True))).save(out)
@@ -152,10 +154,10 @@ def cmd_generate(args: argparse.Namespace) -> int:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-    """Check a scenario file, or a built-in scenario by name (``sar-pz validate paper``)."""
+    """Check a scenario file, or a built-in scenario by name (``sar-pz validate paper``), read as
+    every other command reads it (`scenarios.load`: a built-in name wins over a file of that name)."""
     try:
-        builtin = args.path in scenarios.builtin_names() and not Path(args.path).exists()
-        sc = scenarios.load(args.path) if builtin else scenarios.load_file(args.path)
+        sc = scenarios.load(args.path)
         _check_kinds(sc)
     except scenarios.ScenarioError as err:  # a file-level error names the file already
         raise UsageError(str(err) if err.field == "file" else f"{args.path}: {err}") from None

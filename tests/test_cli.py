@@ -56,6 +56,15 @@ def test_validate_unknown_informant_kind(capsys, tmp_path):
     assert code == 2 and "informants[1].kind" in err and "gossip" in err
 
 
+def test_validate_reads_a_name_as_every_command_does(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "paper").write_text("{}")  # a file named like the built-in: the name is the built-in
+    code, out, _ = run(capsys, "validate", "paper")
+    assert code == 0 and out.startswith("ok: paper (7 x 7")
+    code, _, err = run(capsys, "validate", "./paper")  # a path is the file
+    assert code == 2 and "grid: missing" in err
+
+
 def test_validate_missing_file_and_bad_options(capsys, tmp_path):
     code, _, err = run(capsys, "validate", str(tmp_path / "missing.json"))
     assert code == 2 and "cannot read" in err
@@ -77,6 +86,12 @@ def test_show_ansi_and_png(capsys, tmp_path):
     png = tmp_path / "map.png"
     code, _, _ = run(capsys, "scenario", "show", "paper", "--format", "png", "--out", str(png))
     assert code == 0 and Image.open(png).size[0] > 100
+
+
+def test_show_png_without_the_plots_extra_names_the_install(capsys, tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "PIL", None)
+    code, _, err = run(capsys, "scenario", "show", "paper", "--format", "png", "--out", str(tmp_path / "m.png"))
+    assert code == 2 and err.count("\n") == 1 and "pip install 'sar-pz[plots]'" in err
 
 
 def test_show_unknown_scenario(capsys):
