@@ -47,6 +47,7 @@ nav:
   - Environment: environment.md
   - Scenarios: scenarios.md
   - Informants: informants.md
+  - People as informants: serve.md
   - Use with MARL libraries: marl.md
   - Language grounding: language.md
   - The robot: robot.md

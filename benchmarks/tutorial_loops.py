@@ -181,7 +181,9 @@ def tianshou_dqn(sc, steps: int, seed: int = 0, **env_kw: Any) -> dict:
 
 def cleanrl_ppo(sc, steps: int, seed: int = 0, rollout: int = 128, **env_kw: Any) -> dict:
     """One actor-critic shared by every robot: rollouts of `rollout` cycles, GAE per robot, the
-    clipped PPO update. Robots leave when they are done; the episode restarts when none is left."""
+    clipped PPO update. Robots leave when they are done; the episode restarts when none is left.
+    As in CleanRL's ``ppo.py``, a truncated episode counts as done (no bootstrap); a trajectory the
+    rollout cuts is bootstrapped from the value of the observation after its last step."""
     import torch
     from torch import nn
 
@@ -217,10 +219,10 @@ def cleanrl_ppo(sc, steps: int, seed: int = 0, rollout: int = 128, **env_kw: Any
                     finished.append(trajectories[a])
                     trajectories[a] = []
         batch = []
-        for traj in finished + [t for t in trajectories.values() if t]:
-            last_obs = None if (traj[-1][6] or traj[-1][7]) else traj[-1][0]
-            with torch.no_grad():  # bootstrap a cut trajectory from its last value (CleanRL's next_value)
-                next_value = critic(last_obs).item() if last_obs is not None else 0.0
+        cut = [(t, obs[a]["observation"]) for a, t in trajectories.items() if t]  # robots still on the map
+        for traj, after in [(t, None) for t in finished] + cut:
+            with torch.no_grad():  # CleanRL's next_value: V of the observation after the last step, 0 when done
+                next_value = critic(torch.as_tensor(after)).item() if after is not None else 0.0
             gae = 0.0
             for x_t, m_t, a_t, lp_t, v_t, r_t, term, trunc in reversed(traj):
                 delta = r_t + gamma * next_value - v_t.item()
