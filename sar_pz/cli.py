@@ -25,13 +25,15 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import os
 import sys
+import traceback
 import warnings
 from pathlib import Path
 from typing import Any, Iterator, Sequence
 
 from sar_pz import scenarios
-from sar_pz.extras import MissingExtra
+from sar_pz.extras import MissingExtra, missing_extra
 
 
 class UsageError(Exception):
@@ -99,7 +101,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     try:
         result = main_args(args)
     except (ValueError, ImportError, scenarios.ScenarioError) as err:
-        raise UsageError(" ".join(str(err).split())) from None
+        raise UsageError(" ".join(str(missing_extra(err) or err).split())) from None
     json_path = getattr(args, "json_path", None) or getattr(args, "json", None)
     if json_path:
         from sar_pz.bench.record import stamp
@@ -380,8 +382,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as err:  # an output path that cannot be written: bad input
         print(f"sar-pz: error: {err.filename or ''}: {err.strerror or err}".replace(": :", ":"), file=sys.stderr)
         return 2
-    except Exception as err:  # never a traceback
-        print(f"sar-pz: error: {' '.join(str(err).split())[:300] or type(err).__name__}", file=sys.stderr)
+    except Exception as err:  # never a traceback (SAR_PZ_DEBUG=1 shows it)
+        if os.environ.get("SAR_PZ_DEBUG"):
+            traceback.print_exc()
+        missing = missing_extra(err)
+        if missing is not None:
+            print(f"sar-pz: error: {missing}", file=sys.stderr)
+            return 2
+        print(f"sar-pz: error: {' '.join(str(err).split())[:300] or type(err).__name__}"
+              f" (SAR_PZ_DEBUG=1 shows the traceback)", file=sys.stderr)
         return 1
 
 

@@ -169,3 +169,39 @@ def test_bench_option_errors_are_one_line(capsys, tmp_path, bench, bad, message)
     assert main(["bench", bench, "--quick", *out, *bad]) == 2
     err = capsys.readouterr().err.strip()
     assert err == f"sar-pz: error: {message}"
+
+
+def test_a_missing_extra_crosses_processes_and_names_its_install():
+    import pickle
+
+    from sar_pz.extras import MissingExtra, missing_extra
+
+    err = pickle.loads(pickle.dumps(MissingExtra("bench", "scipy")))  # as a worker process sends it back
+    assert isinstance(err, MissingExtra) and str(err).endswith("pip install 'sar-pz[bench]'")
+    assert "pip install torch (the build you want), then pip install 'sar-pz[sb3]'" in str(MissingExtra("sb3", "torch"))
+    found = missing_extra(ModuleNotFoundError("No module named 'pydantic.main'", name="pydantic.main"))
+    assert found is not None and found.extra == "language" and found.module == "pydantic"
+    assert missing_extra(ModuleNotFoundError("No module named 'nosuch'", name="nosuch")) is None
+    assert missing_extra(ValueError("x")) is None
+
+
+def test_an_unforeseen_missing_module_still_names_the_extra(capsys, monkeypatch):
+    import sar_pz.cli as cli
+
+    def needs_pydantic(args):
+        raise ModuleNotFoundError("No module named 'pydantic'", name="pydantic")
+
+    def fails(args):
+        raise RuntimeError("an internal error")
+
+    monkeypatch.setattr(cli, "cmd_validate", needs_pydantic)  # the parser takes it when main builds it
+    assert main(["validate", "paper"]) == 2
+    assert capsys.readouterr().err.strip() == ("sar-pz: error: the embedded and Ollama extractors: pydantic is not "
+                                               "installed; pip install 'sar-pz[language]'")
+    monkeypatch.setattr(cli, "cmd_validate", fails)
+    assert main(["validate", "paper"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "an internal error (SAR_PZ_DEBUG=1 shows the traceback)" in err
+    monkeypatch.setenv("SAR_PZ_DEBUG", "1")
+    assert main(["validate", "paper"]) == 1
+    assert "Traceback" in capsys.readouterr().err

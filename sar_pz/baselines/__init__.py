@@ -22,16 +22,22 @@ from typing import Any, Callable
 from sar_pz.baselines.envs import make_env, sar_env
 from sar_pz.extras import require
 
-__all__ = ["DEEP_ARMS", "SB3_ARMS", "factory", "make_agent", "make_env", "sar_env"]
+__all__ = ["DEEP_ARMS", "SB3_ARMS", "factory", "make_agent", "make_env", "require_arm", "sar_env"]
 
 SB3_ARMS = ("ppo", "a2c", "dqn", "maskable-ppo")
 DEEP_ARMS = SB3_ARMS + ("ppo-att", "hrl-ppo")
 
 
+def require_arm(arm: str) -> None:
+    """Raise `sar_pz.extras.MissingExtra` when built-in arm `arm` cannot run here (torch and the
+    sb3 extra), without importing them."""
+    if arm in DEEP_ARMS:
+        require("sb3", "torch", "stable_baselines3", "sb3_contrib", "yaml")
+
+
 def factory(arm: str) -> Callable[[Any, int], Any]:
     """The ``make(env, seed)`` of built-in arm `arm`."""
-    if arm in DEEP_ARMS:
-        require("sb3", "stable_baselines3", "sb3_contrib", "torch", "yaml")
+    require_arm(arm)
     if arm in SB3_ARMS:
         from sar_pz.baselines.sb3 import factory as sb3_factory
 

@@ -120,9 +120,14 @@ def load_factory(arm: DeepArm) -> Callable[[Any, int], Any]:
 
 
 def resolve(name: str, language: str) -> DeepArm:
-    """`parse_arm`, then the plug-in is imported once here, so a bad one fails before training."""
+    """`parse_arm`, then the plug-in is imported once here (a built-in arm's extra is checked), so a
+    bad or missing one fails before training."""
     arm = parse_arm(name, language)
-    if arm.target is not None:
+    if arm.target is None:
+        from sar_pz.baselines import require_arm
+
+        require_arm(arm.builtin)
+    else:
         arm = DeepArm(arm.label, None, arm.target, arm.mode, os.getcwd())
         load_factory(arm)
     return arm
@@ -164,9 +169,12 @@ def greedy_episode(agent: Any, scenario: Any, reward: str, language: str, seed: 
 def train_run(job: tuple, report: Callable[[int], None] | None = None) -> dict:
     """One run (a unit of `sar_pz.bench.backend.map_jobs`):
     ``job = (scenario, arm, reward, budget, episodes, seed, evals)``; returns plain arrays."""
-    import torch
+    try:  # one thread per run process (a plug-in arm may not use torch at all)
+        import torch
 
-    torch.set_num_threads(1)
+        torch.set_num_threads(1)
+    except ImportError:
+        pass
     from sar_pz.baselines import make_env
 
     scenario, arm, reward, budget, episodes, seed, evals = job

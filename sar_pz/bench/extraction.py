@@ -344,11 +344,14 @@ def main_args(args: argparse.Namespace) -> int:
     options = {k: v for k, v in (("model", args.model), ("embed_model", args.embed_model), ("host", args.host)) if v}
     if options and args.backend != "ollama":
         raise ValueError("--model, --embed-model and --host are options of --backend ollama")
-    from sar_pz.language.ollama import OllamaUnavailable
+    unavailable: tuple[type[Exception], ...] = ()  # the ollama backend alone imports its client (pydantic)
+    if args.backend == "ollama":
+        from sar_pz.language.ollama import OllamaUnavailable
 
+        unavailable = (OllamaUnavailable,)
     try:
         res = run(quick=args.quick, backend=args.backend, sets=SETS if args.sets == "all" else (args.sets,), **options)
-    except OllamaUnavailable as err:
+    except unavailable as err:
         print(f"sar-pz: error: the ollama backend cannot answer ({err.kind}): {str(err).splitlines()[0].rstrip('.')}; "
               f"no figure was measured", file=sys.stderr)
         return 1

@@ -320,6 +320,9 @@ def run(sizes: Sequence[int] = SIZES, maps_per_size: int = 3, map_seed: int = 0,
         raise ValueError(f"--generator must be one of {GENERATORS}, got {generator!r}")
     if ditch_reward not in DITCH_REWARDS:
         raise ValueError(f"--ditch-reward must be one of {', '.join(DITCH_REWARDS)}, got {ditch_reward!r}")
+    require("bench", "scipy")  # the rows' intervals and, with `out`, the figures: checked before any training
+    if out:
+        require("plots", "matplotlib")
     rungs = [Rung.of(n, map_seed + k, episodes, generator, ditch_reward) for n in sizes for k in range(maps_per_size)]
     hp = dict(hp or {})
     Hyperparameters.preset(preset, **hp)  # bad overrides fail here, before any work
