@@ -237,10 +237,6 @@ def _landmarks(scenario: Any) -> list[Any]:
     return [lm for lm in scenario.landmarks.values() if printable(lm.name) and lm.name.strip()]
 
 
-def _on_grid(scenario: Any, cell: Cell) -> bool:
-    return scenario is None or (0 <= cell[0] < scenario.rows and 0 <= cell[1] < scenario.cols)
-
-
 def direction_words(offset: Cell) -> list[tuple[str, str]]:
     """Every (distance words, direction) pair that means `offset`, e.g. (-2, 0) ->
     [("two blocks", "north")]."""
@@ -253,14 +249,6 @@ def direction_words(offset: Cell) -> list[tuple[str, str]]:
             if (ur * k, uc * k) == tuple(offset):
                 out.append((words, d))
     return out
-
-
-def resolve_direction(scenario: Any, landmark: str, words: str, direction: str) -> Cell:
-    """The cell meant by "<words> <direction> of the <landmark>"."""
-    lm = scenario.landmarks[landmark]
-    k = DISTANCES[words]
-    ur, uc = DIRECTIONS[direction]
-    return (lm.cell[0] + k * ur, lm.cell[1] + k * uc)
 
 
 def references(scenario: Any, cell: Sequence[int]) -> list[Reference]:

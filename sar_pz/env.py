@@ -80,7 +80,9 @@ Several robots
 
 Infos
     Robots: ``event`` (move, collect, wrong, ditch, save), ``collisions`` and ``hazard_entries``
-    (episode totals), ``action_mask``; with a language in ``"dict"`` mode, ``facts``.
+    (episode totals), ``action_mask``; with a language in ``"dict"`` mode, ``facts``. The
+    robots-only forms (scripted informants) add ``ground_truth`` in ``"dict"`` mode: who said
+    what in the cycle and the facts it literally expressed (`sar_pz.wrappers`).
     Informants: ``{}``.
 
 PettingZoo's ``max_cycles_test``

@@ -134,11 +134,6 @@ def with_ditch_reward(scenario: Scenario, ditch_reward: str) -> Scenario:
     return replace(scenario, rewards=tables)
 
 
-def action_index(name: str) -> int:
-    """The index of an action by its name (``"collect Z"`` -> 6)."""
-    return ACTIONS.index(name)
-
-
 @dataclass(frozen=True)
 class RobotView:
     """A robot state decoded: where it stands and how many information types it holds."""
@@ -234,7 +229,6 @@ class World:
             idx.flags.writeable = False
             codes.flags.writeable = False
             out.append((idx, codes))
-        self.truth_codes = truth
         return out
 
     # -- compilation ----------------------------------------------------------------------

@@ -26,9 +26,9 @@ def test_report_structure(tmp_path: Path) -> None:
     assert set(doc["timings_s"]) == {"paper"}
 
 
-def test_a_missing_section_module_is_reported_not_raised() -> None:
+def test_a_section_that_fails_is_reported_not_raised() -> None:
     res = bench_all._optional("sar_pz.bench.no_such_bench", quick=True)
-    assert res == {"available": False, "missing": True, "reason": "sar_pz.bench.no_such_bench does not exist yet"}
+    assert res["available"] is False and res["reason"] == "ModuleNotFoundError: No module named 'sar_pz.bench.no_such_bench'"
 
 
 def test_unknown_section_is_a_usage_error(tmp_path: Path, capsys) -> None:

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import importlib.util
 import json
 import sys
 import time
@@ -137,7 +136,7 @@ def run(out: str, quick: bool = False, sections=SECTIONS, runs: int | None = Non
         doc["sections"]["trust"] = res
         md += ["## The trust experiment", ""]
         if res.get("available") is False:
-            md += ["Not yet implemented." if res.get("missing") else f"Not available: {res['reason']}", ""]
+            md += [f"Not available: {res['reason']}", ""]
         else:
             md += [_trust_markdown(res), ""]
             md += [f"![{p.stem}](trust/{p.name})\n" for p in sorted((out_dir / "trust").glob("*.png"))]
@@ -160,18 +159,16 @@ def _images(out_dir: Path, res: dict, sub: str) -> list[str]:
 
 
 def _optional(module: str, quick: bool, argv: list[str] | None = None) -> dict:
-    """The section of an optional module, if it exists (else why not): its command line
-    (``main_args(build_parser().parse_args(argv))``) when given `argv` and it has one, else
-    ``run(quick=...)``."""
-    if importlib.util.find_spec(module) is None:
-        return {"available": False, "missing": True, "reason": f"{module} does not exist yet"}
+    """The section of a benchmark module that may fail here (a missing extra, say: then why):
+    its command line (``main_args(build_parser().parse_args(argv))``) when given `argv` and it has
+    one, else ``run(quick=...)``."""
     try:
         mod = importlib.import_module(module)
         if argv is not None and hasattr(mod, "main_args") and hasattr(mod, "build_parser"):
             return mod.main_args(mod.build_parser().parse_args(argv))
         return mod.run(quick=quick)
     except Exception as err:  # a broken optional section must not sink the report
-        return {"available": False, "missing": False, "reason": f"{type(err).__name__}: {err}",
+        return {"available": False, "reason": f"{type(err).__name__}: {err}",
                 "traceback": traceback.format_exc(limit=5)}
 
 

@@ -160,7 +160,7 @@ def summarize(arm: str, reward: str, data: dict, episodes: int, max_cycles: int 
         last = curves[:, -min(100, episodes):].mean(axis=1)
         last_mean, last_ci = mean_ci95(last)
     success = data["success"].astype(float)
-    succ_mean, succ_ci = mean_ci95(success)
+    succ_ci = mean_ci95(success)[1]
     ok = data["success"]
     row = {
         "arm": arm, "reward": reward, "runs": int(curves.shape[0]), "episodes": int(episodes),

@@ -33,7 +33,6 @@ from sar_pz.extras import require
 
 # generator 1: the world the stored settings (hyperparams.yml, docs/tuning) were tuned on
 GENERATED = {"rows": 10, "cols": 10, "seed": 0, "n_victims": 1, "n_informants": 3, "generator": 1}
-TUNED_ARMS = ("ppo", "a2c", "dqn", "maskable-ppo")
 NETS = {"small": [64, 64], "medium": [128, 128]}
 
 

@@ -316,8 +316,6 @@ CUES: list[tuple[str, str, str]] = [
     (r"be careful|careful|watch out|beware|look out|warning", "hazard", "weak"),
 ]
 
-CATEGORIES5 = ("hazard", "victim", "poi", "clear", "none")
-
 # A KB keyword recognised by these goes to the category given here, whatever list it is in.
 _OVERRIDE = {"victim": "victim", "victims": "victim", "screams": "victim", "scream": "victim"}
 

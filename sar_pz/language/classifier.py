@@ -20,7 +20,6 @@ from typing import Any, Sequence
 HEADS = ("victim", "hazard", "poi")
 DATA_DIR = Path(__file__).resolve().parent / "data"
 WEIGHTS = DATA_DIR / "category_head.npz"
-META = DATA_DIR / "category_head.json"
 
 
 class CategoryHead:

@@ -16,7 +16,7 @@ from __future__ import annotations
 import os
 import threading
 from collections import OrderedDict
-from typing import Any, Iterable, Sequence
+from typing import Any, Sequence
 
 from sar_pz.language.categories import EXEMPLARS, kb_exemplars
 from sar_pz.language.knowledge import KnowledgeBase
@@ -227,6 +227,3 @@ def get_index(kb: KnowledgeBase) -> Index:
 def cached(kb: KnowledgeBase) -> bool:
     return kb.fingerprint() in _INDEXES
 
-
-def warm(texts: Iterable[str] = ("warm up",)) -> None:
-    ENCODER.encode(list(texts))

@@ -16,7 +16,6 @@ import numpy as np
 from sar_pz.world import World
 
 EXPLORE, COLLECT, OPERATE = 0, 1, 2
-OPTIONS = ("EXPLORE", "COLLECT", "OPERATE")
 OPTION_ACTIONS = ((0, 4), (4, 10), (10, 14))  # [start, stop) of each option's primitive actions
 OPTION_MASK = np.zeros((3, 14), bool)
 for _o, (_a, _b) in enumerate(OPTION_ACTIONS):

@@ -252,7 +252,6 @@ class Shaper:
         self.attention, self.world, self.run, self.lift = attention, world, run, lift
         self.base: dict[tuple[int, int], float] = {}
         self.applied: dict[tuple[int, int], float] = {}
-        self.applications = 0
 
     def update(self, q: np.ndarray, belief: Any) -> None:
         xs, acts, vals = self.attention.entries(self.world, belief)
@@ -270,7 +269,6 @@ class Shaper:
             else:
                 qr[key] = qr[key] - self.applied.get(key, 0.0) + v
         self.applied = new
-        self.applications += 1
 
 
 __all__ = ["CLAIM_CATEGORIES", "Report", "Shaper", "TrustModel", "agrees", "view_changed"]
