@@ -12,9 +12,11 @@ setup: $(STAMP)
 
 $(STAMP): pyproject.toml Makefile
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	@echo "make setup: installing torch==2.13.0, then sar-pz with every extra into $(VENV)/ (a few minutes the first time)"
 	$(PY) -m pip install --quiet --disable-pip-version-check torch==2.13.0
 	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[test,docs]'
 	touch $(STAMP)
+	@echo "make setup: done"
 
 demo: setup
 	$(VENV)/bin/sar-pz demo

@@ -282,14 +282,15 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--episodes", type=int, default=1500, help="training episodes per arm (default: 1500)")
     d.add_argument("--language", default="embedded", choices=("embedded", "ollama", "oracle", "none"),
                    help="how the robot grounds what it hears (default: embedded, offline)")
-    d.add_argument("--seed", type=int, default=0)
+    d.add_argument("--seed", type=int, default=0, help="seed of the training runs and the episodes (default: 0)")
     d.set_defaults(func=cmd_demo)
 
     pl = sub.add_parser("play", help="take an informant's seat and talk to the robot")
-    pl.add_argument("--scenario", default="paper")
+    pl.add_argument("--scenario", default="paper", help="built-in name or scenario JSON path (default: paper)")
     pl.add_argument("--seat", type=int, help="informant seat to take (default: the last one)")
     pl.add_argument("--checkpoint", help="a trained robot (.npz); default: train one now")
-    pl.add_argument("--language", default="embedded", choices=("embedded", "ollama"))
+    pl.add_argument("--language", default="embedded", choices=("embedded", "ollama"),
+                    help="the extractor that grounds what you type (default: embedded, offline; the language extra)")
     pl.set_defaults(func=cmd_play)
 
     from sar_pz.serve import build_parser as serve_parser
@@ -301,16 +302,17 @@ def build_parser() -> argparse.ArgumentParser:
     ssub = s.add_subparsers(dest="action", required=True, parser_class=_Parser)
     show = ssub.add_parser("show", help="print a scenario as JSON or a map, or save a PNG")
     show.add_argument("scenario", help="built-in name (" + ", ".join(scenarios.builtin_names()) + ") or JSON path")
-    show.add_argument("--format", choices=("json", "ansi", "png"), default="ansi")
+    show.add_argument("--format", choices=("json", "ansi", "png"), default="ansi",
+                      help="ansi: the map as text (default); json: the scenario file; png: a picture (the plots extra)")
     show.add_argument("--out", help="write to this file instead of standard output")
     show.set_defaults(func=cmd_show)
     gen = ssub.add_parser("generate", help="print a procedurally generated, solvable scenario")
-    gen.add_argument("rows", type=int)
-    gen.add_argument("cols", type=int)
-    gen.add_argument("--seed", type=int, default=0)
-    gen.add_argument("--victims", type=int, default=1)
-    gen.add_argument("--informants", type=int, default=3)
-    gen.add_argument("--robots", type=int, default=1)
+    gen.add_argument("rows", type=int, help="grid rows")
+    gen.add_argument("cols", type=int, help="grid columns")
+    gen.add_argument("--seed", type=int, default=0, help="layout seed (default: 0)")
+    gen.add_argument("--victims", type=int, default=1, help="victims (default: 1)")
+    gen.add_argument("--informants", type=int, default=3, help="informants, one per information type, 1-6 (default: 3)")
+    gen.add_argument("--robots", type=int, default=1, help="robots, 1-16 (default: 1)")
     gen.add_argument("--generator", type=int, choices=(1, 2), default=2,
                      help="map layout version: 2 (default) keeps every start's neighbours free of ditches; "
                           "1 reproduces the maps of sar-pz 0.1.0")

@@ -70,6 +70,9 @@ def run_demo(scenario: Scenario, reward: str = "dense", out: Path = Path("out/de
         g = res.greedy
         print(f"{arm:<9} {res.curve.mean():>10.2f} {res.curve[-100:].mean():>9.1f} {g.steps:>6} "
               f"{g.collisions:>10} {str(g.success):>8}")
+    print("(curve mean / last 100: mean training return per episode, over all episodes / the last 100; steps,"
+          " collisions, success: the greedy episode after training. A collision is entering a hazard the robot"
+          " had been told of; the paper's reward table does not price it, so compare collisions, not only return.)")
     if pictures:
         print(f"\nlearning curves: {curve_png}")
     return results

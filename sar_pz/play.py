@@ -165,6 +165,10 @@ def play(scenario: scenarios.ScenarioLike = "paper", seat: int | None = None, ch
     stdout = stdout or sys.stdout
     color = stdout.isatty() if hasattr(stdout, "isatty") else False
     say = lambda text="": print(text, file=stdout, flush=True)  # noqa: E731
+    if extractor is None:  # a missing language extra fails before the training
+        from sar_pz.language import require_backend
+
+        require_backend(language)
     if checkpoint is None:
         say("training the robot (HRL with attention) ...")
     # a bad checkpoint fails before the slow part; the extractor is made next, before anything is heard

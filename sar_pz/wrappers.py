@@ -91,6 +91,9 @@ def make_script(scenario: Any, seat: int) -> Informant:
 def build_scripts(env: raw_env, overrides: Mapping[Any, Informant] | None = None) -> list[Informant]:
     """One script per informant seat: the scenario's kind and params unless overridden by seat
     index or agent name (``{2: my_script}`` or ``{"informant_2": my_script}``)."""
+    if overrides is not None and not isinstance(overrides, Mapping):
+        raise TypeError(f"informants= takes a mapping {{seat index or 'informant_j': Informant}}, "
+                        f"got {type(overrides).__name__}")
     overrides = dict(overrides or {})
     scripts = []
     for j, seat in enumerate(env.scenario.informants):

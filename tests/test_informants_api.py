@@ -135,3 +135,10 @@ def test_scenario_with_unknown_kind_is_a_clear_error():
     data["informants"][0]["kind"] = "no-such-kind"
     with pytest.raises(ValueError, match=r"informants\[0\]\.kind: unknown informant kind"):
         sar_v0.scripted_env(scenario=scenarios.Scenario.from_dict(data))
+
+
+def test_informants_overrides_must_be_a_mapping_of_seats():
+    with pytest.raises(TypeError, match="informants= takes a mapping"):
+        sar_v0.scripted_parallel_env(informants="liar")
+    with pytest.raises(KeyError, match="no informant seat"):
+        sar_v0.scripted_env(informants={7: informants.create("silent")})

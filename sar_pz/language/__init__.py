@@ -32,7 +32,7 @@ OLLAMA_MODULES = EMBEDDED_MODULES + ("ollama", "pydantic", "langchain_core", "la
 
 __all__ = ["BACKENDS", "CATEGORIES", "Extractor", "Fact", "KnowledgeBase", "KnowledgeError", "dedupe",
            "load_knowledge", "make_extractor", "make_fact", "oracle_facts", "place_mentions", "place_mentions_many",
-           "repair_fact"]
+           "repair_fact", "require_backend"]
 
 
 class Extractor(abc.ABC):
@@ -94,12 +94,18 @@ def oracle_facts(said: Iterable[dict], knowledge: KnowledgeBase) -> list[Fact]:
     return out
 
 
-def make_extractor(backend: str = "embedded", knowledge: Any = "paper", **options: Any) -> Extractor:
-    """An extractor of `backend` for `knowledge` (see `load_knowledge`)."""
+def require_backend(backend: str) -> None:
+    """A ValueError for an unknown `backend`, `sar_pz.extras.MissingExtra` when the ``language``
+    extra it needs is not installed (nothing is imported)."""
     if backend not in ("embedded", "ollama"):
         raise ValueError(f"backend must be 'embedded' or 'ollama' (the oracle needs no text: use "
                          f"oracle_facts), got {backend!r}")
     require("language", *(EMBEDDED_MODULES if backend == "embedded" else OLLAMA_MODULES))
+
+
+def make_extractor(backend: str = "embedded", knowledge: Any = "paper", **options: Any) -> Extractor:
+    """An extractor of `backend` for `knowledge` (see `load_knowledge`)."""
+    require_backend(backend)
     kb = load_knowledge(knowledge, options.pop("grid", None))
     if backend == "embedded":
         from sar_pz.language.embedded import EmbeddedExtractor
