@@ -17,6 +17,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+import numpy as np
 from pettingzoo import AECEnv
 
 import informants as informant_kinds
@@ -63,6 +64,24 @@ class InformantView(Mapping):
 
 
 EPISODE_STRIDE = 104_729  # episode k after a reset with seed b is reset as if with b + k * EPISODE_STRIDE
+
+
+class AskedEnv:
+    """`env` as an informant script sees it when every robot asks it in cycle `cycle` (0-based): for
+    trainers that ask a script outside an episode. Only ``asked`` and ``time`` differ from the
+    env's own observation; the env is not changed."""
+
+    __slots__ = ("env", "cycle")
+
+    def __init__(self, env: raw_env, cycle: int) -> None:
+        self.env, self.cycle = env, int(cycle)
+
+    def informant_obs_item(self, j: int, key: str) -> Any:
+        if key == "asked":
+            return np.ones(self.env.n_robots, np.int8)
+        if key == "time":
+            return np.array([min(self.cycle, self.env.max_cycles)], np.int64)
+        return self.env.informant_obs_item(j, key)
 
 
 def script_seed(seed: int, seat: int) -> int:

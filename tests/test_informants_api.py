@@ -142,3 +142,15 @@ def test_informants_overrides_must_be_a_mapping_of_seats():
         sar_v0.scripted_parallel_env(informants="liar")
     with pytest.raises(KeyError, match="no informant seat"):
         sar_v0.scripted_env(informants={7: informants.create("silent")})
+
+
+def test_a_trainer_asks_a_script_without_touching_the_env():
+    from sar_pz.wrappers import AskedEnv, InformantView
+
+    env = sar_v0.raw_env()
+    env.reset(seed=0)
+    view = InformantView(AskedEnv(env, 3), 2)
+    assert view["asked"].tolist() == [1] and view["time"].tolist() == [3]
+    assert (view["hazards"] == env.observe("informant_2")["hazards"]).all()
+    own = env.observe("informant_2")
+    assert own["asked"].tolist() == [0] and own["time"].tolist() == [0] and env.cycle == 0

@@ -93,7 +93,7 @@ def heard_facts(scenario: Scenario, language: str = "oracle", extractor: Any = N
     """
     from sar_pz.env import raw_env
     from sar_pz.observation import Grounder
-    from sar_pz.wrappers import InformantView, build_scripts, clean_utterance, script_seed
+    from sar_pz.wrappers import AskedEnv, InformantView, build_scripts, clean_utterance, script_seed
 
     if language == "none":
         return [[] for _ in scenario.informants]
@@ -101,10 +101,10 @@ def heard_facts(scenario: Scenario, language: str = "oracle", extractor: Any = N
     env = raw_env(scenario=scenario)
     env.reset(seed=seed)
     out = []
+    asked = AskedEnv(env, 0)
     for j, script in enumerate(build_scripts(env)):
         script.reset(seed=script_seed(seed, j))
-        env._asked[j] = [1] * env.n_robots
-        text = clean_utterance(script.act(InformantView(env, j)))
+        text = clean_utterance(script.act(InformantView(asked, j)))
         out.append(grounder.ground(j + 1, text, script.said or []))
     return out
 

@@ -273,21 +273,16 @@ class Voices:
         return self._answers[key]
 
     def _ask(self, seed: int, seat: int, episode: int, q: int, cycle: int) -> tuple[str, list[dict]] | None:
-        from sar_pz.wrappers import InformantView, clean_utterance, episode_script_seed, script_seed
+        from sar_pz.wrappers import AskedEnv, InformantView, clean_utterance, episode_script_seed, script_seed
 
         script = self.scripts[seed][seat]
         at, done = self._state[seed][seat]
         if at != episode or done > q:  # scripts draw only when they speak: reset lazily, replay the earlier answers
             script.reset(seed=script_seed(0, seat) if episode < 0 else episode_script_seed(seed, episode, seat))
             at, done = episode, 0
-        env = self.env
-        env._asked[seat] = [1] * env.n_robots
-        env.cycle = cycle - 1
-        try:
-            for _ in range(done, q + 1):
-                text = clean_utterance(script.act(InformantView(env, seat)))
-        finally:
-            env._asked[seat] = [0] * env.n_robots
+        asked = AskedEnv(self.env, cycle - 1)
+        for _ in range(done, q + 1):
+            text = clean_utterance(script.act(InformantView(asked, seat)))
         self._state[seed][seat] = (at, q + 1)
         if not text:
             return None
