@@ -89,7 +89,7 @@ def main(argv: list[str] | None = None) -> dict:
                         language=args.language, ditch_reward=args.ditch_reward, autoreset_mode="next_step",
                         infos=False)
     world = envs.world
-    n_obs, n_actions, N, T = envs.single_observation_space.shape[0], 14, args.num_envs, args.num_steps
+    n_obs, n_actions, N, T = envs.single_observation_space.shape[0], envs.single_action_space.n, args.num_envs, args.num_steps
     counts = np.zeros((1 << world.n_victims) * world.n_states, np.int64)  # visits per (saved mask, state)
 
     # -- the actor-critic ------------------------------------------------------------------------
@@ -167,7 +167,7 @@ def main(argv: list[str] | None = None) -> dict:
             action = dist.sample()
             act_buf[t] = action
             logp_buf[t] = dist.log_prob(action)
-            was_reset = envs._autoreset.copy()  # these worlds reset in this step (reward 0, no learning signal)
+            was_reset = next_done.numpy() > 0  # next_step autoreset: these worlds reset in this step (reward 0, no signal)
             obs_np, reward, term, trunc, _ = envs.step(action.numpy())
             steps += int((~was_reset).sum())
             ended = term | trunc

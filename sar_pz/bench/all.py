@@ -32,13 +32,13 @@ import traceback
 from pathlib import Path
 from typing import Any, Callable
 
+from sar_pz.baselines import SB3_ARMS
 from sar_pz.bench.backend import check_backend
 from sar_pz.bench.jsonsafe import json_safe, write_json
 
 SECTIONS = ("paper", "scale", "throughput", "extraction", "trust")
 OPTIONAL_SECTIONS = ("ladder",)  # only when named in --sections (the ladder's quick form adds about 30 s)
-SB3 = ("ppo", "a2c", "dqn", "maskable-ppo")
-PAPER_ARMS = ("flat", "flat-att", "hrl", "hrl-att") + SB3
+PAPER_ARMS = ("flat", "flat-att", "hrl", "hrl-att") + SB3_ARMS
 
 
 def run(out: str, quick: bool = False, sections=SECTIONS, runs: int | None = None, episodes: int | None = None,

@@ -52,7 +52,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 import time
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -60,7 +59,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from sar_pz.bench import deep
-from sar_pz.bench.backend import check_backend, init_ray, map_jobs, parse_arms
+from sar_pz.bench.backend import check_backend, init_ray, map_jobs, parse_arms, progress_bar
 from sar_pz.bench.jsonsafe import write_json
 from sar_pz.bench.options import add_backend_options, add_ditch_reward_option, add_sb3_options, resolve_sb3_runs
 from sar_pz.bench.stats import mean_ci95, steps_curve
@@ -117,7 +116,7 @@ def run_tabular(scenario: Any, arms: Sequence[str], rewards: Sequence[str], runs
             owner[g].append((k, len(shard_specs[k])))
             shard_specs[k].append(g)
     total = runs * len(groups) * episodes
-    bar = _progress_bar(total, "tabular") if progress else None
+    bar = progress_bar(total, "tabular") if progress else None
     ks = [k for k in range(shards) if shard_specs[k]]
     jobs = [(scenario, shard_specs[k], hp.as_dict(), seed * 1009 + k, facts) for k in ks]
     try:
@@ -132,13 +131,6 @@ def run_tabular(scenario: Any, arms: Sequence[str], rewards: Sequence[str], runs
         pick = owner[g]
         out[g] = {key: np.stack([results[k][key][j] for k, j in pick]) for key in done[0]}
     return out
-
-
-def _progress_bar(total: int, desc: str) -> Any:
-    from tqdm.auto import tqdm
-
-    return tqdm(total=total, desc=desc, unit="ep", unit_scale=True, file=sys.stderr, mininterval=0.5,
-                disable=None)  # None: shown on a terminal, silent in logs
 
 
 def summarize(arm: str, reward: str, data: dict, episodes: int, max_cycles: int | None = None) -> dict:

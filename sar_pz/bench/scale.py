@@ -35,16 +35,16 @@ def world(rows: int = 24, cols: int = 24, seed: int = 0, victims: int = 3, infor
 
 
 def sizes(sc: Any) -> dict:
-    """The tabular learner's states and the networks' observation size on `sc`."""
-    from sar_pz.single_agent import CHANNELS
+    """The tabular learner's states and the networks' observation size on `sc` (robot_0's
+    ``"box"`` vector, without and with a language: `sar_pz.observation.VectorLayout`)."""
+    from sar_pz.observation import VectorLayout
     from sar_pz.world import World
 
     w = World(sc, next(iter(sc.rewards)))
-    cells = sc.rows * sc.cols
-    return {"cells": cells, "victims": len(sc.victims), "informants": sc.n_informants,
+    return {"cells": sc.rows * sc.cols, "victims": len(sc.victims), "informants": sc.n_informants,
             "world_states": int(w.n_states), "tabular_states": int((1 << w.n_victims) * w.n_states),
-            "obs_none": int(cells + (w.n_held - 1) + w.n_victims),
-            "obs_language": int(cells + (w.n_held - 1) + w.n_victims + len(CHANNELS) * cells),
+            "obs_none": VectorLayout(w, sc.n_robots, told=False).size,
+            "obs_language": VectorLayout(w, sc.n_robots, told=True).size,
             "max_cycles": int(sc.max_cycles)}
 
 

@@ -46,10 +46,11 @@ class Server:
                 raise RuntimeError(f"sar-pz serve exited ({self.proc.poll()}): {self.stderr()}")
             self.lines.append(line.rstrip("\n"))
             parts = line.split()
-            if parts[0] == "operator":
+            if len(parts) == 2 and parts[0] == "operator":
                 self.operator = parts[1]
                 return self
-            self.seats[(parts[0], parts[1])] = parts[2]
+            if len(parts) == 3 and "/seat/" in parts[2]:  # "<session> <seat> <link>"; other lines are progress
+                self.seats[(parts[0], parts[1])] = parts[2]
         raise RuntimeError("sar-pz serve did not print its links in time")
 
     @property

@@ -420,19 +420,27 @@ class Study:
         self.operator_token = new_token()
         from sar_pz.play import robot_for
 
+        if extractor is None:  # a missing language extra fails before the training
+            from sar_pz.language import require_backend
+
+            require_backend(options.language)
+        names = free_session_names(options.transcripts, options.sessions)
         log("training the robot (HRL with attention) ..." if options.checkpoint is None
             else f"loading the robot from {options.checkpoint} ...")
         self._learner, self._reward = robot_for(sc, options.seats, options.checkpoint, options.episodes)
         self.replan = Replanner(sc, options.seats, options.episodes)
-        if extractor is None:
-            from sar_pz.language import make_extractor
+        try:  # the re-planning workers run from here: a failure below stops them
+            if extractor is None:
+                from sar_pz.language import make_extractor
 
-            log(f"loading the {options.language} extractor ...")
-            extractor = make_extractor(options.language, knowledge=sc)
-        self._extractor, self._ground_lock = extractor, threading.Lock()
-        self._map = self._map_json()
-        names = free_session_names(options.transcripts, options.sessions)
-        self.sessions = {name: Session(name, self) for name in names}
+                log(f"loading the {options.language} extractor ...")
+                extractor = make_extractor(options.language, knowledge=sc)
+            self._extractor, self._ground_lock = extractor, threading.Lock()
+            self._map = self._map_json()
+            self.sessions = {name: Session(name, self) for name in names}
+        except BaseException:
+            self.replan.close()
+            raise
         self._by_token = {s.token: (session, s) for session in self.sessions.values() for s in session.seats.values()}
 
     def ground(self, _speaker: int, text: str) -> list[dict]:
@@ -452,11 +460,15 @@ class Study:
         return robot
 
     def seat_of(self, token: str) -> tuple[Session, Seat] | None:
-        """The session and seat a token speaks for (None: no such token)."""
+        """The session and seat a token speaks for (None: no such token): every token is compared in
+        constant time, and all of them, so the answer's timing tells nothing of the tokens."""
         from sar_pz.serve.security import same_token
 
-        hit = self._by_token.get(token)
-        return hit if hit is not None and same_token(token, hit[1].token) else None
+        found = None
+        for known, hit in self._by_token.items():
+            if same_token(token, known):
+                found = hit
+        return found
 
     def is_operator(self, token: str) -> bool:
         from sar_pz.serve.security import same_token
