@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -180,18 +181,90 @@ def generate(rows: int, cols: int, seed: int, n_victims: int = 1, n_informants: 
 
     Raises `ValueError` when an argument is out of range or the objects do not fit the grid.
     """
-    rows = _int_arg("rows", rows, 1, MAX_SIDE)
-    cols = _int_arg("cols", cols, 1, MAX_SIDE)
+    rows, cols = _int_arg("rows", rows, 1, MAX_SIDE), _int_arg("cols", cols, 1, MAX_SIDE)
+    n_victims = _int_arg("n_victims", n_victims, 1, MAX_VICTIMS)
+    n_informants = _int_arg("n_informants", n_informants, 1, len(INFO_TYPES))
+    n_robots = _int_arg("n_robots", n_robots, 1, MAX_ROBOTS)
+    densities = {"ditch": _density_arg("ditch_density", ditch_density),
+                 "hazard": _density_arg("hazard_density", hazard_density),
+                 "safe": _density_arg("safe_density", safe_density)}
+    safe_starts = _check_layout(rows, cols, seed, (n_robots, n_informants, n_victims), generator, safe_starts)
+    grid = _Grid(rows, cols)
+    rng = np.random.default_rng(int(seed))
+    types = INFO_TYPES[:n_informants]
+
+    # Starts, information points and victims on distinct cells; then the route through them.
+    special_idx = rng.choice(grid.n, size=n_robots + n_informants + n_victims, replace=False)
+    special = [grid.cell(i) for i in special_idx]
+    starts = special[:n_robots]
+    points = dict(zip(types, special[n_robots:n_robots + n_informants]))
+    victims = special[n_robots + n_informants:]
+    legs = [points[t] for t in types] + [victims[j] for j in _victim_order(points[types[-1]], victims)]
+    route, tour = _carve_route(rng, grid, starts, legs)
+    taken = np.zeros(grid.n, bool)
+    taken[special_idx] = True
+
+    hazard_idx, safe_idx = _place_objects(rng, grid, taken, densities["hazard"], densities["safe"])
+    ditch_idx = _place_ditches(rng, grid, taken, route, starts if safe_starts else [], densities["ditch"])
+    plain = np.flatnonzero(~taken)  # a few extra named plain cells
+    n_extra = min(len(plain), int(rng.integers(1, 4)) + grid.n // 200)
+    extra_idx = np.sort(rng.choice(plain, size=n_extra, replace=False)) if n_extra else plain[:0]
+    hazards = [{"cell": list(grid.cell(i)), "kind": HAZARD_KINDS[int(rng.integers(len(HAZARD_KINDS)))]}
+               for i in hazard_idx]
+    safe = [{"cell": list(grid.cell(i)), "kind": SAFE_KINDS[int(rng.integers(len(SAFE_KINDS)))]} for i in safe_idx]
+
+    named = [tuple(v) for v in victims] + [tuple(h["cell"]) for h in hazards] + [tuple(p["cell"]) for p in safe] \
+        + [grid.cell(i) for i in extra_idx]
+    landmarks, name_at = _gazetteer(rng, named)
+    if max_cycles is None:
+        max_cycles = max(50, 2 * (tour + n_informants + n_victims))
+    data = {
+        "format": FORMAT,
+        "name": name if name is not None else f"generated-{rows}x{cols}-s{int(seed)}",
+        "description": (f"Procedurally generated {rows} x {cols} world (seed {int(seed)}): {n_robots} robot(s), "
+                        f"{n_victims} victim(s), information {', '.join(types)} in that order."),
+        "grid": [rows, cols],
+        "max_cycles": max_cycles,
+        "robots": [list(c) for c in starts],
+        "ditches": [list(grid.cell(i)) for i in ditch_idx],
+        "landmarks": landmarks,
+        "victims": [list(v) for v in victims],
+        "hazards": hazards,
+        "safe_places": safe,
+        "information": {
+            "order": list(types),
+            "points": {t: list(points[t]) for t in types},
+            "meaning": {t: INFO_MEANING[t] for t in types},
+        },
+        "informants": _informants(types, points, victims, hazards, safe, name_at),
+        "rewards": {"dense": dict(DENSE), "sparse": dict(SPARSE)},
+        "hazard_penalty": 0,
+        "action_mask": "all",
+        "knowledge": {k: list(v) for k, v in KNOWLEDGE.items()},
+    }
+    return Scenario.from_dict(data)
+
+
+@dataclass(frozen=True)
+class _Grid:
+    rows: int
+    cols: int
+
+    @property
+    def n(self) -> int:
+        return self.rows * self.cols
+
+    def cell(self, i: int) -> Cell:
+        return (int(i) // self.cols, int(i) % self.cols)
+
+
+def _check_layout(rows: int, cols: int, seed: Any, counts: tuple[int, int, int], generator: Any,
+                  safe_starts: Any) -> bool:
+    """The checks of `generate`'s other arguments; returns `safe_starts` resolved."""
     if rows * cols < 2:
         raise ValueError(f"the grid needs at least 2 cells, got {rows} x {cols}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-    n_victims = _int_arg("n_victims", n_victims, 1, MAX_VICTIMS)
-    n_informants = _int_arg("n_informants", n_informants, 1, len(INFO_TYPES))
-    n_robots = _int_arg("n_robots", n_robots, 1, MAX_ROBOTS)
-    ditch_density = _density_arg("ditch_density", ditch_density)
-    hazard_density = _density_arg("hazard_density", hazard_density)
-    safe_density = _density_arg("safe_density", safe_density)
     if isinstance(generator, bool) or generator not in GENERATORS:
         raise ValueError(f"generator must be one of {GENERATORS}, got {generator!r}")
     if safe_starts is None:
@@ -201,77 +274,64 @@ def generate(rows: int, cols: int, seed: int, n_victims: int = 1, n_informants: 
     if safe_starts and generator == 1:
         raise ValueError("generator=1 reproduces the old maps, whose starts may border a ditch; "
                          "use generator=2 for safe_starts=True")
-    n_cells = rows * cols
-    n_special = n_robots + n_informants + n_victims
-    if n_special > n_cells:
+    n_robots, n_informants, n_victims = counts
+    if sum(counts) > rows * cols:
         raise ValueError(
             f"{n_robots} robot(s), {n_informants} information point(s) and {n_victims} victim(s) need "
-            f"{n_special} distinct cells, but a {rows} x {cols} grid has only {n_cells}")
+            f"{sum(counts)} distinct cells, but a {rows} x {cols} grid has only {rows * cols}")
+    return safe_starts
 
-    rng = np.random.default_rng(int(seed))
-    types = INFO_TYPES[:n_informants]
-    to_cell = lambda i: (int(i) // cols, int(i) % cols)  # noqa: E731
 
-    # Starts, information points and victims on distinct cells.
-    special_idx = rng.choice(n_cells, size=n_special, replace=False)
-    special = [to_cell(i) for i in special_idx]
-    starts = special[:n_robots]
-    points = dict(zip(types, special[n_robots:n_robots + n_informants]))
-    victims = special[n_robots + n_informants:]
-    order = _victim_order(points[types[-1]], victims)
-
-    # The guaranteed route, and the longest robot tour along it (Manhattan is a lower bound of
-    # any path, and each leg is carved Manhattan-shortest, so each tour is also shortest).
-    taken = np.zeros(n_cells, bool)
-    taken[special_idx] = True
-    route = np.zeros(n_cells, bool)
-    legs = [points[t] for t in types] + [victims[j] for j in order]
+def _carve_route(rng: np.random.Generator, grid: _Grid, starts: list[Cell], legs: list[Cell]) -> tuple[np.ndarray, int]:
+    """The guaranteed route (a mask of cells) from every start through `legs` in order, and the
+    longest robot tour along it (Manhattan is a lower bound of any path, and each leg is carved
+    Manhattan-shortest, so each tour is also shortest)."""
+    route = np.zeros(grid.n, bool)
     tour = 0
     for start in starts:
         here, length = start, 0
         for nxt in legs:
             for r, c in _carve(rng, here, nxt):
-                route[r * cols + c] = True
+                route[r * grid.cols + c] = True
             length += _manhattan(here, nxt)
             here = nxt
         tour = max(tour, length)
+    return route, tour
 
-    # Hazards and safe places on cells that are not starts, points or victims.
+
+def _place_objects(rng: np.random.Generator, grid: _Grid, taken: np.ndarray, hazard_density: float,
+                   safe_density: float) -> tuple[np.ndarray, np.ndarray]:
+    """Hazard and safe-place cells (sorted indices) on cells not `taken`, which it marks taken."""
     free = np.flatnonzero(~taken)
-    want_h = max(1, round(hazard_density * n_cells)) if hazard_density > 0 else 0
-    want_s = max(1, round(safe_density * n_cells)) if safe_density > 0 else 0
+    want_h = max(1, round(hazard_density * grid.n)) if hazard_density > 0 else 0
+    want_s = max(1, round(safe_density * grid.n)) if safe_density > 0 else 0
     if want_h + want_s > len(free):
         n_h = min(len(free), max(1 if want_h else 0, (len(free) * want_h) // (want_h + want_s)))
         want_s = min(want_s, len(free) - n_h)
         want_h = n_h
     placed = rng.permutation(free)[:want_h + want_s]
-    hazard_idx, safe_idx = np.sort(placed[:want_h]), np.sort(placed[want_h:])
     taken[placed] = True
+    return np.sort(placed[:want_h]), np.sort(placed[want_h:])
 
-    # Ditches: about ditch_density of the cells that are neither special nor on the route.
+
+def _place_ditches(rng: np.random.Generator, grid: _Grid, taken: np.ndarray, route: np.ndarray,
+                   guarded: list[Cell], density: float) -> np.ndarray:
+    """About `density` of the cells that are neither taken nor on the route, nor beside a
+    `guarded` start (up, down, left, right), as ditches (sorted indices, marked taken)."""
     keep_free = route.copy()
-    if safe_starts:
-        for r, c in starts:
-            for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1)):
-                if 0 <= r + dr < rows and 0 <= c + dc < cols:
-                    keep_free[(r + dr) * cols + c + dc] = True
+    for r, c in guarded:
+        for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+            if 0 <= r + dr < grid.rows and 0 <= c + dc < grid.cols:
+                keep_free[(r + dr) * grid.cols + c + dc] = True
     candidates = np.flatnonzero(~taken & ~keep_free)
-    n_ditches = int(round(ditch_density * len(candidates)))
+    n_ditches = int(round(density * len(candidates)))
     ditch_idx = np.sort(rng.choice(candidates, size=n_ditches, replace=False)) if n_ditches else candidates[:0]
     taken[ditch_idx] = True
+    return ditch_idx
 
-    # A few extra named plain cells.
-    plain = np.flatnonzero(~taken)
-    n_extra = min(len(plain), int(rng.integers(1, 4)) + n_cells // 200)
-    extra_idx = np.sort(rng.choice(plain, size=n_extra, replace=False)) if n_extra else plain[:0]
 
-    hazards = [{"cell": list(to_cell(i)), "kind": HAZARD_KINDS[int(rng.integers(len(HAZARD_KINDS)))]}
-               for i in hazard_idx]
-    safe = [{"cell": list(to_cell(i)), "kind": SAFE_KINDS[int(rng.integers(len(SAFE_KINDS)))]} for i in safe_idx]
-
-    # The gazetteer.
-    named = [tuple(v) for v in victims] + [tuple(h["cell"]) for h in hazards] + [tuple(p["cell"]) for p in safe] \
-        + [to_cell(i) for i in extra_idx]
+def _gazetteer(rng: np.random.Generator, named: list[Cell]) -> tuple[dict[str, Any], dict[Cell, str]]:
+    """A landmark name (with its free aliases) for each cell of `named`, and the name at each cell."""
     names = _names(rng, len(named))
     used = {n.lower() for n in names}
     landmarks: dict[str, Any] = {}
@@ -284,46 +344,22 @@ def generate(rows: int, cols: int, seed: int, n_victims: int = 1, n_informants: 
             spec["aliases"] = aliases
         landmarks[nm] = spec
         name_at[cell] = nm
+    return landmarks, name_at
 
-    # Who knows what, following the meaning of the information space.
+
+def _informants(types: tuple[str, ...], points: dict[str, Cell], victims: list[Cell], hazards: list[dict],
+                safe: list[dict], name_at: dict[Cell, str]) -> list[dict[str, Any]]:
+    """One witness per information type, knowing what its type means: X the victims, Y the safe
+    places (X when alone), Z the hazards (the last when fewer than three; round-robin among Z, A,
+    B, C when more)."""
     knows: dict[str, list[dict[str, Any]]] = {t: [] for t in types}
     for v in victims:
         knows["X"].append({"category": "victim", "location": name_at[v]})
-    safe_by = "Y" if n_informants >= 2 else "X"
+    safe_by = "Y" if len(types) >= 2 else "X"
     for p in safe:
         knows[safe_by].append({"category": "poi", "location": name_at[tuple(p["cell"])]})
-    hazard_by = list(types[2:]) if n_informants >= 3 else [types[-1]]
+    hazard_by = list(types[2:]) if len(types) >= 3 else [types[-1]]
     for i, h in enumerate(hazards):
         knows[hazard_by[i % len(hazard_by)]].append({"category": "hazard", "location": name_at[tuple(h["cell"])]})
-    informants = [{"cell": list(points[t]), "point": t, "kind": "witness", "params": {}, "knows": knows[t]}
-                  for t in types]
-
-    if max_cycles is None:
-        max_cycles = max(50, 2 * (tour + n_informants + n_victims))
-    if name is None:
-        name = f"generated-{rows}x{cols}-s{int(seed)}"
-    data = {
-        "format": FORMAT,
-        "name": name,
-        "description": (f"Procedurally generated {rows} x {cols} world (seed {int(seed)}): {n_robots} robot(s), "
-                        f"{n_victims} victim(s), information {', '.join(types)} in that order."),
-        "grid": [rows, cols],
-        "max_cycles": max_cycles,
-        "robots": [list(c) for c in starts],
-        "ditches": [list(to_cell(i)) for i in ditch_idx],
-        "landmarks": landmarks,
-        "victims": [list(v) for v in victims],
-        "hazards": hazards,
-        "safe_places": safe,
-        "information": {
-            "order": list(types),
-            "points": {t: list(points[t]) for t in types},
-            "meaning": {t: INFO_MEANING[t] for t in types},
-        },
-        "informants": informants,
-        "rewards": {"dense": dict(DENSE), "sparse": dict(SPARSE)},
-        "hazard_penalty": 0,
-        "action_mask": "all",
-        "knowledge": {k: list(v) for k, v in KNOWLEDGE.items()},
-    }
-    return Scenario.from_dict(data)
+    return [{"cell": list(points[t]), "point": t, "kind": "witness", "params": {}, "knows": knows[t]}
+            for t in types]
