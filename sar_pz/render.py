@@ -348,63 +348,95 @@ def render_rgb(frame: Frame, cell_px: int = 48) -> np.ndarray:
     line_h, n_lines = 14, 2 + 3  # a fixed status height, so the frames of a GIF share a size
     status_h = 6 + n_lines * line_h + 4
     cell = _cell_size(sc, cell_px, 24, status_h)
-    small = _font(max(7, min(11, cell // 5)))
     label_font = _font(max(7, min(11, cell // 2)))
     margin = 0 if cell < 10 else 6 + max(_text_size(ImageDraw.Draw(Image.new("RGB", (1, 1))), str(sc.rows - 1), label_font)[0], 8)
     top = 0 if cell < 10 else margin
-    grid_w, grid_h = sc.cols * cell, sc.rows * cell
-    status_font = _font(11)
-    min_width = 360
-    width = max(margin + grid_w + 4, min_width)
-    status = _status_lines(frame, sep="  |  ")
-    height = top + grid_h + status_h
+    width = max(margin + sc.cols * cell + 4, 360)
+    img = Image.new("RGB", (width, top + sc.rows * cell + status_h), _BG)
+    canvas = _Canvas(ImageDraw.Draw(img), sc, cell, margin, top)
+    canvas.indices(label_font)
+    canvas.ground(frame)
+    canvas.place_labels()
+    canvas.points_and_informants()
+    canvas.victims(frame)
+    canvas.robots(frame)
+    canvas.label_texts()
+    canvas.status(frame, width, line_h, n_lines)
+    return np.asarray(img, dtype=np.uint8).copy()
 
-    img = Image.new("RGB", (width, height), _BG)
-    draw = ImageDraw.Draw(img)
 
-    def box(r: int, c: int, inset: float = 0) -> tuple[float, float, float, float]:
-        x0, y0 = margin + c * cell, top + r * cell
-        return (x0 + inset, y0 + inset, x0 + cell - inset, y0 + cell - inset)
+class _Canvas:
+    """`render_rgb`'s drawing, layer by layer, on a grid of `cell`-pixel cells placed at
+    (`margin`, `top`)."""
 
-    # indices
-    if margin:
+    def __init__(self, draw: Any, sc: Scenario, cell: int, margin: int, top: int) -> None:
+        self.draw, self.sc, self.cell, self.margin, self.top = draw, sc, cell, margin, top
+        self.inset = max(1, cell // 10)
+        self.edge = max(1, cell // 16)
+        self.small = _font(max(7, min(11, cell // 5)))
+        self.labels: dict[Cell, tuple[str, tuple[float, float, float, float]]] = {}
+
+    def box(self, r: int, c: int, inset: float = 0) -> tuple[float, float, float, float]:
+        x0, y0 = self.margin + c * self.cell, self.top + r * self.cell
+        return (x0 + inset, y0 + inset, x0 + self.cell - inset, y0 + self.cell - inset)
+
+    def mbox(self, r: int, c: int) -> tuple[float, float, float, float]:
+        """The part of a cell where markers go: inside the inset, above a landmark label."""
+        x0, y0, x1, y1 = self.box(r, c, self.inset)
+        if (r, c) in self.labels:
+            y1 = self.labels[(r, c)][1][1] - 1
+        return x0, y0, x1, y1
+
+    def _on_grid(self, r: int, c: int) -> bool:
+        return 0 <= r < self.sc.rows and 0 <= c < self.sc.cols
+
+    def indices(self, font: Any) -> None:
+        """Row and column numbers in the margins (every 5th on small cells)."""
+        if not self.margin:
+            return
+        cell, margin, top = self.cell, self.margin, self.top
         step = 1 if cell >= 14 else 5
-        for c in range(0, sc.cols, step):
-            _centered(draw, (margin + c * cell, 0, margin + (c + 1) * cell, top), str(c), label_font, _TEXT)
-        for r in range(0, sc.rows, step):
-            _centered(draw, (0, top + r * cell, margin - 2, top + (r + 1) * cell), str(r), label_font, _TEXT)
+        for c in range(0, self.sc.cols, step):
+            _centered(self.draw, (margin + c * cell, 0, margin + (c + 1) * cell, top), str(c), font, _TEXT)
+        for r in range(0, self.sc.rows, step):
+            _centered(self.draw, (0, top + r * cell, margin - 2, top + (r + 1) * cell), str(r), font, _TEXT)
 
-    inset = max(1, cell // 10)
-    # ground: ditches, revealed facts, ground truth
-    for r in range(sc.rows):
-        for c in range(sc.cols):
-            if (r, c) in sc.ditches:
-                draw.rectangle(box(r, c), fill=_DITCH)
-    for r, c in frame.revealed_pois:
-        if 0 <= r < sc.rows and 0 <= c < sc.cols:
-            draw.rectangle(box(r, c), fill=_POI)
-    for r, c in frame.revealed_hazards:
-        if 0 <= r < sc.rows and 0 <= c < sc.cols:
-            draw.rectangle(box(r, c), fill=_HAZARD)
-    # grid lines
-    for c in range(sc.cols + 1):
-        x = margin + c * cell
-        draw.line([(x, top), (x, top + grid_h)], fill=_GRID, width=1)
-    for r in range(sc.rows + 1):
-        y = top + r * cell
-        draw.line([(margin, y), (margin + grid_w, y)], fill=_GRID, width=1)
-    edge = max(1, cell // 16)
-    for r, c in frame.revealed_hazards:
-        if 0 <= r < sc.rows and 0 <= c < sc.cols:
-            draw.rectangle(box(r, c, 0.5), outline=_HAZARD_EDGE, width=edge)
-    for r, c in frame.revealed_pois:
-        if 0 <= r < sc.rows and 0 <= c < sc.cols and (r, c) not in frame.revealed_hazards:
-            draw.rectangle(box(r, c, 0.5), outline=_POI_EDGE, width=edge)
-    if frame.show_truth:
-        for r, c in sc.hazard_cells:
-            x0, y0, x1, y1 = box(r, c, inset)
+    def ground(self, frame: Frame) -> None:
+        """Ditches, revealed facts, the grid lines, and the ground truth when the frame shows it."""
+        sc, draw = self.sc, self.draw
+        for r in range(sc.rows):
+            for c in range(sc.cols):
+                if (r, c) in sc.ditches:
+                    draw.rectangle(self.box(r, c), fill=_DITCH)
+        for r, c in frame.revealed_pois:
+            if self._on_grid(r, c):
+                draw.rectangle(self.box(r, c), fill=_POI)
+        for r, c in frame.revealed_hazards:
+            if self._on_grid(r, c):
+                draw.rectangle(self.box(r, c), fill=_HAZARD)
+        grid_w, grid_h = sc.cols * self.cell, sc.rows * self.cell
+        for c in range(sc.cols + 1):
+            x = self.margin + c * self.cell
+            draw.line([(x, self.top), (x, self.top + grid_h)], fill=_GRID, width=1)
+        for r in range(sc.rows + 1):
+            y = self.top + r * self.cell
+            draw.line([(self.margin, y), (self.margin + grid_w, y)], fill=_GRID, width=1)
+        for r, c in frame.revealed_hazards:
+            if self._on_grid(r, c):
+                draw.rectangle(self.box(r, c, 0.5), outline=_HAZARD_EDGE, width=self.edge)
+        for r, c in frame.revealed_pois:
+            if self._on_grid(r, c) and (r, c) not in frame.revealed_hazards:
+                draw.rectangle(self.box(r, c, 0.5), outline=_POI_EDGE, width=self.edge)
+        if frame.show_truth:
+            self._truth(frame)
+
+    def _truth(self, frame: Frame) -> None:
+        """The true hazards hatched, the true safe places outlined (unless already revealed)."""
+        draw, edge = self.draw, self.edge
+        for r, c in self.sc.hazard_cells:
+            x0, y0, x1, y1 = self.box(r, c, self.inset)
             draw.rectangle((x0, y0, x1, y1), outline=_TRUTH, width=edge)
-            n = 4 if cell >= 24 else 2
+            n = 4 if self.cell >= 24 else 2
             for k in range(1, n + 1):  # diagonal hatching, top-left to bottom-right strokes
                 f = k / (n + 1) * 2
                 if f <= 1:
@@ -412,113 +444,114 @@ def render_rgb(frame: Frame, cell_px: int = 48) -> np.ndarray:
                 else:
                     a, b = (x0 + (f - 1) * (x1 - x0), y1), (x1, y0 + (f - 1) * (y1 - y0))
                 draw.line([a, b], fill=_TRUTH, width=1)
-        for r, c in sc.safe_cells:
+        for r, c in self.sc.safe_cells:
             if (r, c) not in frame.revealed_pois:
-                draw.rectangle(box(r, c, inset), outline=_TRUTH_POI, width=edge)
+                draw.rectangle(self.box(r, c, self.inset), outline=_TRUTH_POI, width=edge)
 
-    # landmark names go at the bottom of their cells (drawn last, on a pale label); markers of
-    # those cells keep to the space above the label
-    labels: dict[Cell, tuple[str, tuple[float, float, float, float]]] = {}
-    if cell >= 20:
+    def place_labels(self) -> None:
+        """Where landmark names go: the bottom of their cells (drawn last, on a pale label);
+        markers of those cells keep to the space above the label."""
+        if self.cell < 20:
+            return
+        draw, small, inset = self.draw, self.small, self.inset
         th = _text_size(draw, "Ag", small)[1]
-        for lm in sc.landmarks.values():
+        for lm in self.sc.landmarks.values():
             r, c = lm.cell
-            text = _fit_name(draw, lm.name, small, cell - 2 * inset - 4)
-            if text and (r, c) not in labels:
-                x0, y0, x1, y1 = box(r, c)
+            text = _fit_name(draw, lm.name, small, self.cell - 2 * inset - 4)
+            if text and (r, c) not in self.labels:
+                x0, y0, x1, y1 = self.box(r, c)
                 tw = _text_size(draw, text, small)[0]
                 cx, ly1 = (x0 + x1) / 2, y1 - max(1, inset // 2)
-                labels[(r, c)] = (text, (cx - tw / 2 - 2, ly1 - th - 2, cx + tw / 2 + 2, ly1))
+                self.labels[(r, c)] = (text, (cx - tw / 2 - 2, ly1 - th - 2, cx + tw / 2 + 2, ly1))
 
-    def mbox(r: int, c: int) -> tuple[float, float, float, float]:
-        """The part of a cell where markers go: inside the inset, above a landmark label."""
-        x0, y0, x1, y1 = box(r, c, inset)
-        if (r, c) in labels:
-            y1 = labels[(r, c)][1][1] - 1
-        return x0, y0, x1, y1
+    def points_and_informants(self) -> None:
+        """Information points (a tile with their letter) and informants (a little person in the
+        top-right corner)."""
+        draw, cell = self.draw, self.cell
+        letter_font = _font(max(7, min(16, cell // 3)))
+        for (r, c), t in {c: t for t, c in self.sc.info_points.items()}.items():
+            x0, y0, x1, y1 = self.mbox(r, c)
+            h = min((x1 - x0) * 0.55, (y1 - y0) * 0.95)
+            draw.rounded_rectangle((x0, y0, x0 + h, y0 + h), radius=max(1, cell // 12), fill=_POINT,
+                                   outline=_POINT_EDGE, width=1)
+            if cell >= 12:
+                _centered(draw, (x0, y0, x0 + h, y0 + h), t, letter_font, _POINT_EDGE)
+        for seat in self.sc.informants:
+            x0, y0, x1, y1 = self.mbox(*seat.cell)
+            u = (x1 - x0) * 0.36
+            px, py = x1 - u, y0
+            head = u * 0.22
+            draw.ellipse((px + u / 2 - head, py, px + u / 2 + head, py + 2 * head), fill=_INFORMANT)
+            draw.pieslice((px + u * 0.1, py + 2 * head + u * 0.05, px + u * 0.9, py + 2 * head + u * 0.85),
+                          180, 360, fill=_INFORMANT)
 
-    letter_font = _font(max(7, min(16, cell // 3)))
-    # information points (a tile with their letter) and informants
-    points = {c: t for t, c in sc.info_points.items()}
-    for (r, c), t in points.items():
-        x0, y0, x1, y1 = mbox(r, c)
-        h = min((x1 - x0) * 0.55, (y1 - y0) * 0.95)
-        draw.rounded_rectangle((x0, y0, x0 + h, y0 + h), radius=max(1, cell // 12), fill=_POINT,
-                               outline=_POINT_EDGE, width=1)
-        if cell >= 12:
-            _centered(draw, (x0, y0, x0 + h, y0 + h), t, letter_font, _POINT_EDGE)
-    for seat in sc.informants:  # a little person in the top-right corner
-        r, c = seat.cell
-        x0, y0, x1, y1 = mbox(r, c)
-        u = (x1 - x0) * 0.36
-        px, py = x1 - u, y0
-        head = u * 0.22
-        draw.ellipse((px + u / 2 - head, py, px + u / 2 + head, py + 2 * head), fill=_INFORMANT)
-        draw.pieslice((px + u * 0.1, py + 2 * head + u * 0.05, px + u * 0.9, py + 2 * head + u * 0.85),
-                      180, 360, fill=_INFORMANT)
-
-    # victims: a diamond (filled red; green when saved; outlined when only reported)
-    def diamond(r: int, c: int, fill: Any, outline: Any) -> None:
-        x0, y0, x1, y1 = mbox(r, c)
+    def _diamond(self, r: int, c: int, fill: Any, outline: Any) -> None:
+        x0, y0, x1, y1 = self.mbox(r, c)
         cx, cy, h = (x0 + x1) / 2, (y0 + y1) / 2, min((x1 - x0) * 0.38, (y1 - y0) * 0.55)
-        draw.polygon([(cx, cy - h), (cx + h, cy), (cx, cy + h), (cx - h, cy)], fill=fill, outline=outline,
-                     width=max(1, cell // 24))
+        self.draw.polygon([(cx, cy - h), (cx + h, cy), (cx, cy + h), (cx - h, cy)], fill=fill, outline=outline,
+                          width=max(1, self.cell // 24))
 
-    victim_cells = set(sc.victims)
-    for v, (r, c) in enumerate(sc.victims):
-        saved = bool(_at(frame.saved, v, False))
-        diamond(r, c, _SAVED if saved else _VICTIM, (255, 255, 255))
-        if cell >= 16:
-            x0, y0, x1, y1 = mbox(r, c)
-            _centered(draw, (x0, y0, x1, y1), "v" if saved else "V", small, (255, 255, 255))
-    for r, c in frame.revealed_victims:
-        if (r, c) not in victim_cells and 0 <= r < sc.rows and 0 <= c < sc.cols:
-            diamond(r, c, None, _VICTIM)
+    def victims(self, frame: Frame) -> None:
+        """Victims as diamonds: filled red, green when saved, outlined when only reported."""
+        victim_cells = set(self.sc.victims)
+        for v, (r, c) in enumerate(self.sc.victims):
+            saved = bool(_at(frame.saved, v, False))
+            self._diamond(r, c, _SAVED if saved else _VICTIM, (255, 255, 255))
+            if self.cell >= 16:
+                _centered(self.draw, self.mbox(r, c), "v" if saved else "V", self.small, (255, 255, 255))
+        for r, c in frame.revealed_victims:
+            if (r, c) not in victim_cells and self._on_grid(r, c):
+                self._diamond(r, c, None, _VICTIM)
 
-    # robots: filled circles, one colour each; dead robots grey with a cross
-    robots_at: dict[Cell, list[int]] = {}
-    for i, rc in enumerate(frame.robots):
-        robots_at.setdefault(_cell(rc), []).append(i)
-    num_font = _font(max(7, min(14, cell // 3)))
-    for (r, c), ids in robots_at.items():
-        if not (0 <= r < sc.rows and 0 <= c < sc.cols):
-            continue
-        x0, y0, x1, y1 = mbox(r, c)
-        n = len(ids)
-        side = min(x1 - x0, (y1 - y0) * 1.3)
-        rad = side * (0.36 if n == 1 else 0.2)
-        for k, i in enumerate(ids):
-            ang = 2 * np.pi * k / n
-            off = 0 if n == 1 else side * 0.24
-            cx = (x0 + x1) / 2 + off * np.cos(ang)
-            cy = (y0 + y1) / 2 + off * np.sin(ang)
-            alive = _at(frame.robots_alive, i, True)
-            color = _ROBOT_COLORS[i % len(_ROBOT_COLORS)] if alive else (150, 150, 150)
-            draw.ellipse((cx - rad, cy - rad, cx + rad, cy + rad), fill=color, outline=(255, 255, 255),
-                         width=max(1, cell // 32))
-            if not alive:
-                d = rad * 0.6
-                draw.line([(cx - d, cy - d), (cx + d, cy + d)], fill=(40, 40, 40), width=max(1, cell // 24))
-                draw.line([(cx - d, cy + d), (cx + d, cy - d)], fill=(40, 40, 40), width=max(1, cell // 24))
-            elif len(frame.robots) > 1 and cell >= 16:
-                _centered(draw, (cx - rad, cy - rad, cx + rad, cy + rad), str(i), num_font, (255, 255, 255))
+    def robots(self, frame: Frame) -> None:
+        """Robots as filled circles, one colour each (numbered when several); dead robots grey
+        with a cross."""
+        draw, cell = self.draw, self.cell
+        robots_at: dict[Cell, list[int]] = {}
+        for i, rc in enumerate(frame.robots):
+            robots_at.setdefault(_cell(rc), []).append(i)
+        num_font = _font(max(7, min(14, cell // 3)))
+        for (r, c), ids in robots_at.items():
+            if not self._on_grid(r, c):
+                continue
+            x0, y0, x1, y1 = self.mbox(r, c)
+            n = len(ids)
+            side = min(x1 - x0, (y1 - y0) * 1.3)
+            rad = side * (0.36 if n == 1 else 0.2)
+            for k, i in enumerate(ids):
+                ang = 2 * np.pi * k / n
+                off = 0 if n == 1 else side * 0.24
+                cx = (x0 + x1) / 2 + off * np.cos(ang)
+                cy = (y0 + y1) / 2 + off * np.sin(ang)
+                alive = _at(frame.robots_alive, i, True)
+                color = _ROBOT_COLORS[i % len(_ROBOT_COLORS)] if alive else (150, 150, 150)
+                draw.ellipse((cx - rad, cy - rad, cx + rad, cy + rad), fill=color, outline=(255, 255, 255),
+                             width=max(1, cell // 32))
+                if not alive:
+                    d = rad * 0.6
+                    draw.line([(cx - d, cy - d), (cx + d, cy + d)], fill=(40, 40, 40), width=max(1, cell // 24))
+                    draw.line([(cx - d, cy + d), (cx + d, cy - d)], fill=(40, 40, 40), width=max(1, cell // 24))
+                elif len(frame.robots) > 1 and cell >= 16:
+                    _centered(draw, (cx - rad, cy - rad, cx + rad, cy + rad), str(i), num_font, (255, 255, 255))
 
-    for (r, c), (text, label) in labels.items():
-        if (r, c) in sc.ditches:
-            _centered(draw, label, text, small, (235, 235, 235))
-        else:
-            draw.rectangle(label, fill=(255, 255, 252))
-            _centered(draw, label, text, small, _LANDMARK_TEXT)
+    def label_texts(self) -> None:
+        """The landmark names placed by `place_labels`."""
+        for (r, c), (text, label) in self.labels.items():
+            if (r, c) in self.sc.ditches:
+                _centered(self.draw, label, text, self.small, (235, 235, 235))
+            else:
+                self.draw.rectangle(label, fill=(255, 255, 252))
+                _centered(self.draw, label, text, self.small, _LANDMARK_TEXT)
 
-    # status lines
-    wrapped = _wrap(draw, status[0], status_font, width - 8)[:2]
-    if len(status) > 1:
-        wrapped += _wrap(draw, status[1], status_font, width - 8)[:3]
-    y = top + grid_h + 6
-    for k, line in enumerate(wrapped[:n_lines]):
-        draw.text((4, y + k * line_h), line, font=status_font, fill=_TEXT)
-
-    return np.asarray(img, dtype=np.uint8).copy()
+    def status(self, frame: Frame, width: int, line_h: int, n_lines: int) -> None:
+        """The status lines under the grid (the cycle and robots, then the utterance, wrapped)."""
+        status, font = _status_lines(frame, sep="  |  "), _font(11)
+        wrapped = _wrap(self.draw, status[0], font, width - 8)[:2]
+        if len(status) > 1:
+            wrapped += _wrap(self.draw, status[1], font, width - 8)[:3]
+        y = self.top + self.sc.rows * self.cell + 6
+        for k, line in enumerate(wrapped[:n_lines]):
+            self.draw.text((4, y + k * line_h), line, font=font, fill=_TEXT)
 
 
 def save_gif(frames: list[np.ndarray], path: str | os.PathLike, fps: int = 4) -> None:

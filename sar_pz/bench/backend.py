@@ -33,6 +33,8 @@ class BackendError(ValueError):
 
 def check_backend(backend: str, address: str | None) -> None:
     """The benchmarks' shared check of ``--backend`` / ``--address`` (a ValueError naming them)."""
+    if backend not in BACKENDS:
+        raise ValueError(f"--backend must be local or ray, got {backend!r}")
     if address and backend != "ray":
         raise ValueError("--address needs --backend ray")
 

@@ -308,8 +308,7 @@ def run(sizes: Sequence[int] = SIZES, maps_per_size: int = 3, map_seed: int = 0,
     t0 = time.perf_counter()
     if preset not in PRESETS:
         raise ValueError(f"unknown preset {preset!r}; known: {', '.join(PRESETS)}")
-    if backend not in ("local", "ray"):
-        raise ValueError(f"--backend must be local or ray, got {backend!r}")
+    check_backend(backend, address)
     rewards = ("dense", "sparse") if reward == "both" else (reward,)
     if any(r not in ("dense", "sparse") for r in rewards):
         raise ValueError(f"--reward must be dense, sparse or both, got {reward!r}")

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from sar_pz.bench.backend import BACKENDS
+
 
 def add_sb3_options(p: argparse.ArgumentParser, runs_default: str = "--runs") -> None:
     p.add_argument("--sb3-steps", type=int, metavar="N",
@@ -24,7 +26,7 @@ def resolve_sb3_runs(args: argparse.Namespace, default: int, quick_default: int)
 
 
 def add_backend_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--backend", choices=("local", "ray"), default="local",
+    p.add_argument("--backend", choices=BACKENDS, default="local",
                    help="run the independent runs as local processes or as Ray tasks (default: local)")
     p.add_argument("--address", help="with --backend ray: the Ray cluster to join (default: start a local Ray)")
 

@@ -372,8 +372,7 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
     for r in rewards:
         if r not in sc.rewards:
             raise ValueError(f"--reward {r}: scenario {sc.name!r} has reward tables {sorted(sc.rewards)}")
-    if backend not in ("local", "ray"):
-        raise ValueError(f"--backend must be local or ray, got {backend!r}")
+    check_backend(backend, address)
     tabular = [a for a in arms if a in ARMS]
     others = [a for a in arms if a not in ARMS]
     files = _transcript_files(transcripts, language, others) if transcripts is not None else []
