@@ -159,17 +159,8 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
     if hearing is not None and len(checkpoints):
         raise ValueError("greedy checkpoints need the fixed facts of the paper's attention (no trust, no voices)")
     facts = [] if hearing is not None else (facts if facts is not None else heard_facts(scenario))
-    # Attention entries per (informant, reward copy), in learner-state coordinates.
-    shaping = {}
-    for j, fs in enumerate(facts):
-        if fs:
-            xs, acts, vals = attention.entries(worlds[0], fs)
-            for c in range(len(modes)):
-                shaping[(j, c)] = (learner.lift(xs, c), acts, vals)
-    speaking = [j for j, fs in enumerate(facts) if fs]
-    unshaped = {j: runs for j in speaking}  # how many runs informant j has not shaped yet (0: skip the check)
-    speaks = np.zeros(max(len(facts), scenario.n_informants) + 1, bool)  # by `asked` (0: nobody, j + 1: informant j)
-    speaks[[j + 1 for j in speaking]] = True
+    told = _FixedFacts(worlds[0], facts, attention, learner, copy_of, len(modes), scenario.n_informants)
+    shaping, speaking, shaped = told.shaping, told.speaking, told.shaped
 
     start = worlds[0].start_states()[0] + offsets[copy_of]
     block = learner.block
@@ -180,7 +171,6 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
     ep = np.zeros(runs, np.int64)
     ret = np.zeros(runs)
     heard = np.zeros(runs, bool)
-    shaped = np.zeros((runs, len(facts)), bool)
     curves = np.zeros((runs, hp.episodes))
     lengths = np.zeros((runs, hp.episodes), np.int32)
     final_x = np.zeros((runs, hp.episodes), np.int64)  # the learner state each episode ended in
@@ -208,22 +198,10 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
         ret += r
         if hearing is not None:
             hearing.step(asked, x2 % block, active, ep, t)
-        asking = (speaks.take(asked) & active).nonzero()[0] if speaking else ()  # runs that asked one who speaks
+        asking = (told.speaks.take(asked) & active).nonzero()[0] if speaking else ()  # runs that asked one who speaks
         if len(asking):
             heard[asking] = True
-            for j in speaking:
-                if unshaped[j]:
-                    hit = asking[asked.take(asking) == j + 1]
-                    if not hit.size:
-                        continue
-                    new = hit[~shaped[hit, j] & learner.att[hit]]
-                    for c in range(len(modes)) if new.size else ():
-                        sel = np.zeros(runs, bool)
-                        sel[new[copy_of[new] == c]] = True
-                        if sel.any():
-                            learner.attend(attention, shaping[(j, c)], sel)
-                    shaped[hit, j] = True
-                    unshaped[j] = runs - int(np.count_nonzero(shaped[:, j]))
+            told.hear(asking, asked)
         done = (terminated | truncated) & active
         idx = done.nonzero()[0]
         if idx.size:
@@ -265,6 +243,44 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
                        copies=copies, env_steps=env_steps,
                        greedy_hazard_entries=entries, hearing=hearing, episode_steps=lengths,
                        episode_success=succeeded, episode_held=held_end, evaluations=evaluations)
+
+
+class _FixedFacts:
+    """The paper's hearing in `train_batched`: every run hears the same `facts` of informant ``j``
+    when it asks ``j``, and attention shapes its Q once per informant, in the run's reward copy."""
+
+    def __init__(self, world: World, facts: list[list[dict]], attention: AttentionSpace, learner: TabularLearner,
+                 copy_of: np.ndarray, n_copies: int, n_informants: int) -> None:
+        self.learner, self.attention, self.copy_of, self.n_copies = learner, attention, copy_of, n_copies
+        runs = learner.runs
+        self.shaping = {}  # attention entries per (informant, reward copy), in learner-state coordinates
+        for j, fs in enumerate(facts):
+            if fs:
+                xs, acts, vals = attention.entries(world, fs)
+                for c in range(n_copies):
+                    self.shaping[(j, c)] = (learner.lift(xs, c), acts, vals)
+        self.speaking = [j for j, fs in enumerate(facts) if fs]
+        self.unshaped = {j: runs for j in self.speaking}  # runs informant j has not shaped yet (0: skip the check)
+        self.speaks = np.zeros(max(len(facts), n_informants) + 1, bool)  # by `asked` (0: nobody, j + 1: informant j)
+        self.speaks[[j + 1 for j in self.speaking]] = True
+        self.shaped = np.zeros((runs, len(facts)), bool)
+
+    def hear(self, asking: np.ndarray, asked: np.ndarray) -> None:
+        """Runs `asking` asked the informants `asked` names: shape the attentive ones not shaped yet."""
+        learner, copy_of, runs = self.learner, self.copy_of, self.learner.runs
+        for j in self.speaking:
+            if self.unshaped[j]:
+                hit = asking[asked.take(asking) == j + 1]
+                if not hit.size:
+                    continue
+                new = hit[~self.shaped[hit, j] & learner.att[hit]]
+                for c in range(self.n_copies) if new.size else ():
+                    sel = np.zeros(runs, bool)
+                    sel[new[copy_of[new] == c]] = True
+                    if sel.any():
+                        learner.attend(self.attention, self.shaping[(j, c)], sel)
+                self.shaped[hit, j] = True
+                self.unshaped[j] = runs - int(np.count_nonzero(self.shaped[:, j]))
 
 
 def _checkpoint(episode, env_steps, learner, args) -> dict:
