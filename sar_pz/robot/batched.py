@@ -160,7 +160,7 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
         raise ValueError("greedy checkpoints need the fixed facts of the paper's attention (no trust, no voices)")
     facts = [] if hearing is not None else (facts if facts is not None else heard_facts(scenario))
     told = _FixedFacts(worlds[0], facts, attention, learner, copy_of, len(modes), scenario.n_informants)
-    shaping, speaking, shaped = told.shaping, told.speaking, told.shaped
+    shaping, speaking, shaped, speaks = told.shaping, told.speaking, told.shaped, told.speaks
 
     start = worlds[0].start_states()[0] + offsets[copy_of]
     block = learner.block
@@ -198,7 +198,7 @@ def train_batched(scenario: Scenario, specs: Sequence[RunSpec], hp: Hyperparamet
         ret += r
         if hearing is not None:
             hearing.step(asked, x2 % block, active, ep, t)
-        asking = (told.speaks.take(asked) & active).nonzero()[0] if speaking else ()  # runs that asked one who speaks
+        asking = (speaks.take(asked) & active).nonzero()[0] if speaking else ()  # runs that asked one who speaks
         if len(asking):
             heard[asking] = True
             told.hear(asking, asked)
