@@ -385,14 +385,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"sar-pz: error: {err.filename or ''}: {err.strerror or err}".replace(": :", ":"), file=sys.stderr)
         return 2
     except Exception as err:  # never a traceback (SAR_PZ_DEBUG=1 shows it)
-        if os.environ.get("SAR_PZ_DEBUG"):
+        debug = os.environ.get("SAR_PZ_DEBUG", "") not in ("", "0")
+        if debug:
             traceback.print_exc()
         missing = missing_extra(err)
         if missing is not None:
             print(f"sar-pz: error: {missing}", file=sys.stderr)
             return 2
         print(f"sar-pz: error: {' '.join(str(err).split())[:300] or type(err).__name__}"
-              f" (SAR_PZ_DEBUG=1 shows the traceback)", file=sys.stderr)
+              + ("" if debug else " (SAR_PZ_DEBUG=1 shows the traceback)"), file=sys.stderr)
         return 1
 
 

@@ -204,4 +204,8 @@ def test_an_unforeseen_missing_module_still_names_the_extra(capsys, monkeypatch)
     assert err.count("\n") == 1 and "an internal error (SAR_PZ_DEBUG=1 shows the traceback)" in err
     monkeypatch.setenv("SAR_PZ_DEBUG", "1")
     assert main(["validate", "paper"]) == 1
-    assert "Traceback" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "Traceback" in err and err.strip().endswith("sar-pz: error: an internal error")
+    monkeypatch.setenv("SAR_PZ_DEBUG", "0")
+    assert main(["validate", "paper"]) == 1
+    assert "Traceback" not in capsys.readouterr().err

@@ -59,3 +59,17 @@ def test_result_files_are_valid_json_whatever_the_numbers(tmp_path):
     doc = json.loads(path.read_text(), parse_constant=strict)
     assert doc == {"mean": None, "ci": [1.5, None], "n": 3, "4": "key"}
     assert path.read_text().endswith("}\n")
+
+
+def test_a_paper_row_without_a_curve_mean_still_renders(tmp_path):
+    """An SB3 arm that finished no episode has no curve mean: null in the file, "-" on the page."""
+    from sar_pz.bench.jsonsafe import write_json
+
+    doc = json.loads((ROOT / RESULTS / "paper_deep_scenario.json").read_text())
+    doc["rows"][0]["curve_mean"] = float("nan")
+    doc["rows"][0]["last100_mean"] = float("nan")
+    write_json(tmp_path / "results" / "paper_deep_scenario.json", doc)
+    report(tmp_path / "results", tmp_path / "pages", log=lambda _m: None)
+    page_text = (tmp_path / "pages" / "paper_deep_scenario.md").read_text()
+    row = next(line for line in page_text.splitlines() if line.startswith(f"| {doc['rows'][0]['arm']} |"))
+    assert "| - ± " in row and row.count("| - |") >= 1

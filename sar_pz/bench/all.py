@@ -82,7 +82,7 @@ def run(out: str, quick: bool = False, sections=SECTIONS, runs: int | None = Non
                f"{e}).", "", res["table"]]
         md += _images(out_dir, res, "paper")
     if "scale" in sections:
-        kw = dict(scale.QUICK) if quick else {"runs": 10, "episodes": 1500, "sb3_runs": 3, "sb3_max_steps": None}
+        kw = dict(scale.QUICK) if quick else {"runs": 10, "episodes": 1500, "sb3_runs": scale.SB3_RUNS, "sb3_max_steps": None}
         if runs:
             kw["runs"] = runs
         if episodes:
@@ -192,6 +192,7 @@ def _extraction_table(res: dict) -> str:
 
 
 def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
+    from sar_pz.bench import scale
     from sar_pz.bench.options import add_backend_options, add_sb3_options
 
     p = parser or argparse.ArgumentParser(prog="sar-pz bench all", description=__doc__.split("\n\n")[0])
@@ -202,7 +203,7 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     p.add_argument("--episodes", type=int, help="episodes per tabular run (default 1500; quick 300)")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--seed", type=int, default=0)
-    add_sb3_options(p)
+    add_sb3_options(p, runs_default=f"--runs in paper, {scale.SB3_RUNS} in scale")
     add_backend_options(p)
     p.add_argument("--no-progress", action="store_true")
     return p

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from sar_pz.bench.jsonsafe import write_json
+
 POLICIES = ("uniform", "useful", "moves")
 START_DITCH = (5, 1)
 

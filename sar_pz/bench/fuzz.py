@@ -34,6 +34,7 @@ from typing import Any, Callable
 import numpy as np
 
 from sar_pz.bench.jsonsafe import write_json
+
 TOWN = Path(__file__).resolve().parent / "data" / "town.json"
 SCHEMA_KEYS = frozenset({"location", "cell", "category", "confidence"})
 CATEGORIES = ("hazard", "victim", "poi", "clear")

@@ -194,11 +194,20 @@ def markdown_table(rows: list[dict], reference: bool = True) -> str:
         paper_s = f"{paper[0]} / {paper[1]} / {paper[2]}" if paper else "-"
         repro = r.get("reproduction_curve_mean")
         lines.append(
-            f"| {r['arm']} | {r['reward']} | {r['collisions']:.2f} | {r['greedy_steps']:.1f} | "
-            f"{r['curve_mean']:.2f} ± {r['curve_ci95']:.2f} | {r['last100_mean']:.1f} | "
-            f"{100 * r['success_rate']:.0f}% ± {100 * r['success_ci95']:.0f} | {r['runs']} | {_steps_cell(r)} | {paper_s} | "
-            f"{repro if repro is not None else '-'} |")
+            f"| {r['arm']} | {r['reward']} | {_num(r['collisions'], '.2f')} | {_num(r['greedy_steps'], '.1f')} | "
+            f"{_num(r['curve_mean'], '.2f')} ± {_num(r['curve_ci95'], '.2f')} | {_num(r['last100_mean'], '.1f')} | "
+            f"{_num(r['success_rate'], '.0f', 100)}% ± {_num(r['success_ci95'], '.0f', 100)} | {r['runs']} | "
+            f"{_steps_cell(r)} | "
+            f"{paper_s} | {repro if repro is not None else '-'} |")
     return "\n".join(lines) + "\n"
+
+
+def _num(value: Any, spec: str, scale: float = 1) -> str:
+    """`value` (times `scale`) formatted, or "-" when it is missing (None or NaN: e.g. an SB3 arm
+    that finished no episode has no curve mean; result files store it as null)."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "-"
+    return format(value * scale, spec)
 
 
 def _steps_cell(r: dict) -> str:

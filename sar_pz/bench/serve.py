@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from sar_pz.bench.jsonsafe import write_json
+
 QUICK_SESSIONS, QUICK_STEP = 4, 0.2
 NOTHING = "I have not seen anything here."
 

@@ -182,6 +182,7 @@ def generate(rows: int, cols: int, seed: int, n_victims: int = 1, n_informants: 
     Raises `ValueError` when an argument is out of range or the objects do not fit the grid.
     """
     rows, cols = _int_arg("rows", rows, 1, MAX_SIDE), _int_arg("cols", cols, 1, MAX_SIDE)
+    _check_grid_and_seed(rows, cols, seed)  # the checks in their documented order: grid, seed, counts, ...
     n_victims = _int_arg("n_victims", n_victims, 1, MAX_VICTIMS)
     n_informants = _int_arg("n_informants", n_informants, 1, len(INFO_TYPES))
     n_robots = _int_arg("n_robots", n_robots, 1, MAX_ROBOTS)
@@ -258,13 +259,16 @@ class _Grid:
         return (int(i) // self.cols, int(i) % self.cols)
 
 
-def _check_layout(rows: int, cols: int, seed: Any, counts: tuple[int, int, int], generator: Any,
-                  safe_starts: Any) -> bool:
-    """The checks of `generate`'s other arguments; returns `safe_starts` resolved."""
+def _check_grid_and_seed(rows: int, cols: int, seed: Any) -> None:
     if rows * cols < 2:
         raise ValueError(f"the grid needs at least 2 cells, got {rows} x {cols}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+
+
+def _check_layout(rows: int, cols: int, seed: Any, counts: tuple[int, int, int], generator: Any,
+                  safe_starts: Any) -> bool:
+    """The checks of `generate`'s layout arguments; returns `safe_starts` resolved."""
     if isinstance(generator, bool) or generator not in GENERATORS:
         raise ValueError(f"generator must be one of {GENERATORS}, got {generator!r}")
     if safe_starts is None:
