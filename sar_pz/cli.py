@@ -170,6 +170,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 def _check_kinds(sc: scenarios.Scenario) -> None:
     import informants
+    from sar_pz.wrappers import make_script
 
     known = informants.available()
     for j, seat in enumerate(sc.informants):
@@ -177,7 +178,7 @@ def _check_kinds(sc: scenarios.Scenario) -> None:
             raise scenarios.ScenarioError(f"informants[{j}].kind",
                                           f"unknown informant kind {seat.kind!r}; available: {', '.join(known)}")
         try:  # the parameters: build the script as the env would
-            informants.create(seat.kind, **seat.params).attach(sc, j)
+            make_script(sc, j)
         except (TypeError, ValueError) as err:
             raise scenarios.ScenarioError(f"informants[{j}].params", " ".join(str(err).split())) from None
 
