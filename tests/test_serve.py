@@ -392,3 +392,34 @@ def test_a_line_the_session_cannot_take_costs_no_rate():
     assert limiter.allow("s/informant_2") > 0.0
     limiter.refund("s/nobody")  # a key never counted: nothing to give back
     assert limiter.allow("s/nobody") == 0.0 and limiter.allow("s/nobody") == 0.0 and limiter.allow("s/nobody") > 0.0
+
+
+def test_a_refused_line_gives_its_rate_back_over_http(tmp_path):
+    """Through the real app (Starlette's TestClient): once a seat's queue is full, every further line
+    is refused as queue-full, never as rate-limited: a refused line spends no rate."""
+    from starlette.testclient import TestClient
+
+    from sar_pz.serve.app import build_app
+    from sar_pz.serve.engine import MAX_QUEUED, ServeOptions, Study
+    from sar_pz.serve.security import RATE_BURST
+
+    study = Study(ServeOptions(transcripts=str(tmp_path), step_seconds=60.0, reply_seconds=60.0, episodes=50),
+                  log=lambda _m: None)
+    seat = next(iter(study.sessions["s1"].seats.values()))
+    with TestClient(build_app(study)) as client:
+        def post(text):
+            r = client.post(f"/api/seat/{seat.token}/say", json={"text": text})
+            return r.status_code, r.json()
+
+        for k in range(4 * MAX_QUEUED):  # fill the queue, waiting out the rate limit when it bites
+            status, body = post(f"line {k}")
+            if status == 429 and "waiting to be spoken" in body["error"]:
+                break
+            if status == 429:
+                time.sleep(body["retry_after_s"] + 0.05)
+                continue
+            assert status == 200, body
+        else:
+            raise AssertionError("the queue never filled")
+        replies = [post("one more") for _ in range(RATE_BURST + 1)]
+    assert all(status == 429 and "waiting to be spoken" in body["error"] for status, body in replies), replies
