@@ -373,7 +373,6 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
     scores below any episode that runs to the limit), for every arm."""
     from sar_pz import scenarios
     from sar_pz.robot.batched import heard_facts
-    from sar_pz.robot.learner import ARMS
 
     t0 = time.perf_counter()
     sc = with_ditch_reward(scenarios.load(scenario), ditch_reward)
@@ -382,18 +381,11 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
         if r not in sc.rewards:
             raise ValueError(f"--reward {r}: scenario {sc.name!r} has reward tables {sorted(sc.rewards)}")
     check_backend(backend, address)
-    tabular = [a for a in arms if a in ARMS]
-    others = [a for a in arms if a not in ARMS]
+    tabular, others = _split_arms(arms, language)
     files = _transcript_files(transcripts, language, others) if transcripts is not None else []
-    unknown = [a for a in others if not deep.is_deep_arm(a)]
-    if unknown:
-        known = list(ARMS) + _deep_arm_names()
-        raise ValueError(f"unknown arm(s) {', '.join(unknown)}; known: {', '.join(known)} "
-                         "(a deep arm may end in :none, :oracle, :embedded or :ollama, its language mode), or your own agent "
-                         "as package.module:make")
-    if others:
-        for a in others:  # a plug-in that cannot be imported fails here, before any training
-            deep.resolve(a, language)
+    require("bench", "scipy")  # the rows' intervals and, with `out`, the figures: checked before any training
+    if out:
+        require("plots", "matplotlib", "PIL")
     if backend == "ray":
         init_ray(workers, address)
     extractor = None
@@ -412,17 +404,7 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
     train_s = time.perf_counter() - t_train
     sb3_s, budget, budget_source = 0.0, None, None
     if others:
-        if sb3_steps:
-            budget, budget_source = {r: int(sb3_steps) for r in rewards}, "--sb3-steps"
-        elif all(("flat", r) in data for r in rewards):
-            budget = {r: int(round(float(data[("flat", r)]["env_steps"].mean()))) for r in rewards}
-            budget_source = f"mean training steps of this benchmark's flat runs ({episodes} episodes)"
-        else:
-            budget = deep.measure_budget(sc, rewards, episodes, seed=seed)
-            budget_source = f"mean training steps of 4 flat runs of {episodes} episodes (measured)"
-        if sb3_max_steps:
-            budget = {r: min(b, int(sb3_max_steps)) for r, b in budget.items()}
-            budget_source += f", capped at {sb3_max_steps}"
+        budget, budget_source = _sb3_budget(sc, rewards, episodes, seed, data, sb3_steps, sb3_max_steps)
         log(f"SB3 budget (environment steps per run): {budget} ({budget_source})")
         t_sb3 = time.perf_counter()
         data.update(_run_sb3(sc, others, rewards, n_sb3, episodes, seed, language, progress, budget=budget,
@@ -452,19 +434,62 @@ def run(arms: Sequence[str] = DEFAULT_ARMS, reward: str = "both", runs: int = 50
             + markdown_table(h["rows"], reference=False) for h in doc["human"])
     doc["table"] = table
     if out:
-        out_dir = Path(out)
-        out_dir.mkdir(parents=True, exist_ok=True)
-        (out_dir / "table.md").write_text(table)
-        pngs = plot_curves({k: v["curves"] for k, v in data.items()}, out_dir)
-        pngs += plot_success_steps(rows, out_dir)
-        pngs.append(save_map(sc, out_dir))
-        doc["files"] = [str(p) for p in [out_dir / "table.md", *pngs]]
+        doc["files"] = _write_outputs(Path(out), table, data, rows, sc)
     doc["wall_s"] = time.perf_counter() - t0
     if json_path:
         write_json(json_path, doc)
     log("\n" + table)
     log(f"tabular {train_s:.2f} s; SB3 {sb3_s:.2f} s; total {doc['wall_s']:.2f} s" + (f"; outputs in {out}" if out else ""))
     return doc
+
+
+def _split_arms(arms: Sequence[str], language: str) -> tuple[list[str], list[str]]:
+    """The tabular arms and the others (deep arms and plug-ins), every one checked: an unknown
+    arm, a plug-in that cannot be imported or a deep arm whose extra is missing fails here,
+    before any training."""
+    from sar_pz.robot.learner import ARMS
+
+    tabular = [a for a in arms if a in ARMS]
+    others = [a for a in arms if a not in ARMS]
+    unknown = [a for a in others if not deep.is_deep_arm(a)]
+    if unknown:
+        known = list(ARMS) + _deep_arm_names()
+        raise ValueError(f"unknown arm(s) {', '.join(unknown)}; known: {', '.join(known)} "
+                         "(a deep arm may end in :none, :oracle, :embedded or :ollama, its language mode), or your own agent "
+                         "as package.module:make")
+    for a in others:
+        deep.resolve(a, language)
+    return tabular, others
+
+
+def _sb3_budget(sc: Any, rewards: Sequence[str], episodes: int, seed: int, data: dict, sb3_steps: int | None,
+                sb3_max_steps: int | None) -> tuple[dict[str, int], str]:
+    """Environment steps per deep-arm run under each reward, and where the figure comes from:
+    `sb3_steps`, else the mean training steps of this benchmark's ``flat`` runs (in `data`), else
+    of 4 flat runs measured now; capped at `sb3_max_steps`."""
+    if sb3_steps:
+        budget, source = {r: int(sb3_steps) for r in rewards}, "--sb3-steps"
+    elif all(("flat", r) in data for r in rewards):
+        budget = {r: int(round(float(data[("flat", r)]["env_steps"].mean()))) for r in rewards}
+        source = f"mean training steps of this benchmark's flat runs ({episodes} episodes)"
+    else:
+        budget = deep.measure_budget(sc, rewards, episodes, seed=seed)
+        source = f"mean training steps of 4 flat runs of {episodes} episodes (measured)"
+    if sb3_max_steps:
+        budget = {r: min(b, int(sb3_max_steps)) for r, b in budget.items()}
+        source += f", capped at {sb3_max_steps}"
+    return budget, source
+
+
+def _write_outputs(out_dir: Path, table: str, data: dict, rows: list[dict], sc: Any) -> list[str]:
+    """``table.md``, the learning curves, the success/steps figure and the map in `out_dir`; the
+    files written."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "table.md").write_text(table)
+    pngs = plot_curves({k: v["curves"] for k, v in data.items()}, out_dir)
+    pngs += plot_success_steps(rows, out_dir)
+    pngs.append(save_map(sc, out_dir))
+    return [str(p) for p in [out_dir / "table.md", *pngs]]
 
 
 def _transcript_files(directory: str, language: str, others: Sequence[str]) -> list[Path]:
