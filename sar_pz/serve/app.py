@@ -73,29 +73,51 @@ class Hub:
 
 def build_app(study: Study) -> Any:
     """The ASGI app serving `study` (its sessions start with the app and stop with it)."""
-    limiter = RateLimiter()
-    hub = Hub()
-    study.listeners.append(hub.changed)
+    h = _Handlers(study)
+    routes = [
+        Route("/seat/{token}", h.seat_page),
+        Route("/api/seat/{token}/state", h.seat_state),
+        Route("/api/seat/{token}/say", h.seat_say, methods=["POST"]),
+        WebSocketRoute("/ws/seat/{token}", h.seat_ws),
+        Route("/operator/{token}", h.operator_page),
+        Route("/api/operator/{token}/state", h.operator_state),
+        Route("/operator/{token}/transcript/{session}", h.operator_transcript),
+        Route("/static/{name}", h.static),
+        Route("/", h.not_found),
+    ]
+    return Guard(Starlette(routes=routes, lifespan=h.lifespan))
 
-    def seat(request: Request | WebSocket):
-        return study.seat_of(request.path_params["token"])
 
-    async def seat_page(request: Request) -> Response:
-        hit = seat(request)
+class _Handlers:
+    """The app's endpoints over one study: a seat's page, state, lines and live updates; the
+    operator's page, state and transcripts; the static assets."""
+
+    def __init__(self, study: Study) -> None:
+        self.study, self.limiter, self.hub = study, RateLimiter(), Hub()
+        study.listeners.append(self.hub.changed)
+
+    def seat(self, request: Request | WebSocket) -> Any:
+        return self.study.seat_of(request.path_params["token"])
+
+    def operator(self, request: Request) -> bool:
+        return self.study.is_operator(request.path_params["token"])
+
+    async def seat_page(self, request: Request) -> Response:
+        hit = self.seat(request)
         if hit is None:
             return forbidden()
         hit[0].join(hit[1])
         return pages.page("seat.html")
 
-    async def seat_state(request: Request) -> Response:
-        hit = seat(request)
+    async def seat_state(self, request: Request) -> Response:
+        hit = self.seat(request)
         if hit is None:
             return forbidden()
         hit[0].join(hit[1])
         return JSONResponse(hit[0].state(hit[1]))
 
-    async def seat_say(request: Request) -> Response:
-        hit = seat(request)
+    async def seat_say(self, request: Request) -> Response:
+        hit = self.seat(request)
         if hit is None or not same_origin(request.headers.get("origin"), request.headers.get("host")):
             return forbidden()
         session, s = hit
@@ -116,27 +138,27 @@ def build_app(study: Study) -> Any:
         except TextError as err:
             return error(err.status, err.reason)
         key = f"{session.name}/{s.name}"
-        wait = limiter.allow(key)
+        wait = self.limiter.allow(key)
         if wait:
             return error(429, f"too many lines: wait {wait:.1f} s", retry_after_s=round(wait, 2))
         try:
             return JSONResponse({"cycle": session.say(s, text)})
         except SessionOver as err:
-            limiter.refund(key)
+            self.limiter.refund(key)
             return error(409, str(err))
         except QueueFull as err:
-            limiter.refund(key)
+            self.limiter.refund(key)
             return error(429, str(err))
 
-    async def seat_ws(websocket: WebSocket) -> None:
-        hit = seat(websocket)
+    async def seat_ws(self, websocket: WebSocket) -> None:
+        hit = self.seat(websocket)
         if hit is None or not same_origin(websocket.headers.get("origin"), websocket.headers.get("host")):
             await websocket.close(code=1008)  # before accept: the handshake is refused (403)
             return
         session, s = hit
         await websocket.accept()
         event = asyncio.Event()
-        hub.events.setdefault(session.name, set()).add(event)
+        self.hub.events.setdefault(session.name, set()).add(event)
         session.connect(s, +1)
         receiver = asyncio.ensure_future(_until_closed(websocket))
         try:
@@ -153,60 +175,44 @@ def build_app(study: Study) -> Any:
             pass
         finally:
             receiver.cancel()
-            hub.events.get(session.name, set()).discard(event)
+            self.hub.events.get(session.name, set()).discard(event)
             session.connect(s, -1)
 
-    def operator(request: Request) -> bool:
-        return study.is_operator(request.path_params["token"])
+    async def operator_page(self, request: Request) -> Response:
+        return pages.page("operator.html") if self.operator(request) else forbidden()
 
-    async def operator_page(request: Request) -> Response:
-        return pages.page("operator.html") if operator(request) else forbidden()
-
-    async def operator_state(request: Request) -> Response:
-        if not operator(request):
+    async def operator_state(self, request: Request) -> Response:
+        if not self.operator(request):
             return forbidden()
-        sessions = [s.state(None) for s in study.sessions.values()]
-        return JSONResponse({"scenario": study.scenario.name, "sessions": sessions,
-                             "seats": [f"informant_{j}" for j in study.options.seats],
-                             "reply_seconds": study.options.reply_seconds,
-                             "step_seconds": study.options.step_seconds})
+        sessions = [s.state(None) for s in self.study.sessions.values()]
+        return JSONResponse({"scenario": self.study.scenario.name, "sessions": sessions,
+                             "seats": [f"informant_{j}" for j in self.study.options.seats],
+                             "reply_seconds": self.study.options.reply_seconds,
+                             "step_seconds": self.study.options.step_seconds})
 
-    async def operator_transcript(request: Request) -> Response:
-        if not operator(request):
+    async def operator_transcript(self, request: Request) -> Response:
+        if not self.operator(request):
             return forbidden()
-        session = study.sessions.get(request.path_params["session"])
+        session = self.study.sessions.get(request.path_params["session"])
         if session is None:
             return error(404, "no such session")
         return FileResponse(session.transcript.path, media_type="application/x-ndjson",
                             filename=f"{session.name}.jsonl")
 
-    async def static(request: Request) -> Response:
+    async def static(self, request: Request) -> Response:
         return pages.asset(request.path_params["name"])
 
-    async def not_found(request: Request) -> Response:
+    async def not_found(self, request: Request) -> Response:
         return Response(status_code=404)
 
     @contextlib.asynccontextmanager
-    async def lifespan(app: Any):
-        hub.loop = asyncio.get_running_loop()
-        study.start()
+    async def lifespan(self, app: Any) -> Any:
+        self.hub.loop = asyncio.get_running_loop()
+        self.study.start()
         try:
             yield
         finally:
-            await asyncio.get_running_loop().run_in_executor(None, study.stop)
-
-    routes = [
-        Route("/seat/{token}", seat_page),
-        Route("/api/seat/{token}/state", seat_state),
-        Route("/api/seat/{token}/say", seat_say, methods=["POST"]),
-        WebSocketRoute("/ws/seat/{token}", seat_ws),
-        Route("/operator/{token}", operator_page),
-        Route("/api/operator/{token}/state", operator_state),
-        Route("/operator/{token}/transcript/{session}", operator_transcript),
-        Route("/static/{name}", static),
-        Route("/", not_found),
-    ]
-    return Guard(Starlette(routes=routes, lifespan=lifespan))
+            await asyncio.get_running_loop().run_in_executor(None, self.study.stop)
 
 
 async def _until_closed(websocket: WebSocket) -> None:
