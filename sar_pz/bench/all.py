@@ -29,6 +29,7 @@ import json
 import sys
 import time
 import traceback
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
@@ -46,100 +47,25 @@ def run(out: str, quick: bool = False, sections=SECTIONS, runs: int | None = Non
         backend: str = "local", address: str | None = None, progress: bool = True,
         log: Callable[[str], None] = print) -> dict:
     """Run the chosen sections and write ``report.md`` / ``report.json`` under `out`."""
-    from sar_pz.bench import paper, scale
-
     unknown = [s for s in sections if s not in SECTIONS + OPTIONAL_SECTIONS]
     if unknown:
         raise ValueError(f"unknown section(s) {', '.join(unknown)}; known: {', '.join(SECTIONS + OPTIONAL_SECTIONS)}")
     out_dir = Path(out)
     out_dir.mkdir(parents=True, exist_ok=True)
+    b = _Budget(out_dir, quick, runs, episodes, sb3_runs, sb3_steps, workers, seed, backend, address, progress, log)
     t0 = time.perf_counter()
     doc: dict[str, Any] = {"quick": quick, "sections": {}, "timings_s": {}}
     md = [f"# sar-pz benchmark report{' (quick budget)' if quick else ''}", ""]
-
-    def timed(name: str, fn: Callable[[], Any]) -> Any:
-        t = time.perf_counter()
-        log(f"== {name}")
-        try:
-            return fn()
-        finally:
-            doc["timings_s"][name] = round(time.perf_counter() - t, 2)
-
-    if "paper" in sections:
-        r = runs or (paper.QUICK_RUNS if quick else 50)
-        e = episodes or (paper.QUICK_EPISODES if quick else 1500)
-        s3 = sb3_runs or (paper.QUICK_SB3_RUNS if quick else r)
-        res = timed("paper", lambda: paper.run(list(PAPER_ARMS), "both", r, e, "paper", None, str(out_dir / "paper"),
-                                               workers, 2, seed, "oracle", progress=progress, log=log,
-                                               backend=backend, address=address, sb3_steps=sb3_steps, sb3_runs=s3,
-                                               sb3_max_steps=paper.QUICK_SB3_STEPS if quick else None))
-        doc["sections"]["paper"] = res
-        md += ["## The paper benchmark (Table I, Fig. 2), with the SB3 arms", "",
-               f"Paper scenario, both reward modes; tabular arms {r} runs x {e} episodes; SB3 arms {s3} runs of "
-               f"{res['config']['sb3_budget']} environment steps ({res['config']['sb3_budget_source']}). "
-               "Steps and collisions are those of each run's greedy episode; avg. reward is the mean return over "
-               "the learning curve (for the SB3 arms: over the episodes they completed, at most "
-               f"{e}).", "", res["table"]]
-        md += _images(out_dir, res, "paper")
-    if "scale" in sections:
-        kw = dict(scale.QUICK) if quick else {"runs": 10, "episodes": 1500, "sb3_runs": scale.SB3_RUNS, "sb3_max_steps": None}
-        if runs:
-            kw["runs"] = runs
-        if episodes:
-            kw["episodes"] = episodes
-        if sb3_runs:
-            kw["sb3_runs"] = sb3_runs
-        res = timed("scale", lambda: scale.run(arms=scale.DEFAULT_ARMS, reward="dense", out=str(out_dir / "scale"),
-                                               workers=workers, seed=seed, backend=backend, address=address,
-                                               sb3_steps=sb3_steps, progress=progress, log=log, **kw))
-        doc["sections"]["scale"] = res
-        w = res["world"]
-        md += ["## A larger world: generated 24 x 24, 3 victims, 4 informants", "",
-               f"`{res['config']['scenario']}`: {w['tabular_states']} tabular states x 14 actions; the networks see "
-               f"{w['obs_language']} floats (cell one-hot, held types, saved victims, 3 fact channels per cell); "
-               f"episodes end after {w['max_cycles']} steps. Dense reward; tabular arms {kw['runs']} runs x "
-               f"{kw['episodes']} episodes ({res['train_s']:.1f} s for all of them); SB3 arms "
-               f"{res['config']['sb3_runs']} runs of {res['config']['sb3_budget']} steps ({res['sb3_s']:.1f} s).",
-               "", res["table"]]
-        md += _images(out_dir, res, "scale")
-    if "ladder" in sections:
-        from sar_pz.bench import ladder
-
-        lq = ladder.QUICK if quick else {"sizes": ladder.SIZES, "maps_per_size": 3, "runs": runs or 10}
-        res = timed("ladder", lambda: ladder.run(lq["sizes"], lq["maps_per_size"], 0, ladder.TABULAR_ARMS,
-                                                 lq["runs"], "dense", "scaled", None, str(out_dir / "ladder"),
-                                                 workers, seed, backend, address, progress=progress, log=log))
-        doc["sections"]["ladder"] = res
-        md += ["## The ladder: generated worlds of growing size", "",
-               f"`sar-pz bench ladder`: sizes {', '.join(map(str, lq['sizes']))}, {lq['maps_per_size']} maps per size, "
-               f"{lq['runs']} runs per arm and map, dense reward, preset `scaled`; budget "
-               f"{res['config']['budget_rule']}.", "", res["table"]]
-        md += _images(out_dir, res, "ladder")
-    if "throughput" in sections:
-        from sar_pz.bench import throughput
-
-        res = timed("throughput", lambda: throughput.run(quick=quick))
-        doc["sections"]["throughput"] = res
-        md += ["## Environment throughput", "", "```", throughput.format_table(res), "```", ""]
-    if "extraction" in sections:
-        res = timed("extraction", lambda: _optional("sar_pz.bench.extraction", quick))
-        doc["sections"]["extraction"] = res
-        md += ["## Extraction accuracy and latency", ""]
-        if res.get("available") is False:
-            md += [f"Not available: {res['reason']}", ""]
-        else:
-            md += ["```", _extraction_table(res), "```", ""]
-    if "trust" in sections:
-        argv = (["--quick"] if quick else []) + ["--workers", str(workers), "--seed", str(seed),
-                                                 "--out", str(out_dir / "trust")] + ([] if progress else ["--no-progress"])
-        res = timed("trust", lambda: _optional("sar_pz.bench.trust", quick, argv))
-        doc["sections"]["trust"] = res
-        md += ["## The trust experiment", ""]
-        if res.get("available") is False:
-            md += [f"Not available: {res['reason']}", ""]
-        else:
-            md += [_trust_markdown(res), ""]
-            md += [f"![{p.stem}](trust/{p.name})\n" for p in sorted((out_dir / "trust").glob("*.png"))]
+    for name, section in _SECTIONS.items():  # in the report's order
+        if name in sections:
+            t = time.perf_counter()
+            log(f"== {name}")
+            try:
+                res, lines = section(b)
+            finally:
+                doc["timings_s"][name] = round(time.perf_counter() - t, 2)
+            doc["sections"][name] = res
+            md += lines
     doc["wall_s"] = round(time.perf_counter() - t0, 2)
     md += ["## Timings", "", "| section | wall s |", "|---|---|"]
     md += [f"| {k} | {v:.1f} |" for k, v in doc["timings_s"].items()] + [f"| total | {doc['wall_s']:.1f} |", ""]
@@ -147,6 +73,110 @@ def run(out: str, quick: bool = False, sections=SECTIONS, runs: int | None = Non
     write_json(out_dir / "report.json", doc)
     log(f"report: {out_dir / 'report.md'} ({doc['wall_s']:.1f} s)")
     return doc
+
+
+@dataclass(frozen=True)
+class _Budget:
+    """What every section of `run` is run with."""
+
+    out_dir: Path
+    quick: bool
+    runs: int | None
+    episodes: int | None
+    sb3_runs: int | None
+    sb3_steps: int | None
+    workers: int
+    seed: int
+    backend: str
+    address: str | None
+    progress: bool
+    log: Callable[[str], None]
+
+
+Section = tuple[dict, list[str]]  # a section's JSON document and its lines of the report
+
+
+def _paper(b: _Budget) -> Section:
+    from sar_pz.bench import paper
+
+    r = b.runs or (paper.QUICK_RUNS if b.quick else 50)
+    e = b.episodes or (paper.QUICK_EPISODES if b.quick else 1500)
+    s3 = b.sb3_runs or (paper.QUICK_SB3_RUNS if b.quick else r)
+    res = paper.run(list(PAPER_ARMS), "both", r, e, "paper", None, str(b.out_dir / "paper"), b.workers, 2, b.seed,
+                    "oracle", progress=b.progress, log=b.log, backend=b.backend, address=b.address,
+                    sb3_steps=b.sb3_steps, sb3_runs=s3, sb3_max_steps=paper.QUICK_SB3_STEPS if b.quick else None)
+    md = ["## The paper benchmark (Table I, Fig. 2), with the SB3 arms", "",
+          f"Paper scenario, both reward modes; tabular arms {r} runs x {e} episodes; SB3 arms {s3} runs of "
+          f"{res['config']['sb3_budget']} environment steps ({res['config']['sb3_budget_source']}). "
+          "Steps and collisions are those of each run's greedy episode; avg. reward is the mean return over "
+          "the learning curve (for the SB3 arms: over the episodes they completed, at most "
+          f"{e}).", "", res["table"]]
+    return res, md + _images(b.out_dir, res, "paper")
+
+
+def _scale(b: _Budget) -> Section:
+    from sar_pz.bench import scale
+
+    kw = dict(scale.QUICK) if b.quick else {"runs": 10, "episodes": 1500, "sb3_runs": scale.SB3_RUNS, "sb3_max_steps": None}
+    kw.update({k: v for k, v in (("runs", b.runs), ("episodes", b.episodes), ("sb3_runs", b.sb3_runs)) if v})
+    res = scale.run(arms=scale.DEFAULT_ARMS, reward="dense", out=str(b.out_dir / "scale"), workers=b.workers,
+                    seed=b.seed, backend=b.backend, address=b.address, sb3_steps=b.sb3_steps, progress=b.progress,
+                    log=b.log, **kw)
+    w = res["world"]
+    md = ["## A larger world: generated 24 x 24, 3 victims, 4 informants", "",
+          f"`{res['config']['scenario']}`: {w['tabular_states']} tabular states x 14 actions; the networks see "
+          f"{w['obs_language']} floats (cell one-hot, held types, saved victims, 3 fact channels per cell); "
+          f"episodes end after {w['max_cycles']} steps. Dense reward; tabular arms {kw['runs']} runs x "
+          f"{kw['episodes']} episodes ({res['train_s']:.1f} s for all of them); SB3 arms "
+          f"{res['config']['sb3_runs']} runs of {res['config']['sb3_budget']} steps ({res['sb3_s']:.1f} s).",
+          "", res["table"]]
+    return res, md + _images(b.out_dir, res, "scale")
+
+
+def _ladder(b: _Budget) -> Section:
+    from sar_pz.bench import ladder
+
+    lq = ladder.QUICK if b.quick else {"sizes": ladder.SIZES, "maps_per_size": 3, "runs": b.runs or 10}
+    res = ladder.run(lq["sizes"], lq["maps_per_size"], 0, ladder.TABULAR_ARMS, lq["runs"], "dense", "scaled", None,
+                     str(b.out_dir / "ladder"), b.workers, b.seed, b.backend, b.address, progress=b.progress,
+                     log=b.log)
+    md = ["## The ladder: generated worlds of growing size", "",
+          f"`sar-pz bench ladder`: sizes {', '.join(map(str, lq['sizes']))}, {lq['maps_per_size']} maps per size, "
+          f"{lq['runs']} runs per arm and map, dense reward, preset `scaled`; budget "
+          f"{res['config']['budget_rule']}.", "", res["table"]]
+    return res, md + _images(b.out_dir, res, "ladder")
+
+
+def _throughput(b: _Budget) -> Section:
+    from sar_pz.bench import throughput
+
+    res = throughput.run(quick=b.quick)
+    return res, ["## Environment throughput", "", "```", throughput.format_table(res), "```", ""]
+
+
+def _extraction(b: _Budget) -> Section:
+    res = _optional("sar_pz.bench.extraction", b.quick)
+    md = ["## Extraction accuracy and latency", ""]
+    if res.get("available") is False:
+        return res, md + [f"Not available: {res['reason']}", ""]
+    return res, md + ["```", _extraction_table(res), "```", ""]
+
+
+def _trust(b: _Budget) -> Section:
+    argv = (["--quick"] if b.quick else []) + ["--workers", str(b.workers), "--seed", str(b.seed),
+                                               "--out", str(b.out_dir / "trust")] + ([] if b.progress else ["--no-progress"])
+    res = _optional("sar_pz.bench.trust", b.quick, argv)
+    md = ["## The trust experiment", ""]
+    if res.get("available") is False:
+        return res, md + [f"Not available: {res['reason']}", ""]
+    return res, md + [_trust_markdown(res), ""] + [f"![{p.stem}](trust/{p.name})\n"
+                                                     for p in sorted((b.out_dir / "trust").glob("*.png"))]
+
+
+# The sections in the report's order (the ladder, optional, after the scale section).
+_SECTIONS: dict[str, Callable[[_Budget], Section]] = {
+    "paper": _paper, "scale": _scale, "ladder": _ladder, "throughput": _throughput, "extraction": _extraction,
+    "trust": _trust}
 
 
 def _images(out_dir: Path, res: dict, sub: str) -> list[str]:
