@@ -423,3 +423,18 @@ def test_a_refused_line_gives_its_rate_back_over_http(tmp_path):
             raise AssertionError("the queue never filled")
         replies = [post("one more") for _ in range(RATE_BURST + 1)]
     assert all(status == 429 and "waiting to be spoken" in body["error"] for status, body in replies), replies
+
+
+def test_sigterm_the_moment_the_links_appear_still_stops_cleanly(tmp_path):
+    """The links are printed once the server's signal handlers are in place: a SIGTERM right
+    after them closes every transcript and leaks no worker (no resource_tracker warning)."""
+    server = Server(tmp_path, "--sessions", "2", "--step-seconds", "0.3").ready()
+    try:
+        server.proc.send_signal(signal.SIGTERM)
+        assert server.proc.wait(30) == 0
+    finally:
+        server.stop()
+    for session in ("s1", "s2"):
+        assert sum("outcome" in ln for ln in transcript(server, session)) == 1
+    err = server.stderr()
+    assert "stopped; transcripts closed" in err and "leaked" not in err and "Traceback" not in err

@@ -22,7 +22,7 @@ import signal
 import socket
 import sys
 import warnings
-from typing import Any
+from typing import Any, Callable
 
 WEB_MODULES = ("starlette", "uvicorn", "websockets")
 
@@ -78,19 +78,23 @@ def main_args(args: argparse.Namespace) -> int:
     port = sock.getsockname()[1]
     host = socket.gethostname() if args.host in ("0.0.0.0", "::", "") else args.host
     root = f"http://{'[' + host + ']' if ':' in host else host}:{port}"
-    for session in study.sessions.values():
-        for seat in session.seats.values():
-            print(f"{session.name} {seat.name} {root}/seat/{seat.token}")
-    print(f"operator {root}/operator/{study.operator_token}", flush=True)
-    print(f"sar-pz serve: {len(study.sessions)} session(s) on {root}; transcripts in {options.transcripts}/; "
-          f"Ctrl-C stops", file=sys.stderr, flush=True)
-    serve(study, sock)
+
+    def ready() -> None:  # the links, once the server is up and Ctrl-C / SIGTERM stop it cleanly
+        for session in study.sessions.values():
+            for seat in session.seats.values():
+                print(f"{session.name} {seat.name} {root}/seat/{seat.token}")
+        print(f"operator {root}/operator/{study.operator_token}", flush=True)
+        print(f"sar-pz serve: {len(study.sessions)} session(s) on {root}; transcripts in {options.transcripts}/; "
+              f"Ctrl-C stops", file=sys.stderr, flush=True)
+
+    serve(study, sock, ready)
     print("sar-pz serve: stopped; transcripts closed", file=sys.stderr, flush=True)
     return 0
 
 
-def serve(study: Any, sock: socket.socket) -> None:
-    """Serve `study` on the bound socket `sock` until Ctrl-C or SIGTERM."""
+def serve(study: Any, sock: socket.socket, ready: Callable[[], None] | None = None) -> None:
+    """Serve `study` on the bound socket `sock` until Ctrl-C or SIGTERM; `ready` is called once
+    the server is up (its signal handlers installed, the sessions started)."""
     import uvicorn
 
     from sar_pz.serve.app import build_app
@@ -103,7 +107,7 @@ def serve(study: Any, sock: socket.socket) -> None:
                 self.force_exit = True
             self.should_exit = True
 
-    config = uvicorn.Config(build_app(study), log_level="warning", access_log=False, ws="websockets-sansio",
+    config = uvicorn.Config(build_app(study, ready), log_level="warning", access_log=False, ws="websockets-sansio",
                             lifespan="on", timeout_graceful_shutdown=5)
     Server(config).run(sockets=[sock])
 

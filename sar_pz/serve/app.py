@@ -25,7 +25,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
-from typing import Any
+from typing import Any, Callable
 
 from starlette.applications import Starlette
 from starlette.requests import ClientDisconnect, Request
@@ -71,9 +71,10 @@ class Hub:
             event.set()
 
 
-def build_app(study: Study) -> Any:
-    """The ASGI app serving `study` (its sessions start with the app and stop with it)."""
-    h = _Handlers(study)
+def build_app(study: Study, ready: Callable[[], None] | None = None) -> Any:
+    """The ASGI app serving `study` (its sessions start with the app and stop with it; `ready` is
+    called once they have started)."""
+    h = _Handlers(study, ready)
     routes = [
         Route("/seat/{token}", h.seat_page),
         Route("/api/seat/{token}/state", h.seat_state),
@@ -92,8 +93,8 @@ class _Handlers:
     """The app's endpoints over one study: a seat's page, state, lines and live updates; the
     operator's page, state and transcripts; the static assets."""
 
-    def __init__(self, study: Study) -> None:
-        self.study, self.limiter, self.hub = study, RateLimiter(), Hub()
+    def __init__(self, study: Study, ready: Callable[[], None] | None = None) -> None:
+        self.study, self.limiter, self.hub, self.ready = study, RateLimiter(), Hub(), ready
         study.listeners.append(self.hub.changed)
 
     def seat(self, request: Request | WebSocket) -> Any:
@@ -209,6 +210,8 @@ class _Handlers:
     async def lifespan(self, app: Any) -> Any:
         self.hub.loop = asyncio.get_running_loop()
         self.study.start()
+        if self.ready is not None:
+            self.ready()
         try:
             yield
         finally:

@@ -142,6 +142,10 @@ class Replanner:
         self._closed = True
         self._pool.shutdown(wait=False, cancel_futures=True)
 
+    def join(self) -> None:
+        """Wait for the workers to exit (after `close`: at most the re-plan one is running)."""
+        self._pool.shutdown(wait=True)
+
 
 def _replan(sc: scenarios.Scenario, seats: tuple[int, ...], episodes: int, told: dict[int, list[dict]]) -> Any:
     """A re-planned learner (in a worker process)."""
@@ -486,6 +490,7 @@ class Study:
         self.replan.close()
         for s in self.sessions.values():
             s.stop()
+        self.replan.join()  # workers gone before the process exits (no leaked semaphores)
 
     def map_json(self, seat: int) -> dict:
         return dict(self._map, you=list(self.scenario.informants[seat].cell))
