@@ -428,7 +428,7 @@ def test_a_refused_line_gives_its_rate_back_over_http(tmp_path):
 def test_sigterm_the_moment_the_links_appear_still_stops_cleanly(tmp_path):
     """The links are printed once the server's signal handlers are in place: a SIGTERM right
     after them closes every transcript and leaks no worker (no resource_tracker warning)."""
-    server = Server(tmp_path, "--sessions", "2", "--step-seconds", "0.3").ready()
+    server = Server(tmp_path, "--sessions", "2", "--step-seconds", "0.3", "--episodes", "50").ready()
     try:
         server.proc.send_signal(signal.SIGTERM)
         assert server.proc.wait(30) == 0
