@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any, Iterator, Sequence
 
 from sar_pz import scenarios
-from sar_pz.extras import MissingExtra, missing_extra
+from sar_pz.extras import MissingExtra, missing_extra, require
 
 
 class UsageError(Exception):
@@ -133,7 +133,6 @@ def cmd_show(args: argparse.Namespace) -> int:
 
         _emit(render_ansi(scenario_frame(sc, show_truth=True), color=args.out is None and sys.stdout.isatty()), args.out)
     else:
-        from sar_pz.extras import require
         from sar_pz.render import render_rgb, scenario_frame
 
         require("plots", "PIL")

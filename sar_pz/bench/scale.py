@@ -21,6 +21,7 @@ from typing import Any, Callable
 
 from sar_pz.bench.backend import check_backend, parse_arms
 from sar_pz.bench.jsonsafe import write_json
+from sar_pz.bench.options import add_backend_options, add_ditch_reward_option, add_sb3_options, resolve_sb3_runs
 
 DEFAULT_ARMS = ("flat", "hrl", "hrl-att", "ppo", "a2c", "dqn", "maskable-ppo")
 SB3_RUNS = 3  # runs of each SB3 arm unless --sb3-runs says otherwise
@@ -70,8 +71,6 @@ def run(rows: int = 24, cols: int = 24, victims: int = 3, informants: int = 4, m
 
 
 def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
-    from sar_pz.bench.options import add_backend_options, add_ditch_reward_option, add_sb3_options
-
     p = parser or argparse.ArgumentParser(prog="sar-pz bench scale", description=__doc__.split("\n\n")[0])
     p.add_argument("--rows", type=int, default=24)
     p.add_argument("--cols", type=int, default=24)
@@ -99,8 +98,6 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
 
 def main_args(args: argparse.Namespace) -> dict:
     arms = parse_arms(args.arms)
-    from sar_pz.bench.options import resolve_sb3_runs
-
     runs, episodes, cap = args.runs, args.episodes, None
     if args.quick:
         runs, episodes, cap = min(runs, QUICK["runs"]), min(episodes, QUICK["episodes"]), QUICK["sb3_max_steps"]

@@ -272,7 +272,8 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--language", choices=("oracle", "none"), default="oracle")
     p.add_argument("--out", default="out/tune")
-    p.add_argument("--write", action="store_true", help="store the best settings in the settings the deep arms read: sar_pz/baselines/hyperparams.yml "
+    p.add_argument("--write", action="store_true",
+                   help="store the best settings where the deep arms read them: sar_pz/baselines/hyperparams.yml "
                         "(in a clone, a link to baselines/hyperparams.yml)")
     return p
 
