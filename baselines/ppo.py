@@ -15,7 +15,8 @@ rates and Crafter-style score. The settings then come from ``sar_pz/baselines/pp
 (RL Baselines3 Zoo style, per level and size; ``--hparams`` another file), and a flag given on the
 command line overrides them. ``--mask`` masks the logits with the env's action mask (sampling and
 greedy); ``--init-actor`` starts the actor from a behaviour-cloning network
-(`sar_pz.baselines.bc`, BC -> PPO fine-tuning). Without ``--level`` the defaults are the
+(`sar_pz.baselines.bc`, BC -> PPO fine-tuning; its view and width then set the critic's).
+``--view ego`` gives both networks the robot-centred view of `sar_pz.baselines.ego`. Without ``--level`` the defaults are the
 throughput settings (512 worlds x 64 steps, 4 epochs, reward scale 0.1) on ``--scenario``.
 
 Exploration bonus (``--bonus counts``): every step's reward gets ``beta / sqrt(n)`` for the n-th
@@ -89,6 +90,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--max-grad-norm", type=float, default=0.5)
     p.add_argument("--reward-scale", type=float, default=0.1, help="rewards are multiplied by this for learning")
     p.add_argument("--hidden", type=int, default=64)
+    p.add_argument("--view", default="flat", choices=("flat", "ego"),
+                   help="the networks' input: the flat vector, or re-centred on the robot (sar_pz.baselines.ego)")
     p.add_argument("--mask", action=argparse.BooleanOptionalAction, default=False,
                    help="mask the logits with the env's action mask")
     p.add_argument("--init-actor", help="start the actor from this behaviour-cloning network (sar_pz.baselines.bc)")
@@ -134,7 +137,8 @@ def main(argv: list[str] | None = None) -> dict:
 
     from sar_pz.bench.record import meta
     from sar_pz.vector import SARVectorEnv
-    from sar_pz.baselines.bc import load_network, network
+    from sar_pz.baselines.bc import load_network
+    from sar_pz.baselines.ego import network, spec_of
     from sar_pz.baselines.greedy import evaluate, level_envs
 
     torch.set_num_threads(args.threads)
@@ -153,18 +157,14 @@ def main(argv: list[str] | None = None) -> dict:
     n_saved = world.all_saved + 1
     counts = np.zeros(n_saved * world.n_states, np.int64)  # visits per (state, saved mask); grows with a level's maps
 
-    # -- the actor-critic ------------------------------------------------------------------------
-    def layer(i: int, o: int, std: float = np.sqrt(2)) -> nn.Linear:
-        lin = nn.Linear(i, o)
-        nn.init.orthogonal_(lin.weight, std)
-        nn.init.constant_(lin.bias, 0.0)
-        return lin
-
-    H = args.hidden
-    actor = network(n_obs, n_actions, H)  # the same shape as behaviour cloning's (sar_pz.baselines.bc)
-    critic = nn.Sequential(layer(n_obs, H), nn.Tanh(), layer(H, H), nn.Tanh(), layer(H, 1, 1.0))
-    if args.init_actor:
-        actor = load_network(args.init_actor, n_obs, n_actions, H)
+    # -- the actor-critic (the networks of behaviour cloning, sar_pz.baselines.ego) --------------
+    spec = spec_of(envs)
+    if args.init_actor:  # the BC network's view and width are the critic's too
+        actor = load_network(args.init_actor, spec, n_actions)
+        args.view, args.hidden = actor.spec["view"], actor.spec["hidden"]
+    else:
+        actor = network(args.view, spec, n_actions, args.hidden)
+    critic = network(args.view, spec, 1, args.hidden, out_std=1.0)
     params = list(actor.parameters()) + list(critic.parameters())
     optimizer = torch.optim.Adam(params, lr=args.lr, eps=1e-5)
 

@@ -1,12 +1,13 @@
-"""Behaviour cloning from a level's Minari dataset (`sar_pz.datasets`): a small torch MLP.
+"""Behaviour cloning from a level's Minari dataset (`sar_pz.datasets`): a torch MLP.
 
     python -m sar_pz.baselines.bc --level Ordered --size 7 --episodes 1000 --datasets DIR [--seed 0] [--out FILE]
 
 `load` reads the first `episodes` episodes of ``sar-pz/<Level>-<size>/<policy>-v0`` (made by
 ``sar-pz datasets create``, under the folder `datasets`): every step's observation, the action
-taken and the action mask (from the recorded infos). `train` fits an MLP of the shape of
-``baselines/ppo.py``'s actor (two tanh layers of `hidden` units, orthogonal init) by cross
-entropy on the logits masked with the recorded masks, with Adam in shuffled minibatches, and
+taken and the action mask (from the recorded infos). `train` fits the network of
+``baselines/ppo.py``'s actor (`sar_pz.baselines.ego.network`: by default the robot-centred view
+and two tanh layers of 256 units; ``--view flat`` the raw vector) by cross entropy on the
+logits masked with the recorded masks, with Adam in shuffled minibatches, and
 reports its speed in samples per second and per CPU second (one sample = one observation
 through one forward and backward pass). `evaluate` runs it greedily with the env's action mask on the level's **test** maps
 (`sar_pz.baselines.greedy.evaluate`). `save` writes the network so that ``baselines/ppo.py
@@ -24,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from sar_pz.baselines.ego import VIEWS, network, spec_of
 from sar_pz.baselines.greedy import EVAL_EPISODES, write_run, evaluate as greedy_evaluate
 
 MASKED = -1e9  # the logit of an action the mask forbids
@@ -60,26 +62,12 @@ def load(level: str, size: int, episodes: int, datasets: str, policy: str = "exp
     return Data(np.concatenate(obs), np.concatenate(acts), np.concatenate(masks), episodes)
 
 
-def network(n_obs: int, n_actions: int, hidden: int = 64) -> Any:
-    """The MLP of ``baselines/ppo.py``'s actor: Linear-Tanh-Linear-Tanh-Linear, orthogonal init."""
-    from torch import nn
-
-    def layer(i: int, o: int, std: float = float(np.sqrt(2))) -> nn.Linear:
-        lin = nn.Linear(i, o)
-        nn.init.orthogonal_(lin.weight, std)
-        nn.init.constant_(lin.bias, 0.0)
-        return lin
-
-    return nn.Sequential(layer(n_obs, hidden), nn.Tanh(), layer(hidden, hidden), nn.Tanh(),
-                         layer(hidden, n_actions, 0.01))
-
-
-def train(data: Data, hidden: int = 64, epochs: int = 10, batch_size: int = 512, lr: float = 1e-3,
-          seed: int = 0, min_updates: int = 1000) -> tuple[Any, dict[str, Any]]:
-    """Fit the network to the data's actions (masked cross entropy) for `epochs` epochs, or more
-    when that makes fewer than `min_updates` minibatch updates (a small dataset); returns it and the
-    training record (final loss and accuracy on the data, samples/s, seconds). Uses torch's
-    current threads."""
+def train(data: Data, spec: dict[str, Any], view: str = "ego", hidden: int = 256, epochs: int = 10,
+          batch_size: int = 512, lr: float = 1e-3, seed: int = 0, min_updates: int = 1000) -> tuple[Any, dict[str, Any]]:
+    """Fit `sar_pz.baselines.ego.network` (`view` of the level's layout `spec`, `hidden` units) to
+    the data's actions (masked cross entropy) for `epochs` epochs, or more when that makes fewer
+    than `min_updates` minibatch updates (a small dataset); returns it and the training record
+    (final loss and accuracy on the data, samples/s, seconds). Uses torch's current threads."""
     import math
 
     import torch
@@ -87,7 +75,8 @@ def train(data: Data, hidden: int = 64, epochs: int = 10, batch_size: int = 512,
     gen = torch.Generator().manual_seed(seed)
     with torch.random.fork_rng():
         torch.manual_seed(seed)
-        net = network(data.obs.shape[1], data.masks.shape[1], hidden)
+        net = network(view, spec, data.masks.shape[1], hidden)
+    net.spec = {"view": view, "hidden": hidden, "n_actions": data.masks.shape[1], **spec}
     opt = torch.optim.Adam(net.parameters(), lr=lr)
     obs, act, mask = torch.from_numpy(data.obs), torch.from_numpy(data.actions), torch.from_numpy(data.masks)
     n = len(act)
@@ -107,7 +96,7 @@ def train(data: Data, hidden: int = 64, epochs: int = 10, batch_size: int = 512,
         final = float(torch.nn.functional.cross_entropy(logits, act))
         accuracy = float((logits.argmax(1) == act).float().mean())
     return net, {"samples": n, "episodes": data.episodes, "epochs": epochs, "batch_size": batch_size, "lr": lr,
-                 "hidden": hidden, "loss": final, "accuracy": accuracy, "train_s": seconds, "cpu_s": cpu,
+                 "view": view, "hidden": hidden, "loss": final, "accuracy": accuracy, "train_s": seconds, "cpu_s": cpu,
                  "samples_per_s": n * epochs / max(seconds, 1e-9), "samples_per_cpu_s": n * epochs / max(cpu, 1e-9)}
 
 
@@ -129,25 +118,27 @@ def evaluate(net: Any, level: str, size: int, episodes: int = EVAL_EPISODES) -> 
 
 
 def save(net: Any, path: str) -> None:
-    """Write the network (its weights and shape) for `load_network` / ``ppo.py --init-actor``."""
+    """Write the network (its weights and its `spec`: view, layout, sizes) for `load_network` /
+    ``ppo.py --init-actor``."""
     import torch
 
-    first, last = net[0], net[-1]
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    torch.save({"state_dict": net.state_dict(), "n_obs": first.in_features, "n_actions": last.out_features,
-                "hidden": first.out_features}, path)
+    torch.save({"state_dict": net.state_dict(), "spec": net.spec}, path)
 
 
-def load_network(path: str, n_obs: int, n_actions: int, hidden: int) -> Any:
-    """The network `save` wrote, checked against the shape expected."""
+def load_network(path: str, spec: dict[str, Any], n_actions: int) -> Any:
+    """The network `save` wrote (its view and hidden units as saved), checked against the layout
+    `spec` and the actions expected."""
     import torch
 
     doc = torch.load(path, weights_only=True)
-    shape = (doc["n_obs"], doc["n_actions"], doc["hidden"])
-    if shape != (n_obs, n_actions, hidden):
-        raise ValueError(f"{path}: a network of (obs, actions, hidden) {shape}, expected {(n_obs, n_actions, hidden)}")
-    net = network(n_obs, n_actions, hidden)
+    saved = dict(doc.get("spec") or {})
+    view, hidden = saved.pop("view", None), saved.pop("hidden", None)
+    if view not in VIEWS or saved != {"n_actions": n_actions, **spec}:
+        raise ValueError(f"{path}: a network for {saved or 'an unknown layout'}, expected {dict(n_actions=n_actions, **spec)}")
+    net = network(view, spec, n_actions, hidden)
     net.load_state_dict(doc["state_dict"])
+    net.spec = doc["spec"]
     return net
 
 
@@ -164,6 +155,8 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--datasets", required=True, help="the folder of the Minari datasets (sar-pz datasets create --out)")
     p.add_argument("--policy", default="expert", help="the dataset's policy (default: expert)")
     p.add_argument("--epochs", type=int, default=10, help="at least (more on a small dataset: 1,000 updates at least)")
+    p.add_argument("--view", default="ego", choices=VIEWS, help="the network's input (sar_pz.baselines.ego)")
+    p.add_argument("--hidden", type=int, default=256, help="units per hidden layer")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=1, help="torch threads")
     p.add_argument("--save", help="write the network here (for ppo.py --init-actor)")
@@ -177,8 +170,9 @@ def main(argv: list[str] | None = None) -> dict:
     if args.episodes < 1 or args.epochs < 1:
         p.error("--episodes and --epochs must be >= 1")
     torch.set_num_threads(args.threads)
-    net, record = train(load(level.name, size, args.episodes, args.datasets, args.policy), epochs=args.epochs,
-                        seed=args.seed)
+    spec = spec_of(levels.vector_env(level.name, 1, size=size))
+    net, record = train(load(level.name, size, args.episodes, args.datasets, args.policy), spec, args.view,
+                        args.hidden, epochs=args.epochs, seed=args.seed)
     doc = {"level": level.name, "size": size, "seed": args.seed, "train": record,
            "eval": evaluate(net, level.name, size),
            "command": "python -m sar_pz.baselines.bc " + " ".join(sys.argv[1:] if argv is None else argv)}
