@@ -120,6 +120,7 @@ from sar_pz import scenarios
 from sar_pz.milestones import Milestones
 from sar_pz.scenarios.model import FACT_CATEGORIES
 from sar_pz.observation import (
+    GROUNDED_MODES,
     LANGUAGE_MODES,
     OBSERVATION_MODES,
     Grounder,
@@ -192,9 +193,13 @@ class raw_env(AECEnv):
         self.informant_agents = [f"informant_{j}" for j in range(self.n_informants)]
         self.possible_agents = self.robots + self.informant_agents
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        if language == "tokens" and observation == "dict":
+            raise ValueError("language='tokens' gives the words as token ids in a numeric observation: use "
+                             "observation='vector' or 'box' (the 'dict' form has the text itself, 'utterance')")
         self._grounder = (Grounder(self.scenario, language, extractor, extractor_options)
-                          if language != "none" else None)
-        self.layout = (VectorLayout(self.world, self.n_robots, told=language != "none")
+                          if language in GROUNDED_MODES else None)
+        self.layout = (VectorLayout(self.world, self.n_robots, told=language in GROUNDED_MODES,
+                                    words=language == "tokens")
                        if observation != "dict" else None)
         self._build_spaces()
         self._knowledge = informant_knowledge(sc)
@@ -293,6 +298,8 @@ class raw_env(AECEnv):
         self._said: dict[tuple[int, str], list[dict]] = {}
         self.told = (np.zeros((self.n_robots, self.layout.blocks["told"][1] - self.layout.blocks["told"][0]),
                               np.float32) if self.layout is not None and "told" in self.layout.blocks else None)
+        self.words = (np.zeros((self.n_robots, self.layout.words_size), np.float32)
+                      if self.layout is not None and self.layout.tokens is not None else None)
         self._queues: list[deque] = [deque() for _ in range(self.n_robots)]
         self.heard: list[tuple[str, int]] = [_SILENCE] * self.n_robots
         self._asked = [[0] * self.n_robots for _ in range(self.n_informants)]
@@ -315,7 +322,7 @@ class raw_env(AECEnv):
 
     def _observe_robot(self, i: int) -> Any:
         if self.layout is not None:
-            vec = self.layout.vector(i, self.states, self.saved, self.alive, self.told)
+            vec = self.layout.vector(i, self.states, self.saved, self.alive, self.told, self.words)
             if self.observation_mode == "box":
                 return vec
             return {"observation": vec, "action_mask": self.world.action_mask(self.states[i], self.saved).copy()}
@@ -518,6 +525,10 @@ class raw_env(AECEnv):
             self.heard[i] = queue.popleft() if queue else _SILENCE
         if self._grounder is not None:
             self._ground_heard()
+        if self.words is not None:
+            for i, (text, speaker) in enumerate(self.heard):
+                if text:
+                    self.layout.hear(self.words[i], text, speaker)
         if self.render_mode == "human":  # drawn once per completed cycle, as PettingZoo's envs do
             self.render()
         t = self.world.lists

@@ -38,8 +38,8 @@ from informants import Informant
 from sar_pz import scenarios
 from sar_pz.env import EPISODE_ENDS
 from sar_pz.milestones import Milestones
-from sar_pz.observation import LANGUAGE_MODES, Grounder, VectorLayout, apply_facts, check_mode
-from sar_pz.observation import informant_knowledge, map_grid
+from sar_pz.observation import GROUNDED_MODES, LANGUAGE_MODES, Grounder, VectorLayout, apply_facts, check_mode
+from sar_pz.observation import LANDMARK_TOKENS, informant_knowledge, landmark_tokens, map_grid
 from sar_pz.world import EV_DITCH, EVENTS, N_ACTIONS, SAVE, World, episode_end, transition
 from sar_pz.wrappers import InformantView, clean_utterance, episode_script_seed, make_script
 
@@ -136,17 +136,18 @@ class SARVectorEnv(_WorldEpisodes, VectorEnv):
         self.num_envs = int(num_envs)
         self.render_mode = None
         self.with_infos = bool(infos)
-        self.layout = VectorLayout(self.world, 1, told=language != "none")
+        self.layout = VectorLayout(self.world, 1, told=language in GROUNDED_MODES, words=language == "tokens")
         self.single_observation_space = self.layout.space()
         self.single_action_space = gym.spaces.Discrete(N_ACTIONS)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._grounder = (Grounder(self.scenario, language, extractor, extractor_options)
-                          if language != "none" and self._pool is None else None)
+                          if language in GROUNDED_MODES and self._pool is None else None)
         w, N = self.world, self.num_envs
         self._events = np.array(EVENTS, object)
         told = self.layout.blocks.get("told")
         self._told = np.zeros((N, told[1] - told[0]), np.float32) if told else None
+        self._words = np.zeros((N, self.layout.words_size), np.float32) if self.layout.tokens else None
         self._proactive: list[int] = []
         self._slot = np.zeros(N, np.int64)  # with a map pool: each world's map (its slot in the pool)
         self._map_rng: list[np.random.Generator] = [np.random.default_rng() for _ in range(N)]
@@ -229,6 +230,8 @@ class SARVectorEnv(_WorldEpisodes, VectorEnv):
                 self._said[i] = {}
         if self._told is not None:
             self._told[idx] = 0.0
+        if self._words is not None:
+            self._words[idx] = 0.0
 
     def _local(self) -> np.ndarray:
         """Every world's robot state within its own map's tables."""
@@ -315,6 +318,8 @@ class SARVectorEnv(_WorldEpisodes, VectorEnv):
             if not self._queues[i]:
                 del self._queues[i]
             self._utterance[i], self._speaker[i] = text, speaker
+            if self._words is not None:
+                self.layout.hear(self._words[i], text, speaker)
             grounder = self._grounder if self._pool is None else self._pool.grounder(int(self._slot[i]))
             if grounder is not None:
                 facts = grounder.ground(speaker, text, self._said[i].get((speaker, text)))
@@ -327,8 +332,10 @@ class SARVectorEnv(_WorldEpisodes, VectorEnv):
     # -- observations and infos -------------------------------------------------------------------
     def _observe(self) -> np.ndarray:
         if self._pool is None:
-            return self.layout.batch(self.s, self.saved, self._told)
-        return self.layout.batch(self._local(), self.saved, self._told, map_rows=self._pool.map_rows[self._slot])
+            return self.layout.batch(self.s, self.saved, self._told, words=self._words)
+        lm = None if self._words is None else self._pool.landmark_rows[self._slot]
+        return self.layout.batch(self._local(), self.saved, self._told, map_rows=self._pool.map_rows[self._slot],
+                                 words=self._words, landmark_rows=lm)
 
     def action_masks(self) -> np.ndarray:
         """(num_envs, 14) bool: every world's current action mask (sb3-contrib's name)."""
@@ -402,7 +409,8 @@ class _MapPool:
     """The maps a vector env draws from at each reset (a level's split): compiled the first time
     one is drawn, their tables stacked in compact dtypes (world ``i``'s state is offset by its map's
     slot, as `sar_pz.world.stack_worlds` offsets reward modes), with per slot its scenario, start
-    state, map block, informants' knowledge, grounder and expert policy. Every map of a pool must
+    state, map block, ``landmarks`` block (``language="tokens"``), informants' knowledge, grounder
+    and expert policy. Every map of a pool must
     compile to the same state space and step limit (the maps of one level and size do)."""
 
     DTYPES = {"next_state": np.int32, "event": np.int8, "reward": np.float32, "entered_hazard": np.int8,
@@ -426,7 +434,7 @@ class _MapPool:
 
     def grounder(self, slot: int) -> Grounder | None:
         """The grounder of map `slot` (built the first time it is needed; None without language)."""
-        if self._language == "none":
+        if self._language not in GROUNDED_MODES:
             return None
         if slot not in self._grounders:
             g = Grounder(self.scenarios[slot], self._language, self._extractor, self._extractor_options)
@@ -460,6 +468,8 @@ class _MapPool:
             self.offsets[slot] = slot * first.n_states
             self.start[slot] = slot * first.n_states + w.start_states()[0]
             self.map_rows[slot] = map_grid(w.scenario).reshape(-1)
+            if self.landmark_rows is not None:
+                self.landmark_rows[slot] = landmark_tokens(w.scenario)
             if self.policy is not None:
                 from sar_pz.expert import Expert
 
@@ -474,6 +484,8 @@ class _MapPool:
         arrays = {k: np.zeros(capacity * n, dt) for k, dt in self.DTYPES.items()}
         extra = {"offsets": np.zeros(capacity, np.int64), "start": np.zeros(capacity, np.int64),
                  "map_rows": np.zeros((capacity, map_grid(first.scenario).size), np.float32)}
+        if self._language == "tokens":
+            extra["landmark_rows"] = np.zeros((capacity, first.n_cells * LANDMARK_TOKENS), np.float32)
         if self.tables is not None:
             for k in self.DTYPES:
                 arrays[k][:filled * n] = getattr(self.tables, k)[:filled * n]
@@ -488,6 +500,7 @@ class _MapPool:
                                       all_saved=first.all_saved, max_cycles=first.max_cycles,
                                       mask_saved_victims=first.tables.mask_saved_victims)
         self.offsets, self.start, self.map_rows, self.policy = extra["offsets"], extra["start"], extra["map_rows"], policy
+        self.landmark_rows = extra.get("landmark_rows")
         self._capacity = capacity
 
 

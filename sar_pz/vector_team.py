@@ -19,8 +19,8 @@ its maps at each reset as the level's Parallel env does, from a `sar_pz.vector._
 Every step runs the cycle of `sar_pz.env` on every world: robot 0, then robot 1, ... (each one
 batch call of `sar_pz.world.transition` on the world's compiled tables, so a later robot sees the
 saves of an earlier one in the same cycle), then the informants' scripts (only in the worlds where
-one is asked or speaks unasked, and only when a ``language`` grounds what they say: in the vector
-form nothing else reads an utterance), then the end of the cycle (`sar_pz.world.episode_end`:
+one is asked or speaks unasked, and only with a ``language``: in the vector form nothing else
+reads an utterance), then the end of the cycle (`sar_pz.world.episode_end`:
 deaths, the team's failure or success, the step limit and its timeouts), then one batch call of
 `sar_pz.observation.VectorLayout.batch_team`. There is no second copy of the dynamics.
 
@@ -60,7 +60,8 @@ from informants import Informant
 from sar_pz import scenarios
 from sar_pz.env import EPISODE_ENDS, REWARD_SHARING
 from sar_pz.milestones import Milestones
-from sar_pz.observation import Grounder, LANGUAGE_MODES, VectorLayout, apply_facts, check_mode, informant_knowledge
+from sar_pz.observation import (GROUNDED_MODES, LANGUAGE_MODES, Grounder, VectorLayout, apply_facts, check_mode,
+                                informant_knowledge)
 from sar_pz.vector import _MapPool, _WorldEpisodes
 from sar_pz.world import EV_DITCH, N_ACTIONS, SAVE, World, episode_end, transition
 from sar_pz.wrappers import InformantView, clean_utterance, episode_script_seed, make_script
@@ -158,7 +159,8 @@ class TeamVectorEnv(_WorldEpisodes):
         self.n_informants = self.scenario.n_informants
         self.with_infos = bool(infos)
         self.agents = [f"robot_{r}" for r in range(self.n_robots)]
-        self.layout = VectorLayout(self.world, self.n_robots, told=language != "none")
+        self.layout = VectorLayout(self.world, self.n_robots, told=language in GROUNDED_MODES,
+                                   words=language == "tokens")
         self.single_observation_space = spaces.Dict({"observation": self.layout.space(),
                                                      "action_mask": spaces.Box(0, 1, (N_ACTIONS,), np.int8)})
         self.single_action_space = spaces.Discrete(N_ACTIONS)
@@ -166,10 +168,11 @@ class TeamVectorEnv(_WorldEpisodes):
         self._experts: dict[int, Any] = {}
         self.expert_advice = expert_advice
         self._grounder = (Grounder(self.scenario, language, extractor, extractor_options)
-                          if language != "none" and self._pool is None else None)
+                          if language in GROUNDED_MODES and self._pool is None else None)
         N, R = self.num_envs, self.n_robots
         told = self.layout.blocks.get("told")
         self.told = np.zeros((N, R, told[1] - told[0]), np.float32) if told else None
+        self.words = np.zeros((N, R, self.layout.words_size), np.float32) if self.layout.tokens else None
         self._slot = np.zeros(N, np.int64)
         self._map_rng = [np.random.default_rng() for _ in range(N)]
         self.map_seed = np.full(N, self._pool.pool[0] if self._pool else -1, np.int64)
@@ -242,6 +245,8 @@ class TeamVectorEnv(_WorldEpisodes):
         self.alive[idx] = True
         if self.told is not None:
             self.told[idx] = 0.0
+        if self.words is not None:
+            self.words[idx] = 0.0
 
     def _local(self) -> np.ndarray:
         """Every robot's state within its own map's tables."""
@@ -351,14 +356,20 @@ class TeamVectorEnv(_WorldEpisodes):
 
     def _hear(self) -> None:
         """End of the cycle: every live robot hears the next utterance queued in its world and
-        writes what it grounds into its ``told`` channels."""
+        writes what it grounds into its ``told`` channels (or, with ``language="tokens"``, the
+        words into its ``utterance`` blocks)."""
         for i in list(self._queues):
             text, speaker = self._queues[i].popleft()
             if not self._queues[i]:
                 del self._queues[i]
+            hearing = self.alive[i].nonzero()[0].tolist()
+            if self.words is not None:
+                for r in hearing:
+                    self.layout.hear(self.words[i, r], text, speaker)
+                continue
             grounder = self._grounder if self._pool is None else self._pool.grounder(int(self._slot[i]))
             facts = grounder.ground(speaker, text, self._said[i].get((speaker, text)))
-            for r in self.alive[i].nonzero()[0].tolist():
+            for r in hearing:
                 apply_facts(self.told[i, r], facts, self.world.cols)
 
     # -- observations and infos -------------------------------------------------------------------
@@ -366,7 +377,8 @@ class TeamVectorEnv(_WorldEpisodes):
         """The batch observation; the rows not in `rows` (robots out of the episode) zero."""
         local = self._local()
         map_rows = None if self._pool is None or self.layout._map is None else self._pool.map_rows[self._slot]
-        obs = self.layout.batch_team(local, self.saved, self.alive, self.told, map_rows)
+        lm = None if self._pool is None or self.words is None else self._pool.landmark_rows[self._slot]
+        obs = self.layout.batch_team(local, self.saved, self.alive, self.told, map_rows, self.words, lm)
         mask = self.action_mask()
         out = ~rows
         if out.any():
