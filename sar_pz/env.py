@@ -31,7 +31,7 @@ Informant spaces
 
 Numeric observations (``observation=``)
     ``"dict"`` (default): the robot observation above. ``"vector"``: ``Dict({"observation":
-    Box(0, 1, (n,), float32), "action_mask": Box(0, 1, (14,), int8)})``, PettingZoo's convention
+    Box(0, high, (n,), float32), "action_mask": Box(0, 1, (14,), int8)})``, PettingZoo's convention
     for masked actions. ``"box"``: the ``observation`` Box alone; the mask stays in
     ``infos["action_mask"]``. Every robot's spaces are equal, so one policy can serve them all.
     Informants observe the same in every mode. In the numeric modes every robot info is a number
@@ -41,23 +41,40 @@ Numeric observations (``observation=``)
     this order (``C = rows * cols`` cells in row-major order, ``K`` information types, ``V``
     victims; `sar_pz.observation.VectorLayout.blocks` gives the offsets):
 
-    ===========  =====  ============================================================================
-    block        size   value
-    ===========  =====  ============================================================================
-    ``cell``     C      1 at the robot's own cell (one-hot)
-    ``held``     K      1 for each information type held, in the scenario's order (the first ``k``)
-    ``saved``    V      1 for each victim saved (by any robot)
-    ``told``     3 C    only with ``language != "none"``: what the robot has been told of each
-                        cell, in channels hazard, point of interest, victim: the grounded fact's
-                        confidence (1 for ``oracle``); a later fact on the same cell and channel
-                        replaces it, a ``clear`` fact wipes the cell in all three channels
-    ``others``   C      only with several robots: 1 where another robot still in the episode stands
-    ``sensed``   3 C    only when the scenario has sensing (``sensing_radius``): the ground truth
-                        sensed this step, in channels hazard, victim, safe place (0 outside the
-                        sensing window); the same as the ``sensed`` grid of ``"dict"``
-    ``map``      (2+K)C only when the scenario has ``map_view``: the ``map`` grid of ``"dict"``,
-                        channel by channel (ditch, victim, the information points in order)
-    ===========  =====  ============================================================================
+    =================  ======  ======================================================================
+    block              size    value
+    =================  ======  ======================================================================
+    ``cell``           C       1 at the robot's own cell (one-hot)
+    ``held``           K       1 for each information type held, in the scenario's order (the first
+                               ``k``)
+    ``saved``          V       1 for each victim saved (by any robot)
+    ``told``           3 C     only with ``language`` ``"oracle"``, ``"embedded"`` or ``"ollama"``:
+                               what the robot has been told of each cell, in channels hazard, point
+                               of interest, victim: the grounded fact's confidence (1 for
+                               ``oracle``); a later fact on the same cell and channel replaces it,
+                               a ``clear`` fact wipes the cell in all three channels
+    ``utterance``      L       only with ``language="tokens"``: the last utterance the robot heard
+                               (the text of ``"dict"``'s ``utterance``, kept until the next one; 0s
+                               before any) as MiniLM WordPiece ids, lower-cased, without ``[CLS]``
+                               and ``[SEP]``: its first ``L = 32`` ids, padded with 0 (``[PAD]``)
+    ``utterance_len``  1       only with ``"tokens"``: how many ids ``utterance`` holds (0..L)
+    ``speaker``        m       only with ``"tokens"``: who said it, one-hot over ``informant_0 ..
+                               informant_{m-1}`` (0s before any utterance)
+    ``landmarks``      M C     only with ``"tokens"``: per cell, the first ``M = 4`` ids of the names
+                               of its landmarks (aliases left out), 0-padded; 0s where none stands
+    ``others``         C       only with several robots: 1 where another robot still in the episode
+                               stands
+    ``sensed``         3 C     only when the scenario has sensing (``sensing_radius``): the ground
+                               truth sensed this step, in channels hazard, victim, safe place (0
+                               outside the sensing window); the same as the ``sensed`` grid of
+                               ``"dict"``
+    ``map``            (2+K)C  only when the scenario has ``map_view``: the ``map`` grid of
+                               ``"dict"``, channel by channel (ditch, victim, the information points
+                               in order)
+    =================  ======  ======================================================================
+
+    Every value is in [0, 1] but the token ids (0 .. vocabulary size - 1, 30521) and
+    ``utterance_len`` (0 .. L): the Box's ``high`` says so per element.
 
     With one robot, no sensing and no language that is ``C + K + V`` numbers; ``SAR-v0``'s
     observation is exactly robot_0's ``"box"`` vector.
@@ -69,6 +86,9 @@ Language (``language=``)
     channels of the vector; in ``"dict"`` mode the facts go to ``infos["facts"]`` instead.
     ``"oracle"`` reads what the informant literally said, which only scripted informants tell
     (`record_facts`): use it with `sar_pz.sar_v0.scripted_env` and its parallel form.
+    ``"tokens"`` (numeric modes only, the ``language`` extra) grounds nothing: the robot gets no
+    facts and no ``told`` block, only the words, as the token ids of the ``utterance`` blocks,
+    and the landmarks' names per cell, for agents that learn to read (`sar_pz.observation.WordTokens`).
 
 Several robots
     Each robot collects the information types itself (the ordered space is per robot) and asks
@@ -152,7 +172,7 @@ class raw_env(AECEnv):
     `render_mode` ("ansi", "rgb_array", "human": drawn after reset and every completed cycle,
     in a window where a display exists, else in the terminal; see `sar_pz.human`),
     `observation` ("dict", "vector", "box"),
-    `language` ("none", "oracle", "embedded", "ollama"; `extractor` shares a built extractor,
+    `language` ("none", "oracle", "embedded", "ollama", "tokens"; `extractor` shares a built extractor,
     `extractor_options` configures a new one), `reward_sharing` ("individual", "team"),
     `episode_end` ("all", "any": one robot's ditch ends everyone's episode), `ditch_reward`
     ("scenario", "below_limit": see `sar_pz.world`) and `expert_advice` (True: every robot's infos

@@ -4,16 +4,19 @@ are scripted inside), with numeric observations that Stable-Baselines3 accepts.
 >>> import gymnasium as gym, sar_pz
 >>> env = gym.make("sar_pz/SAR-v0", scenario="paper", reward="dense", language="oracle")
 
-Observation: ``Box(0, 1, float32)``, robot_0's vector of ``observation="box"`` in the PettingZoo
+Observation: ``Box(0, 1, float32)`` (``high`` per element with ``"tokens"``), robot_0's vector of ``observation="box"`` in the PettingZoo
 env (one builder, `sar_pz.observation`): the concatenation of
     * the robot's cell, one-hot (``rows * cols``),
     * the information types held (``K``) and the victims saved (``V``),
     * with ``language != "none"``: three ``rows * cols`` channels, what the robot has been told
       of each cell: hazard, point of interest, victim (the fact's confidence, 1 for ``oracle``;
       a ``clear`` fact wipes its cell),
+    * with ``language="tokens"`` instead: the words of the last utterance heard as MiniLM token
+      ids, their count and the speaker, and each cell's landmark-name ids (the blocks of
+      `sar_pz.env`; the Box's ``high`` is per element, the vocabulary's last id for the ids),
     * when the scenario has sensing: three ``rows * cols`` channels of what it senses.
 Action: ``Discrete(14)``; ``info["action_mask"]`` (int8) lists the allowed ones.
-``language``: ``"none"`` (utterances are ignored), ``"oracle"`` (the facts are taken from the
+``language``: ``"none"`` (utterances are ignored), ``"tokens"`` (the words, ungrounded), ``"oracle"`` (the facts are taken from the
 informant's `said`, so language errors are isolated away), ``"embedded"`` (the offline
 extractor grounds the text) or ``"ollama"`` (an Ollama model grounds it, falling back to
 ``embedded``). Pass ``extractor=`` to share one extractor between envs (it is built once per
