@@ -107,6 +107,9 @@ class WordTokens:
             self._cache[key] = out
         return out
 
+    def __reduce__(self) -> tuple:  # a pickled env refers to its process's tokenizer, not a copy of it
+        return (word_tokens, ())
+
     def decode(self, ids: np.ndarray) -> str:
         """The text of a block of token ids (0s skipped), as the tokenizer normalises it."""
         return self.tokenizer.decode([int(i) for i in ids if i])

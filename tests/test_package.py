@@ -99,6 +99,12 @@ except MissingExtra as err:
     assert "pip install 'sar-pz[language]'" in str(err), err
 else:
     raise AssertionError("language='embedded' ran without the language extra")
+try:
+    sar_v0.scripted_env(observation="vector", language="tokens")
+except MissingExtra as err:
+    assert "pip install 'sar-pz[language]'" in str(err), err
+else:
+    raise AssertionError("language='tokens' ran without the language extra")
 assert importlib.util.find_spec("torch") is None
 assert not [m for m in sys.modules if m.split(".")[0] in ("torch", "chromadb", "langchain_core")]
 print("core ok")

@@ -269,3 +269,16 @@ def test_tokens_without_the_language_extra_is_a_clear_error():
               "except MissingExtra as err:\n    print(err)\n")
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True).stdout
     assert "tokenizers is not installed" in out and "pip install 'sar-pz[language]'" in out
+
+
+def test_pickled_env_continues_identically_and_shares_the_tokenizer():
+    import pickle
+
+    env = sar_v0.scripted_parallel_env(scenario=talkative(), observation="vector", language="tokens")
+    env.reset(seed=0)
+    env.step({"robot_0": 4})
+    copy = pickle.loads(pickle.dumps(env))
+    assert copy.unwrapped.layout.tokens is word_tokens()
+    for action in (4, 5, 0, 4):
+        a, b = env.step({"robot_0": action})[0], copy.step({"robot_0": action})[0]
+        assert np.array_equal(a["robot_0"]["observation"], b["robot_0"]["observation"])
