@@ -62,7 +62,8 @@ def python_for(code: str) -> str:
 @pytest.mark.parametrize("where, code", blocks("python"), ids=lambda v: v if ":" in str(v) else None)
 def test_python_blocks_run(where, code, tmp_path):
     res = subprocess.run([python_for(code), "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300,
-                         env={"HF_HUB_OFFLINE": "1", "PATH": "/usr/bin:/bin", "HOME": str(tmp_path)})
+                         env={"HF_HUB_OFFLINE": "1", "PATH": "/usr/bin:/bin", "HOME": str(tmp_path),
+                              "PYTHONPATH": str(ROOT)})  # this checkout's sar_pz, as test_minilm runs it
     assert res.returncode == 0, f"{where}:\n{res.stderr[-2000:]}"
 
 
