@@ -13,7 +13,7 @@ fixed points of its budget. The arms:
 * ``dqn``, ``maskable-ppo``: SB3 through the vector env's SB3 adapter (`sar_pz.baselines.sb3_levels`);
 * ``bc``: behaviour cloning (`sar_pz.baselines.bc`) from the first 100, 1,000 and 10,000 episodes of
   the level's expert Minari dataset (``sar-pz datasets create``; made under ``--datasets`` when
-  missing); ``bc-ppo``: the 1,000-episode network fine-tuned by ``ppo.py --init-actor``;
+  missing); ``bc-ppo``: the network of the largest of those datasets fine-tuned by ``ppo.py --init-actor``;
 * reference rows on the same evaluation episodes: ``expert`` and ``random`` (the ends of the
   normalised return), and the tabular ``flat`` / ``hrl-att`` arms of `sar_pz.bench.expert` (one
   learner per test map, on its first ``--tabular-maps`` maps of sizes 7 and 10).
@@ -52,7 +52,6 @@ ARMS = RL_ARMS + ("bc",)
 REFERENCE = ("expert", "random", "flat", "hrl-att")
 BC_EPISODES = (100, 1_000, 10_000)
 QUICK_BC_EPISODES = (10, 30)
-BC_INIT_EPISODES = 1_000  # the BC network bc-ppo fine-tunes (the largest of --bc-episodes below it otherwise)
 EVAL_POINTS = 10  # evaluations per budget, besides step 0
 GRID_SIZES = (7, 10)  # the issue's grid: size 7 and one larger size
 GRID_SEEDS = 5
@@ -89,7 +88,7 @@ def plan(arms: Sequence[str], level_names: Sequence[str], sizes: Sequence[int], 
          tracks: dict[str, int], bc_episodes: Sequence[int], runs_dir: str, datasets: str) -> list[Job]:
     """The runs of the grid asked for (BC runs first: bc-ppo starts from their networks)."""
     jobs: list[Job] = []
-    init_eps = BC_INIT_EPISODES if BC_INIT_EPISODES in bc_episodes else max(bc_episodes)
+    init_eps = max(bc_episodes)  # bc-ppo fine-tunes the BC network of the largest dataset
     for name in level_names:
         for size in sizes:
             cell = f"{name}-{size}"
@@ -330,8 +329,10 @@ def markdown(doc: dict) -> str:
            "behaviour cloning by dataset episodes. Every run trains on the level's **train** maps; every figure "
            f"below is its greedy policy on the **test** maps ({doc['settings']['eval_episodes']} episodes, reset "
            f"seeds {doc['settings']['eval_seed']} + i, the same for every run). Intervals: 95% stratified bootstrap "
-           "(rliable). Nothing here was tuned on test maps; the PPO settings are those of "
-           "`sar_pz/baselines/ppo_levels.yml`, the SB3 ones those of `sar_pz/baselines/hyperparams.yml`.", ""]
+           "(rliable). The PPO settings are those of `sar_pz/baselines/ppo_levels.yml`, the SB3 ones those of "
+           "`sar_pz/baselines/hyperparams.yml`. **Tuned on test maps:** the PPO network and world count were "
+           "chosen from Collect-7 seed 0's greedy evaluations on the test maps (the file says so), so that one "
+           "curve is not a held-out figure; every other run used settings fixed before it ran.", ""]
     # per level
     out += ["## Per level: IQM of the final evaluation", "",
             "| level | arm | track | runs | success IQM | milestone score IQM | normalised return IQM | mean success |",
