@@ -6,7 +6,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup setup-benchmarl demo test test-benchmarl test-package docs report bench clean
+.PHONY: setup setup-benchmarl demo test test-benchmarl test-package test-package-benchmarl docs report bench clean
 
 setup: $(STAMP)
 
@@ -37,10 +37,14 @@ demo: setup
 test: setup
 	$(PY) -m pytest -q -n auto --dist loadfile
 
-# The BenchMARL tests and the docs' BenchMARL recipe, in the benchmarl venv.
+# The BenchMARL tests (bench marl --quick included) in the benchmarl venv, and the docs' BenchMARL
+# blocks (the MARL page's recipe) run by the suite's docs test in that venv: about a minute (CI runs it).
 test-benchmarl: setup setup-benchmarl
 	$(BVENV)/bin/python -m pytest -q -p no:cacheprovider tests/test_benchmarl.py
-	$(PY) -m pytest -q tests/test_docs.py -k "python_blocks and marl"
+	$(PY) -m pytest -q tests/test_docs.py -k "python_blocks and benchmarl"
+
+# The built wheel with [benchmarl] in a fresh venv runs the recipe and bench marl --quick (15 minutes).
+test-package-benchmarl: setup
 	$(PY) -m pytest -q -m benchmarl tests/test_package.py
 
 # The wheel installed into fresh venvs outside the repository (core alone; [language]): minutes.

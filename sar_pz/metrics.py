@@ -13,7 +13,8 @@ Crafter-style score and the return normalised between the random policy and the 
 * `milestone_rates`: the share of episodes that reached each milestone (`sar_pz.milestones`);
 * `crafter_score` (Hafner 2021): ``exp(mean(ln(1 + s))) - 1`` over the milestones' success
   rates ``s`` in percent, so rare milestones weigh more than with a plain mean (0..100);
-* `normalized_return`: ``100 (R - R_random) / (R_expert - R_random)``.
+* `normalized_return`: ``100 (R - R_random) / (R_expert - R_random)``;
+* `team_info`: a team's last info from its robots' (who did what: `sar_pz.teamwork`).
 
 Infos may come from any form: a dict, or (the PettingZoo numeric modes) an array in the order
 of `sar_pz.milestones.milestone_names`, for which pass `names`.
@@ -79,6 +80,16 @@ def normalized_return(mean_return: float, random_return: float, expert_return: f
     if not expert_return > random_return:
         raise ValueError(f"the expert's return ({expert_return}) must exceed the random policy's ({random_return})")
     return 100.0 * (float(mean_return) - random_return) / (expert_return - random_return)
+
+
+def team_info(ends: Sequence[Mapping[str, Any]], names: Sequence[str]) -> dict[str, Any]:
+    """A team's last info from its robots' last infos `ends`: a milestone reached by any robot
+    (``no_collision``: by every robot), the collisions and hazard entries summed."""
+    from sar_pz.milestones import NO_COLLISION
+
+    ms = [as_dict(e["milestones"], tuple(names)) for e in ends]
+    return {"milestones": {n: all(m[n] for m in ms) if n == NO_COLLISION else any(m[n] for m in ms) for n in names},
+            "collisions": sum(e["collisions"] for e in ends), "hazard_entries": sum(e["hazard_entries"] for e in ends)}
 
 
 def summary(returns: Sequence[float], last_infos: Sequence[Mapping[str, Any]], names: Sequence[str] | None = None,

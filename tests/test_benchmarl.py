@@ -53,20 +53,50 @@ def test_specs_and_steps_equal_the_vector_env() -> None:
             td = nxt
 
 
+ROW_KEYS = {"task", "algorithm", "seed", "frames", "seconds", "success", "score", "return", "victims_saved",
+            "collisions", "steps", "split", "work_entropy", "overlap", "idle", "saves_by_robot", "types_by_robot",
+            "collected_by"}
+INTERVAL_METRICS = ("success", "victims_saved", "collisions", "steps", "return", "score", "split", "work_entropy",
+                    "overlap", "idle")
+
+
 def test_bench_marl_quick_trains_mappo_through_benchmarl(tmp_path, capsys) -> None:
-    """``sar-pz bench marl --quick``: BenchMARL's own Experiment trains MAPPO (its config unchanged
-    but for the budget) for two iterations, the policy and the expert and random teams play the
-    test maps, and BenchMARL's marl-eval JSON lands beside the result."""
+    """``sar-pz bench marl --quick`` (what CI runs): BenchMARL's own Experiment trains MAPPO (its
+    config unchanged but for the budget) for two iterations, the policy and the expert and random
+    teams play the test maps, the result document has its schema (outcome and division-of-labour
+    metrics per run, IQM intervals per task and algorithm), BenchMARL's marl-eval JSON lands beside
+    it, and ``--resume`` of the finished grid runs nothing again."""
     import json
 
     from sar_pz.bench import marl
 
     out = tmp_path / "marl.json"
-    assert marl.main(["--quick", "--out", str(tmp_path), "--json", str(out), "--no-progress"]) == 0
+    argv = ["--quick", "--out", str(tmp_path), "--json", str(out), "--no-progress"]
+    assert marl.main(argv) == 0
     doc = json.loads(out.read_text())
+    assert set(doc) >= {"title", "config", "rows", "summary", "not_run", "marl_eval"}
+    assert doc["config"] == {"tasks": ["RESCUE_2"], "algorithms": ["mappo"], "seeds": 1, "frames": 2000,
+                             "episodes": 8, "quick": True, "test_seed": marl.TEST_SEED}
     rows = {r["algorithm"]: r for r in doc["rows"]}
-    assert set(rows) == {"expert", "random", "mappo"} and rows["mappo"]["frames"] == 2000
-    assert rows["expert"]["success"] == 1.0 and doc["not_run"] == []
+    assert set(rows) == {"expert", "random", "mappo"} and len(doc["rows"]) == 3 and doc["not_run"] == []
+    for r in doc["rows"]:
+        assert set(r) == ROW_KEYS, r["algorithm"]
+        assert all(0.0 <= r[m] <= 1.0 for m in ("success", "victims_saved", "split", "work_entropy", "overlap", "idle"))
+        assert len(r["saves_by_robot"]) == len(r["types_by_robot"]) == 2 and r["collected_by"] == {}  # Rescue: no types
+        assert sum(r["saves_by_robot"]) == pytest.approx(r["victims_saved"])
+    assert rows["mappo"]["frames"] == 2000 and rows["mappo"]["seconds"] > 0
+    assert rows["expert"]["success"] == 1.0 and rows["expert"]["split"] == 0.0  # one victim, no types: one worker
     assert {e["algorithm"] for e in doc["summary"]} == {"expert", "random", "mappo"}
+    for e in doc["summary"]:
+        assert e["task"] == "RESCUE_2" and e["seeds"] == 1
+        for m in INTERVAL_METRICS:
+            assert set(e[m]) == {"iqm", "low", "high"} and e[m]["low"] <= e[m]["iqm"] <= e[m]["high"], m
     assert "rescue_2" in json.loads((tmp_path / "marl_eval.json").read_text())["sar_pz"]
-    assert "| RESCUE_2 | mappo | 1 |" in capsys.readouterr().out
+    text = capsys.readouterr().out
+    assert "| RESCUE_2 | mappo | 1 |" in text and "| split | work entropy |" in text and "who did what" in text
+
+    assert marl.main([*argv, "--resume"]) == 0  # every run stored: nothing is trained again
+    assert json.loads(out.read_text())["rows"] == doc["rows"]
+    with pytest.raises(ValueError, match="frames=2000"):
+        marl.run(tasks=("RESCUE_2",), algorithms=("mappo",), seeds=1, frames=3000, episodes=8, quick=True,
+                 out=str(tmp_path), json_path=str(out), resume=True)

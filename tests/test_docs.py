@@ -49,21 +49,38 @@ def test_readme_is_short():
 BENCHMARL_PYTHON = ROOT / ".venv-benchmarl" / "bin" / "python"  # the benchmarl extra's own venv (make setup-benchmarl)
 
 
+def uses_benchmarl(code: str) -> bool:
+    """Whether a Python block imports BenchMARL (its test id ends in ``-benchmarl``)."""
+    return re.search(r"^\s*(from|import) benchmarl", code, re.M) is not None
+
+
 def python_for(code: str) -> str:
     """The interpreter of a block: the benchmarl extra's venv for BenchMARL blocks (that extra
     cannot share the suite's venv: docs/installation.md), the suite's own for the others."""
-    if re.search(r"^\s*(from|import) benchmarl", code, re.M) and importlib.util.find_spec("benchmarl") is None:
+    if uses_benchmarl(code) and importlib.util.find_spec("benchmarl") is None:
         if not BENCHMARL_PYTHON.exists():
             pytest.skip("a BenchMARL block: make setup-benchmarl builds the venv it runs in")
         return str(BENCHMARL_PYTHON)
     return sys.executable
 
 
-@pytest.mark.parametrize("where, code", blocks("python"), ids=lambda v: v if ":" in str(v) else None)
+@pytest.mark.parametrize("where, code", blocks("python"),
+                         ids=[f"{w}-benchmarl" if uses_benchmarl(c) else w for w, c in blocks("python")])
 def test_python_blocks_run(where, code, tmp_path):
     res = subprocess.run([python_for(code), "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300,
                          env={"HF_HUB_OFFLINE": "1", "PATH": "/usr/bin:/bin", "HOME": str(tmp_path)})
     assert res.returncode == 0, f"{where}:\n{res.stderr[-2000:]}"
+
+
+def test_marl_page_opens_with_the_benchmarl_recipe():
+    """The MARL page's first recipe trains MAPPO through BenchMARL, in a Python block that
+    `test_python_blocks_run` runs (in the benchmarl venv: ``make test-benchmarl``)."""
+    text = (ROOT / "docs" / "marl.md").read_text()
+    first = re.search(r"^## (.+)$", text, re.M)
+    assert first and first.group(1) == "Train MAPPO on sar-pz with BenchMARL"
+    section = text[first.end():].split("\n## ", 1)[0]
+    code = next(m.group(2) for m in FENCE.finditer(section) if m.group(1) == "python")
+    assert uses_benchmarl(code) and "MappoConfig" in code and "experiment.run()" in code
 
 
 def _extras() -> set[str]:

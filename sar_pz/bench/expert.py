@@ -48,16 +48,6 @@ def _team_episode(env: Any, seed: int) -> tuple[float, int, list[dict]]:
     return total, cycles, list(last.values())
 
 
-def _team_info(ends: list[dict], names: Sequence[str]) -> dict:
-    """A team's last info: a milestone reached by any robot (no_collision: by every robot), the
-    collisions and hazard entries summed."""
-    from sar_pz.milestones import NO_COLLISION, as_dict
-
-    ms = [as_dict(e["milestones"], tuple(names)) for e in ends]
-    return {"milestones": {n: all(m[n] for m in ms) if n == NO_COLLISION else any(m[n] for m in ms) for n in names},
-            "collisions": sum(e["collisions"] for e in ends), "hazard_entries": sum(e["hazard_entries"] for e in ends)}
-
-
 def _row(level: str, size: int, robots: int, policy: str, maps: int, returns: list[float], steps: list[int],
          infos: list[dict], names: Sequence[str], max_cycles: int, **extra: Any) -> dict:
     s = metrics.summary(returns, infos, names)
@@ -88,7 +78,7 @@ def measure(level: levels.Level, size: int, robots: Sequence[int], seeds: Sequen
                 env = levels.LevelParallel(level.name, size=size, map_seed=seed, n_robots=n, expert_advice=True,
                                            observation="box")
                 ret, k, ends = _team_episode(env, seed)
-                info = _team_info(ends, names)
+                info = metrics.team_info(ends, names)
             env.close()
             returns.append(ret)
             steps.append(k)
