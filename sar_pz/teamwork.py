@@ -152,8 +152,8 @@ Act = Callable[[dict], np.ndarray]
 
 def evaluate(config: dict, act: Act | str, episodes: int, seed: int = 0, reset_seed: int = 1_000_000_000
              ) -> dict[str, Any]:
-    """`episodes` team episodes of a `make_parallel_vec` env of `config` (its kwargs), one per world,
-    world ``k`` reset with seed ``reset_seed + k``: `act` is ``act(obs) -> (N, R) actions``,
+    """`episodes` team episodes of a `make_parallel_vec` env of `config` (its kwargs, as given: its
+    ``map_seed`` chooses the maps), one per world, world ``k`` reset with seed ``reset_seed + k``: `act` is ``act(obs) -> (N, R) actions``,
     ``"expert"`` (`sar_pz.expert`'s team plan) or ``"random"`` (uniform among the allowed actions,
     from ``default_rng(seed)``). Returns success, score, return, victims_saved, collisions, steps
     (means over the episodes) and `division`'s measures."""

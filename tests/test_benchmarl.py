@@ -85,6 +85,12 @@ def test_bench_marl_quick_trains_mappo_through_benchmarl(tmp_path, capsys) -> No
         assert len(r["saves_by_robot"]) == len(r["types_by_robot"]) == 2 and r["collected_by"] == {}  # Rescue: no types
         assert sum(r["saves_by_robot"]) == pytest.approx(r["victims_saved"])
     assert rows["mappo"]["frames"] == 2000 and rows["mappo"]["seconds"] > 0
+    from sar_pz import teamwork
+
+    test_maps = dict(SARTask.RESCUE_2.get_task().config, map_seed="test")  # the rows are played on the test maps
+    for ref in ("expert", "random"):
+        assert {k: rows[ref][k] for k in ROW_KEYS - {"task", "algorithm", "seed", "frames", "seconds"}} == \
+            teamwork.evaluate(test_maps, ref, 8, 0, marl.TEST_SEED)
     assert rows["expert"]["success"] == 1.0 and rows["expert"]["split"] == 0.0  # one victim, no types: one worker
     assert {e["algorithm"] for e in doc["summary"]} == {"expert", "random", "mappo"}
     for e in doc["summary"]:

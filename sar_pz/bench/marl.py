@@ -216,9 +216,10 @@ def run(tasks: Sequence[str] = TASKS, algorithms: Sequence[str] = ALGORITHMS, se
     spent: list[float] = []
     for task_name, algo, seed in todo:
         task = SARTask[task_name].get_task()
+        test_maps = dict(task.config, map_seed="test")  # trained on the train maps, played on the test maps
         if algo in ("expert", "random"):
             row = {"task": task_name, "algorithm": algo, "seed": seed, "frames": 0, "seconds": 0.0,
-                   **evaluate(task.config, algo, episodes, seed, TEST_SEED)}
+                   **evaluate(test_maps, algo, episodes, seed, TEST_SEED)}
         else:
             start = time.perf_counter()
             exp = Experiment(task=task, algorithm_config=_algorithm(algo), model_config=MlpConfig.get_from_yaml(),
@@ -228,7 +229,7 @@ def run(tasks: Sequence[str] = TASKS, algorithms: Sequence[str] = ALGORITHMS, se
             seconds = time.perf_counter() - start
             spent.append(seconds)
             row = {"task": task_name, "algorithm": algo, "seed": seed, "frames": int(exp.total_frames),
-                   "seconds": round(seconds, 1), **evaluate(task.config, _policy(exp), episodes, 0, TEST_SEED)}
+                   "seconds": round(seconds, 1), **evaluate(test_maps, _policy(exp), episodes, 0, TEST_SEED)}
             for f in Path(exp.folder_name).glob("*.json"):
                 _merge(marl_eval, json.loads(f.read_text()))
         doc["rows"].append(row)
