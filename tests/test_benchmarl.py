@@ -103,6 +103,14 @@ def test_bench_marl_quick_trains_mappo_through_benchmarl(tmp_path, capsys) -> No
 
     assert marl.main([*argv, "--resume"]) == 0  # every run stored: nothing is trained again
     assert json.loads(out.read_text())["rows"] == doc["rows"]
+    capsys.readouterr()
+    grown = marl.run(tasks=("RESCUE_2",), algorithms=("mappo",), seeds=2, frames=2000, episodes=8, quick=True,
+                     out=str(tmp_path), json_path=str(out), resume=True)  # a second seed: only its runs are new
+    assert grown["rows"][:3] == doc["rows"] and [(r["algorithm"], r["seed"]) for r in grown["rows"][3:]] == [
+        ("random", 1), ("mappo", 1)]
+    assert json.loads(out.read_text())["not_run"] == [] and grown["summary"][-1]["seeds"] == 2
+    log = capsys.readouterr().out
+    assert "3 runs kept, 2 to run (1 training)" in log and "[1/1] RESCUE_2 mappo seed 1:" in log and "frames/s" in log
     with pytest.raises(ValueError, match="frames=2000"):
         marl.run(tasks=("RESCUE_2",), algorithms=("mappo",), seeds=1, frames=3000, episodes=8, quick=True,
                  out=str(tmp_path), json_path=str(out), resume=True)
