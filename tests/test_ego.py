@@ -76,3 +76,39 @@ def test_the_network_takes_the_env_vectors_of_both_views() -> None:
     for view in ("flat", "ego"):
         net = network(view, spec, 14, hidden=32)
         assert net(torch.from_numpy(obs)).shape == (4, 14)
+
+
+def _image(sc, f):
+    """The scenario `sc` with every cell moved by the map `f` (what the language-free vector shows)."""
+    import dataclasses
+
+    cell = lambda p: tuple(f(*p))  # noqa: E731
+    return dataclasses.replace(
+        sc, starts=tuple(cell(p) for p in sc.starts), ditches=frozenset(cell(p) for p in sc.ditches),
+        victims=tuple(cell(p) for p in sc.victims), info_points={t: cell(p) for t, p in sc.info_points.items()},
+        landmarks={k: dataclasses.replace(v, cell=cell(v.cell)) for k, v in sc.landmarks.items()},
+        hazards=tuple(dataclasses.replace(h, cell=cell(h.cell)) for h in sc.hazards),
+        safe_places=tuple(dataclasses.replace(s, cell=cell(s.cell)) for s in sc.safe_places))
+
+
+@pytest.mark.parametrize("k", range(8))
+def test_each_symmetry_maps_an_expert_episode_onto_the_mirrored_maps_episode(k: int) -> None:
+    from sar_pz.baselines.symmetry import Dihedral, _maps
+    from sar_pz.single_agent import SAREnv
+
+    sc = levels.get("Ordered").scenario(7, map_seed=11)
+    env, img = SAREnv(scenario=sc, expert_advice=True), SAREnv(scenario=_image(sc, _maps(7)[k]))
+    d = Dihedral(7, 7, {n: list(b) for n, b in env.layout.blocks.items()})
+    obs, info = env.reset(seed=0)
+    o2, info2 = img.reset(seed=0)
+    K = np.array([k])
+    done = False
+    while not done:
+        np.testing.assert_array_equal(d.apply_obs(obs[None], K)[0], o2)
+        np.testing.assert_array_equal(d.apply_masks(info["action_mask"][None], K)[0], info2["action_mask"])
+        a = int(info["expert_action"])
+        obs, r, term, trunc, info = env.step(a)
+        o2, r2, term2, trunc2, info2 = img.step(int(d.apply_actions(np.array([a]), K)[0]))
+        assert (r, term, trunc) == (r2, term2, trunc2)
+        done = term or trunc
+    assert term and r > 0  # the expert's episode, and its image, end in the rescue
