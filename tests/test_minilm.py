@@ -84,3 +84,34 @@ def test_bad_calls_and_a_broken_model_folder_get_clear_errors(tmp_path):
     (tmp_path / "config.json").write_text('{"model_type": "roberta"}')
     with pytest.raises(RuntimeError, match="not a BERT model"):
         MiniLM(tmp_path)
+
+
+def test_packed_hidden_states_are_each_text_encoded_alone():
+    """No padding: a text's rows of `packed_hidden_states` (mixed lengths, runs of one length, a
+    truncated text, texts of fewer tokens than `MIN_ROWS`) are the text packed alone, bit for bit,
+    at every depth; and those of `hidden_states` on the text alone (bit for bit from `MIN_ROWS`
+    tokens on: MKL takes another path for products of fewer rows)."""
+    import torch
+
+    from sar_pz.language.minilm import MIN_ROWS
+
+    texts = [t for t in TEXTS[:7] if t] + TEXTS[7:10] + ["a fire at the bank", "EVACUATE NOW"]
+    tokens = model().token_ids(texts)
+    order = sorted(range(len(texts)), key=lambda i: len(tokens[i][0]))
+    packed = model().packed_hidden_states([tokens[i][0] for i in order])
+    assert len(packed) == 7 and packed[0].shape == (sum(len(ids) for ids, _ in tokens), 384)
+    assert min(len(ids) for ids, _ in tokens) < MIN_ROWS <= max(len(ids) for ids, _ in tokens)
+    row = 0
+    for i in order:
+        ids, mask, offsets = model().tokenize([texts[i]])
+        assert tokens[i][0] == ids[0].tolist() and np.array_equal(tokens[i][1], offsets[0])
+        single = model().packed_hidden_states([tokens[i][0]])
+        alone = model().hidden_states(ids, mask)
+        n = len(tokens[i][0])
+        for depth in range(7):
+            assert torch.equal(packed[depth][row:row + n], single[depth]), (texts[i][:20], depth)
+            if n >= MIN_ROWS:
+                assert torch.equal(single[depth], alone[depth][0]), (texts[i][:20], depth)
+            else:
+                assert torch.allclose(single[depth], alone[depth][0], atol=1e-4), (texts[i][:20], depth)
+        row += n

@@ -287,3 +287,22 @@ def test_spans_are_those_of_the_code_before_the_speed_up(one_torch_thread):
     assert [[list(s) for s in place_mentions(t)] for t in one] == recorded["one_call"]
     assert [[list(s) for s in spans] for spans in mentions.place_mentions_batch(batch)] == recorded["batch"]
     assert place_mentions_many is mentions.place_mentions_batch
+
+
+def test_a_batch_gives_every_text_the_spans_of_its_own_call():
+    """`place_mentions_batch(texts)` == ``[place_mentions(t) for t in texts]``, in any order and
+    with any batch-mates, on 150 shipped dev tweets (the first 10 of every event) and short texts
+    (fewer tokens than `sar_pz.language.minilm.MIN_ROWS`), at torch's default threads (two here:
+    the products then take more paths than on one)."""
+    import gzip
+
+    texts = []
+    for path in sorted((ROOT / "data" / "idrisi_lmr_en").glob("*/dev.jsonl.gz")):
+        with gzip.open(path, "rt", encoding="utf-8") as fh:
+            texts += [json.loads(line)["text"] for line in fh if line.strip()][:10]
+    texts += ["Houston", "Flooding in Texas", "Fire in Paradise, CA", "help", "Stuck on I-45 near Conroe!!"]
+    one = [place_mentions(t) for t in texts]
+    assert mentions.place_mentions_batch(texts) == one
+    assert mentions.place_mentions_batch(texts[::-1]) == one[::-1]
+    assert mentions.place_mentions_batch(texts[-5:] + texts[:40]) == one[-5:] + one[:40]
+    assert sum(map(len, one)) > 150  # the tweets name places

@@ -43,6 +43,8 @@ WEIGHTS = DATA_DIR / "mentions.npz"
 MAX_CHARS = 20_000
 """Only the first `MAX_CHARS` characters of a text are searched for place mentions."""
 CHUNK_CHARS = 600
+PACK_TOKENS = 4096
+"""Tokens per encoder pass of `hidden_states` (a longer chunk goes alone)."""
 TAGS = ("O", "B", "I")
 ORTHO = ("upper_initial", "all_caps", "all_lower", "has_digit", "continues_word", "after_hash", "after_at",
          "punctuation", "sentence_start", "shouted_text", "title_text", "word_upper_initial", "prev_word_upper",
@@ -115,32 +117,45 @@ def token_features(text: str, offsets: Any) -> Any:
     return np.concatenate([ortho_features(text, offsets), name_features(text, offsets)], axis=1)
 
 
-def hidden_states(texts: Sequence[str], layers: Sequence[int], batch_size: int = 32) -> list[tuple[Any, Any]]:
+def hidden_states(texts: Sequence[str], layers: Sequence[int], max_tokens: int = PACK_TOKENS) -> list[tuple[Any, Any]]:
     """For each text, (offsets (n, 2) int32, states (n, 384 * len(layers)) float32): the MiniLM
     hidden states of its WordPiece tokens at `layers` (0 = the input embeddings, 6 = the last
-    layer). Special tokens are left out."""
+    layer). Special tokens are left out.
+
+    The texts' chunks, ordered by their number of tokens, are encoded with no padding
+    (`sar_pz.language.minilm.MiniLM.packed_hidden_states`), up to `max_tokens` tokens per pass:
+    a text's states are those of the text encoded alone, bit for bit, whatever texts come with it."""
     import numpy as np
     import torch
 
     from sar_pz.language.index import model
 
     encoder = model()
-    pieces = [(t, off, piece) for t, text in enumerate(texts) for off, piece in _chunks(text)]
-    order = sorted(range(len(pieces)), key=lambda i: len(pieces[i][2]))
+    pieces = [(t, off) for t, text in enumerate(texts) for off, _ in _chunks(text)]
+    tokens = encoder.token_ids([piece for text in texts for _, piece in _chunks(text)])
+    order = sorted(range(len(pieces)), key=lambda i: len(tokens[i][0]))
     got: dict[int, tuple[Any, Any]] = {}
-    for s in range(0, len(order), batch_size):
-        idx = order[s:s + batch_size]
-        ids, attention, offs = encoder.tokenize([pieces[i][2] for i in idx])
-        hs = encoder.hidden_states(ids, attention)
+    s = 0
+    while s < len(order):
+        e, size = s, 0
+        while e < len(order) and (e == s or size + len(tokens[order[e]][0]) <= max_tokens):
+            size += len(tokens[order[e]][0])
+            e += 1
+        idx = order[s:e]
+        hs = encoder.packed_hidden_states([tokens[i][0] for i in idx])
         H = torch.cat([hs[k] for k in layers], dim=-1).numpy()
-        mask = attention.numpy().astype(bool)
-        for row, i in enumerate(idx):
-            keep = mask[row] & (offs[row, :, 1] > offs[row, :, 0])
-            got[i] = (offs[row][keep].astype(np.int32), H[row][keep].astype(np.float32))
+        row = 0
+        for i in idx:
+            offs = tokens[i][1]
+            n = len(offs)
+            keep = offs[:, 1] > offs[:, 0]
+            got[i] = (offs[keep].astype(np.int32), H[row:row + n][keep].astype(np.float32))
+            row += n
+        s = e
     out: list[tuple[Any, Any]] = []
     width = 384 * len(layers)
     parts_of: list[list[int]] = [[] for _ in texts]
-    for i, (t, _, _) in enumerate(pieces):
+    for i, (t, _) in enumerate(pieces):
         parts_of[t].append(i)
     for parts in parts_of:
         offs = [got[i][0] + pieces[i][1] for i in parts]
@@ -150,13 +165,13 @@ def hidden_states(texts: Sequence[str], layers: Sequence[int], batch_size: int =
     return out
 
 
-def encode(texts: Sequence[str], layers: Sequence[int], batch_size: int = 32) -> list[tuple[Any, Any]]:
+def encode(texts: Sequence[str], layers: Sequence[int], max_tokens: int = PACK_TOKENS) -> list[tuple[Any, Any]]:
     """For each text, (offsets (n, 2) int32, features (n, 384 * len(layers) + len(TOKEN_FEATURES))
     float32): its tokens' `hidden_states` and `token_features`, side by side."""
     import numpy as np
 
     return [(O, np.concatenate([H, token_features(text, O)], axis=1))
-            for text, (O, H) in zip(texts, hidden_states(texts, layers, batch_size))]
+            for text, (O, H) in zip(texts, hidden_states(texts, layers, max_tokens))]
 
 
 def windowed(X: Any, window: int) -> Any:

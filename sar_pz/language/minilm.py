@@ -24,6 +24,10 @@ from typing import Any, Sequence
 
 MAX_TOKENS = 256
 """sentence-transformers' ``max_seq_length`` for this model: longer texts are truncated."""
+MIN_ROWS = 16
+"""`MiniLM.packed_hidden_states` multiplies at least this many rows at a time: MKL's products of
+fewer rows (up to 3 on one thread, up to 11 on two) take another path, whose floats differ in the
+last bits, so a short text alone and the same text among others would get other states."""
 
 
 def model_dir() -> Path:
@@ -168,6 +172,63 @@ class MiniLM:
         """[embeddings, layer 1, ..., layer 6] of a tokenized batch, each (n, tokens, 384)."""
         with self._torch.inference_mode():
             return self.bert(ids, mask)
+
+    def token_ids(self, texts: Sequence[str]) -> list[tuple[list[int], Any]]:
+        """For each text, (ids, offsets (n, 2) int64) of its n tokens, special tokens included
+        (their offsets (0, 0)), without padding: what `tokenize` gives one text alone."""
+        import numpy as np
+
+        texts = _batch(texts)
+        out = []
+        for e in self.tokenizer.encode_batch(texts) if texts else []:
+            n = sum(e.attention_mask)  # padding is at the end
+            out.append((e.ids[:n], np.array(e.offsets[:n], dtype=np.int64).reshape(n, 2)))
+        return out
+
+    def packed_hidden_states(self, ids: Sequence[Sequence[int]]) -> list[Any]:
+        """[embeddings, layer 1, ..., layer 6] of several token-id sequences with no padding, each
+        (total tokens, 384), the sequences' rows one after the other in the order given.
+
+        Every step but attention works row by row, so it runs on the rows of all the sequences
+        stacked; attention runs on each run of consecutive sequences of one length as one batch,
+        with no mask. A sequence's states are those of `hidden_states` on it alone (the same
+        operations on the same rows, in products of at least `MIN_ROWS` rows), and no work is
+        spent on padding: order the sequences by length for long runs."""
+        torch = self._torch
+        bert = self.bert
+        ids = list(ids)
+        total = sum(len(x) for x in ids)
+        if total < MIN_ROWS:  # a filler sequence, its rows dropped at the end: see MIN_ROWS
+            ids.append([self.tokenizer.token_to_id("[PAD]")] * (MIN_ROWS - total))
+        lengths = [len(x) for x in ids]
+        runs: list[tuple[int, int]] = []  # (sequences, length) of each run of one length
+        for n in lengths:
+            if runs and runs[-1][1] == n:
+                runs[-1] = (runs[-1][0] + 1, n)
+            else:
+                runs.append((1, n))
+        flat = torch.tensor([i for x in ids for i in x], dtype=torch.long)
+        positions = torch.tensor([p for n in lengths for p in range(n)], dtype=torch.long)
+        with torch.inference_mode():
+            e = bert.embeddings
+            x = e.word_embeddings(flat) + e.token_type_embeddings(torch.zeros_like(flat))
+            x = x + e.position_embeddings(positions)
+            states = [e.LayerNorm(x)]
+            for layer in bert.layers:
+                x = states[-1]
+                q, k, v = (f(x) for f in (layer.query, layer.key, layer.value))
+                parts, start = [], 0
+                for b, n in runs:
+                    stop = start + b * n
+                    qb, kb, vb = (t[start:stop].view(b, n, layer.heads, -1).transpose(1, 2) for t in (q, k, v))
+                    att = torch.nn.functional.scaled_dot_product_attention(qb, kb, vb)
+                    parts.append(att.transpose(1, 2).reshape(b * n, -1))
+                    start = stop
+                att = torch.cat(parts) if len(parts) > 1 else parts[0]
+                x = layer.attention_norm(layer.attention_dense(att) + x)
+                h = torch.nn.functional.gelu(layer.intermediate(x))
+                states.append(layer.output_norm(layer.output_dense(h) + x))
+        return [h[:total] for h in states] if total < MIN_ROWS else states
 
     def encode(self, texts: Sequence[str], batch_size: int = 64) -> Any:
         """L2-normalised sentence embeddings, a float32 array (len(texts), 384). Texts are
