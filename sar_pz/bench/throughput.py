@@ -154,6 +154,7 @@ GOALS: dict[str, tuple[str, str, float]] = {
     "robots_parallel_32x32_4r/rps": ("robots_parallel_32x32_4r", "rps_parallel", 1.0),
     "mentions_one/minilm": ("mentions_one", "minilm_one", 0.8),
     "mentions_batch/minilm": ("mentions_batch", "minilm_batch", 0.8),
+    "mentions_batch/padded": ("mentions_batch", "minilm_padded", 1.0),
     "vector_team_3r/parallel": ("vector_team_3r", "parallel_team_3r", 25.0),
 }
 
@@ -474,9 +475,16 @@ def _mention_cases(size: int) -> list[tuple]:
         print(f"throughput: place-mention rows left out (no tweets under {MENTION_TWEETS})", file=sys.stderr)
         return []
     from sar_pz.language import mentions
+    from sar_pz.language.index import model
 
     def encoder(batch: list[str]) -> None:
         mentions.hidden_states(batch, mentions.tagger().layers)
+
+    def padded(batch: list[str]) -> None:  # as sentence-transformers batches: by length, padded to the longest
+        bert = model()
+        ordered = sorted(batch, key=len)
+        for s in range(0, len(ordered), 32):
+            bert.hidden_states(*bert.tokenize(ordered[s:s + 32])[:2])
 
     label = f"{len(texts)} tweets"
     return [
@@ -488,6 +496,8 @@ def _mention_cases(size: int) -> list[tuple]:
          lambda env, s: _batch_loop(mentions.place_mentions_batch, texts, size, s)),
         ("minilm_batch", f"MiniLM encoder, {size}", label, "tweets/s", _TorchThreads,
          lambda env, s: _batch_loop(encoder, texts, size, s)),
+        ("minilm_padded", f"MiniLM encoder padded, {size}", label, "tweets/s", _TorchThreads,
+         lambda env, s: _batch_loop(padded, texts, size, s)),
     ]
 
 

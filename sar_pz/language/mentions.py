@@ -275,22 +275,39 @@ class MentionTagger:
         Path(path).with_suffix(".json").write_text(json.dumps(self.meta, indent=1, sort_keys=True) + "\n")
 
     def logp(self, features: Any) -> Any:
-        """The (n, 3) O/B/I log-probabilities of `features` (n, d). The two products run in
-        torch, on the encoder's threads: NumPy's BLAS would start threads of its own, which
-        fought torch's for the two cores and made this step cost more than the encoder."""
+        """The (n, 3) O/B/I log-probabilities of `features` (n, d): `logp_many` of one text."""
+        return self.logp_many([features])[0]
+
+    def logp_many(self, features: Sequence[Any]) -> list[Any]:
+        """`logp` of each text's `features`, the texts' windowed rows stacked for the two
+        products (one call each for all the texts, of at least `MIN_ROWS` rows: a text's floats
+        are those of the text alone, whatever texts come with it). The products run in torch, on
+        the encoder's threads: NumPy's BLAS would start threads of its own, which fought torch's
+        for the two cores and made this step cost more than the encoder."""
         import numpy as np
         import torch
 
+        from sar_pz.language.minilm import MIN_ROWS
+
         p = self.p
-        X = windowed(((features - p["mean"]) / p["std"]).astype(np.float32), self.window)
+        X = [windowed(((f - p["mean"]) / p["std"]).astype(np.float32), self.window) for f in features]
+        sizes = [len(x) for x in X]
+        total = sum(sizes)
+        if total < MIN_ROWS:
+            X.append(np.zeros((MIN_ROWS - total, self.p["W1"].shape[0]), np.float32))
         if self._torch is None:
             self._torch = {k: torch.from_numpy(v) for k, v in p.items()}
         w = self._torch
         with torch.inference_mode():
-            h = torch.clamp_min(torch.from_numpy(X) @ w["W1"] + w["b1"], 0.0)
-            z = (h @ w["W2"] + w["b2"]).numpy()
-        z = z - z.max(axis=1, keepdims=True)
-        return z - np.log(np.exp(z).sum(axis=1, keepdims=True))
+            h = torch.clamp_min(torch.from_numpy(np.concatenate(X)) @ w["W1"] + w["b1"], 0.0)
+            Z = (h @ w["W2"] + w["b2"]).numpy()
+        out, start = [], 0
+        for n in sizes:
+            z = Z[start:start + n]
+            z = z - z.max(axis=1, keepdims=True)
+            out.append(z - np.log(np.exp(z).sum(axis=1, keepdims=True)))
+            start += n
+        return out
 
     def decode(self, offsets: Any, features: Any, glue: Sequence[bool]) -> list[tuple[int, int]]:
         """The spans of one text from its tokens' offsets, features and `glued` flags."""
@@ -299,8 +316,13 @@ class MentionTagger:
         return decode_spans(offsets, self.logp(features), glue, self.p.get("T"))
 
     def tag(self, texts: Sequence[str], encoded: Sequence[tuple[Any, Any]]) -> list[list[tuple[int, int]]]:
-        """The spans of each text from its `encode` output."""
-        return [self.decode(offs, F, glued(t, offs)) for t, (offs, F) in zip(texts, encoded)]
+        """The spans of each text from its `encode` output (`decode` of each, the network's
+        products run once for all the texts)."""
+        encoded = list(encoded)
+        todo = [i for i, (offs, _) in enumerate(encoded) if len(offs)]
+        logps = dict(zip(todo, self.logp_many([encoded[i][1] for i in todo]))) if todo else {}
+        return [decode_spans(offs, logps[i], glued(t, offs), self.p.get("T")) if i in logps else []
+                for i, (t, (offs, _)) in enumerate(zip(texts, encoded))]
 
 
 @lru_cache(maxsize=1)
