@@ -193,7 +193,12 @@ class MiniLM:
         stacked; attention runs on each run of consecutive sequences of one length as one batch,
         with no mask. A sequence's states are those of `hidden_states` on it alone (the same
         operations on the same rows, in products of at least `MIN_ROWS` rows), and no work is
-        spent on padding: order the sequences by length for long runs."""
+        spent on padding: order the sequences by length for long runs.
+
+        The attention calls, small and many (one per run and layer), run on one torch thread (the
+        process's setting, restored after): on torch's two threads each call was a rendezvous of
+        the threads, and on the loaded 2-core machine of issue 36 the whole pass took 1.45 times
+        as long. Each call computes the same floats on any number of threads."""
         torch = self._torch
         bert = self.bert
         ids = list(ids)
@@ -218,12 +223,17 @@ class MiniLM:
                 x = states[-1]
                 q, k, v = (f(x) for f in (layer.query, layer.key, layer.value))
                 parts, start = [], 0
-                for b, n in runs:
-                    stop = start + b * n
-                    qb, kb, vb = (t[start:stop].view(b, n, layer.heads, -1).transpose(1, 2) for t in (q, k, v))
-                    att = torch.nn.functional.scaled_dot_product_attention(qb, kb, vb)
-                    parts.append(att.transpose(1, 2).reshape(b * n, -1))
-                    start = stop
+                threads = torch.get_num_threads()
+                torch.set_num_threads(1)  # many small calls: see the docstring
+                try:
+                    for b, n in runs:
+                        stop = start + b * n
+                        qb, kb, vb = (t[start:stop].view(b, n, layer.heads, -1).transpose(1, 2) for t in (q, k, v))
+                        att = torch.nn.functional.scaled_dot_product_attention(qb, kb, vb)
+                        parts.append(att.transpose(1, 2).reshape(b * n, -1))
+                        start = stop
+                finally:
+                    torch.set_num_threads(threads)
                 att = torch.cat(parts) if len(parts) > 1 else parts[0]
                 x = layer.attention_norm(layer.attention_dense(att) + x)
                 h = torch.nn.functional.gelu(layer.intermediate(x))
