@@ -14,7 +14,7 @@ from sar_pz.bench.throughput import GOALS, run
 NAMES = {"taxi", "minimal_aec", "rps_parallel", "aec_paper", "parallel_paper", "single_paper",
          "aec_32x32", "parallel_32x32", "single_32x32", "robots_parallel_paper", "robots_parallel_32x32_4r",
          "vector_paper", "sync_paper", "tabular_paper", "numpy_loop", "vector_team_3r", "parallel_team_3r",
-         "mentions_one", "minilm_one", "mentions_batch", "minilm_batch"}
+         "mentions_one", "minilm_one", "mentions_batch", "minilm_batch", "minilm_padded"}
 
 
 @pytest.fixture(scope="module")

@@ -36,10 +36,13 @@ Measured, on the paper scenario and on ``scenarios.generate(32, 32, seed=0)``:
   one tweet per call, the 1,575 dev tweets of the shipped IDRISI-R files, ``data/idrisi_lmr_en``,
   cycled through), and ``mentions_batch``: tweets/s of `place_mentions_batch` on 256 of them at a
   time (32 with ``--quick``). Their references: ``minilm_one`` and ``minilm_batch``, the bare
-  MiniLM encoder on the same tweets (tokenizer and forward pass, one tweet per call at its median
-  latency, and the same batches, encoded 32 tweets of similar length at a time as the batch call
-  encodes them). torch runs on two threads in these four rows (restored after). Left out, with
-  a note, when the tweets or the ``language`` extra are not installed.
+  MiniLM encoder on the same tweets as the calls run it (tokenizer and forward pass, one tweet per
+  call at its median latency, and the same batches, encoded with no padding as the batch call
+  encodes them), and ``minilm_padded``, the bare encoder on the same batches as
+  sentence-transformers encodes them (32 tweets of similar length at a time, padded to the
+  longest: what the batch call did before issue 36). torch runs on two threads in these five
+  rows (restored after). Left out, with a note, when the tweets or the ``language`` extra are not
+  installed.
 
 References, with the same loop shapes:
 
@@ -72,8 +75,14 @@ Place mentions: each row over the bare encoder of the same tweets, goal >= 0.8 f
 for a batch (the tagger's features, network and decoding cost at most a quarter of the encoder's
 time; before issue 36 NumPy's BLAS threads fought torch's: on the loaded 2-core machine of
 issue 36, with torch on one thread, the tagger's NumPy step took 64 ms of CPU per tweet and the
-encoder 31 ms). Absolute goals, reported, not checked: ``mentions_one`` at >= 50 calls/s (a p50 of
-20 ms or less) and ``mentions_batch`` at >= 500 tweets/s.
+encoder 31 ms). The batch call over the padded encoder, goal >= 1.2 (no padding: 38% of the
+padded encoder's tokens on 256 dev tweets are padding): measured 1.38 and 1.52 (rounds
+0.99-1.63) in two runs at load 7 on the 2-core machine of issue 36, 0.57 and 0.75 before its
+batch call ran the tagger's products once per call and attention on one thread. Absolute goals,
+reported, not checked: ``mentions_one`` at >= 50 calls/s (a p50 of 20 ms or less) and
+``mentions_batch`` at >= 500 tweets/s. The batch goal is out of this encoder's reach on 2 CPU
+cores: its matrix products alone are 0.7 GFLOP a dev tweet (33 tokens), and a core of that
+machine multiplies at about 90 GFLOP/s (fp32, AVX2), so 2 cores top out near 250 tweets/s.
 
 ``--check`` exits with status 1 when a ratio falls under its floor: ``--floor`` (default 0.7)
 times its goal, generous so that noise on a shared machine does not trip it but a real regression
@@ -154,7 +163,7 @@ GOALS: dict[str, tuple[str, str, float]] = {
     "robots_parallel_32x32_4r/rps": ("robots_parallel_32x32_4r", "rps_parallel", 1.0),
     "mentions_one/minilm": ("mentions_one", "minilm_one", 0.8),
     "mentions_batch/minilm": ("mentions_batch", "minilm_batch", 0.8),
-    "mentions_batch/padded": ("mentions_batch", "minilm_padded", 1.0),
+    "mentions_batch/padded": ("mentions_batch", "minilm_padded", 1.2),
     "vector_team_3r/parallel": ("vector_team_3r", "parallel_team_3r", 25.0),
 }
 

@@ -16,7 +16,8 @@ the learned tag-to-tag scores of a linear-chain CRF, under the BIO constraint (n
 whole words (a WordPiece continuation keeps the tag of its word, except at a camel-case or
 letter/digit boundary: "Nebraska" in "#NebraskaFlood"). Spans run from the first character of a
 B token to the last of the I tokens after it. Run time is the encoder and the network's two
-products in torch (on its threads), the rest numpy; the weights
+products in torch (on its threads), the rest numpy; the batch call encodes its texts with no
+padding, so a text's spans never depend on the texts batched with it; the weights
 (``data/mentions.npz``, about 0.6 MB) were trained by ``python -m sar_pz.language.train --task
 mentions`` on IDRISI-R (English gold; Suwaileh, Elsayed and Imran 2023, CC BY 4.0: see
 ``data/mentions.json`` for the attribution, recipe and figures).
@@ -332,9 +333,10 @@ def tagger() -> MentionTagger:
 
 
 def place_mentions_batch(texts: Iterable[Any]) -> list[list[tuple[int, int]]]:
-    """`place_mentions` of each text, the texts encoded together in batches of similar length:
-    the same spans as one call per text would give up to the last bits of the floats (a batch
-    pads its texts to the longest), at several times its rate (see ``sar-pz bench throughput``)."""
+    """`place_mentions` of each text: the texts' chunks encoded together with no padding
+    (`hidden_states`) and the tagger's products run once for all of them (`MentionTagger.tag`),
+    so each text gets the spans of its own call, bit for bit in the floats, whatever texts come
+    with it, at several times its rate (see ``sar-pz bench throughput``)."""
     clean = [_SURROGATE.sub(" ", t[:MAX_CHARS]) if isinstance(t, str) else "" for t in texts]  # same offsets
     out: list[list[tuple[int, int]]] = [[] for _ in clean]
     todo = [i for i, t in enumerate(clean) if any(c.isalnum() for c in t)]
