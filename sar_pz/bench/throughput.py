@@ -688,19 +688,25 @@ def check(report: dict[str, Any], floor: float = FLOOR) -> list[str]:
 def format_table(report: dict[str, Any]) -> str:
     """The report as a plain-text table: one row per measurement, the ratios under their
     numerators."""
-    by_num = {v["numerator"]: (k, v) for k, v in report["ratios"].items()}
+    by_num: dict[str, list[tuple[str, dict]]] = {}
+    for k, v in report["ratios"].items():
+        by_num.setdefault(v["numerator"], []).append((k, v))
     header = f"{'name':<24} {'what':<30} {'rate':>14}  {'unit':<9} {'ratio':>7} {'goal':>6}  result"
     lines = [header, "-" * len(header)]
     for r in report["results"]:
         ratio = goal = verdict = ""
-        if r["name"] in by_num:
-            key, v = by_num[r["name"]]
+        more = by_num.get(r["name"], [])  # a figure over two references: the second on a line of its own
+        if more:
+            key, v = more[0]
             ratio, goal = f"{v['value']:.2f}", f">={v['goal']:g}"
             verdict = f"{'PASS' if v['pass'] else 'below'} (vs {v['denominator']})"
         if r["name"] in report.get("absolute_goals", {}):
             g = report["absolute_goals"][r["name"]]
             verdict = (verdict + "; " if verdict else "") + f"{'PASS' if g['pass'] else 'below'} >= {g['goal']:,.0f} {r['unit']}"
         lines.append(f"{r['name']:<24} {r['kind'][:30]:<30} {r['rate']:>14,.0f}  {r['unit']:<9} {ratio:>7} {goal:>6}  {verdict}")
+        for _, v in more[1:]:
+            lines.append(f"{'':<24} {'':<30} {'':>14}  {'':<9} {v['value']:>7.2f} {'>=' + format(v['goal'], 'g'):>6}  "
+                         f"{'PASS' if v['pass'] else 'below'} (vs {v['denominator']})")
     mode = "quick" if report["quick"] else "full"
     lines.append(f"({mode}: median of {report['repeats']} x {report['seconds']:g} s per row, in rounds; a ratio is "
                  f"the median of its rounds' ratios; Python {report['python']})")
