@@ -36,10 +36,13 @@ Measured, on the paper scenario and on ``scenarios.generate(32, 32, seed=0)``:
   one tweet per call, the 1,575 dev tweets of the shipped IDRISI-R files, ``data/idrisi_lmr_en``,
   cycled through), and ``mentions_batch``: tweets/s of `place_mentions_batch` on 256 of them at a
   time (32 with ``--quick``). Their references: ``minilm_one`` and ``minilm_batch``, the bare
-  MiniLM encoder on the same tweets (tokenizer and forward pass, one tweet per call at its median
-  latency, and the same batches, encoded 32 tweets of similar length at a time as the batch call
-  encodes them). torch runs on two threads in these four rows (restored after). Left out, with
-  a note, when the tweets or the ``language`` extra are not installed.
+  MiniLM encoder on the same tweets as the calls run it (tokenizer and forward pass, one tweet per
+  call at its median latency, and the same batches, encoded with no padding as the batch call
+  encodes them), and ``minilm_padded``, the bare encoder on the same batches as
+  sentence-transformers encodes them (32 tweets of similar length at a time, padded to the
+  longest: what the batch call did before issue 36). torch runs on two threads in these five
+  rows (restored after). Left out, with a note, when the tweets or the ``language`` extra are not
+  installed.
 
 References, with the same loop shapes:
 
@@ -72,8 +75,14 @@ Place mentions: each row over the bare encoder of the same tweets, goal >= 0.8 f
 for a batch (the tagger's features, network and decoding cost at most a quarter of the encoder's
 time; before issue 36 NumPy's BLAS threads fought torch's: on the loaded 2-core machine of
 issue 36, with torch on one thread, the tagger's NumPy step took 64 ms of CPU per tweet and the
-encoder 31 ms). Absolute goals, reported, not checked: ``mentions_one`` at >= 50 calls/s (a p50 of
-20 ms or less) and ``mentions_batch`` at >= 500 tweets/s.
+encoder 31 ms). The batch call over the padded encoder, goal >= 1.2 (no padding: 38% of the
+padded encoder's tokens on 256 dev tweets are padding): measured 1.38 and 1.52 (rounds
+0.99-1.63) in two runs at load 7 on the 2-core machine of issue 36, 0.57 and 0.75 before its
+batch call ran the tagger's products once per call and attention on one thread. Absolute goals,
+reported, not checked: ``mentions_one`` at >= 50 calls/s (a p50 of 20 ms or less) and
+``mentions_batch`` at >= 500 tweets/s. The batch goal is out of this encoder's reach on 2 CPU
+cores: its matrix products alone are 0.7 GFLOP a dev tweet (33 tokens), and a core of that
+machine multiplies at about 90 GFLOP/s (fp32, AVX2), so 2 cores top out near 250 tweets/s.
 
 ``--check`` exits with status 1 when a ratio falls under its floor: ``--floor`` (default 0.7)
 times its goal, generous so that noise on a shared machine does not trip it but a real regression
@@ -154,6 +163,7 @@ GOALS: dict[str, tuple[str, str, float]] = {
     "robots_parallel_32x32_4r/rps": ("robots_parallel_32x32_4r", "rps_parallel", 1.0),
     "mentions_one/minilm": ("mentions_one", "minilm_one", 0.8),
     "mentions_batch/minilm": ("mentions_batch", "minilm_batch", 0.8),
+    "mentions_batch/padded": ("mentions_batch", "minilm_padded", 1.2),
     "vector_team_3r/parallel": ("vector_team_3r", "parallel_team_3r", 25.0),
 }
 
@@ -474,9 +484,16 @@ def _mention_cases(size: int) -> list[tuple]:
         print(f"throughput: place-mention rows left out (no tweets under {MENTION_TWEETS})", file=sys.stderr)
         return []
     from sar_pz.language import mentions
+    from sar_pz.language.index import model
 
     def encoder(batch: list[str]) -> None:
         mentions.hidden_states(batch, mentions.tagger().layers)
+
+    def padded(batch: list[str]) -> None:  # as sentence-transformers batches: by length, padded to the longest
+        bert = model()
+        ordered = sorted(batch, key=len)
+        for s in range(0, len(ordered), 32):
+            bert.hidden_states(*bert.tokenize(ordered[s:s + 32])[:2])
 
     label = f"{len(texts)} tweets"
     return [
@@ -488,6 +505,8 @@ def _mention_cases(size: int) -> list[tuple]:
          lambda env, s: _batch_loop(mentions.place_mentions_batch, texts, size, s)),
         ("minilm_batch", f"MiniLM encoder, {size}", label, "tweets/s", _TorchThreads,
          lambda env, s: _batch_loop(encoder, texts, size, s)),
+        ("minilm_padded", f"MiniLM encoder padded, {size}", label, "tweets/s", _TorchThreads,
+         lambda env, s: _batch_loop(padded, texts, size, s)),
     ]
 
 
@@ -669,19 +688,25 @@ def check(report: dict[str, Any], floor: float = FLOOR) -> list[str]:
 def format_table(report: dict[str, Any]) -> str:
     """The report as a plain-text table: one row per measurement, the ratios under their
     numerators."""
-    by_num = {v["numerator"]: (k, v) for k, v in report["ratios"].items()}
+    by_num: dict[str, list[tuple[str, dict]]] = {}
+    for k, v in report["ratios"].items():
+        by_num.setdefault(v["numerator"], []).append((k, v))
     header = f"{'name':<24} {'what':<30} {'rate':>14}  {'unit':<9} {'ratio':>7} {'goal':>6}  result"
     lines = [header, "-" * len(header)]
     for r in report["results"]:
         ratio = goal = verdict = ""
-        if r["name"] in by_num:
-            key, v = by_num[r["name"]]
+        more = by_num.get(r["name"], [])  # a figure over two references: the second on a line of its own
+        if more:
+            key, v = more[0]
             ratio, goal = f"{v['value']:.2f}", f">={v['goal']:g}"
             verdict = f"{'PASS' if v['pass'] else 'below'} (vs {v['denominator']})"
         if r["name"] in report.get("absolute_goals", {}):
             g = report["absolute_goals"][r["name"]]
             verdict = (verdict + "; " if verdict else "") + f"{'PASS' if g['pass'] else 'below'} >= {g['goal']:,.0f} {r['unit']}"
         lines.append(f"{r['name']:<24} {r['kind'][:30]:<30} {r['rate']:>14,.0f}  {r['unit']:<9} {ratio:>7} {goal:>6}  {verdict}")
+        for _, v in more[1:]:
+            lines.append(f"{'':<24} {'':<30} {'':>14}  {'':<9} {v['value']:>7.2f} {'>=' + format(v['goal'], 'g'):>6}  "
+                         f"{'PASS' if v['pass'] else 'below'} (vs {v['denominator']})")
     mode = "quick" if report["quick"] else "full"
     lines.append(f"({mode}: median of {report['repeats']} x {report['seconds']:g} s per row, in rounds; a ratio is "
                  f"the median of its rounds' ratios; Python {report['python']})")

@@ -16,7 +16,8 @@ the learned tag-to-tag scores of a linear-chain CRF, under the BIO constraint (n
 whole words (a WordPiece continuation keeps the tag of its word, except at a camel-case or
 letter/digit boundary: "Nebraska" in "#NebraskaFlood"). Spans run from the first character of a
 B token to the last of the I tokens after it. Run time is the encoder and the network's two
-products in torch (on its threads), the rest numpy; the weights
+products in torch (on its threads), the rest numpy; the batch call encodes its texts with no
+padding, so a text's spans never depend on the texts batched with it; the weights
 (``data/mentions.npz``, about 0.6 MB) were trained by ``python -m sar_pz.language.train --task
 mentions`` on IDRISI-R (English gold; Suwaileh, Elsayed and Imran 2023, CC BY 4.0: see
 ``data/mentions.json`` for the attribution, recipe and figures).
@@ -43,6 +44,8 @@ WEIGHTS = DATA_DIR / "mentions.npz"
 MAX_CHARS = 20_000
 """Only the first `MAX_CHARS` characters of a text are searched for place mentions."""
 CHUNK_CHARS = 600
+PACK_TOKENS = 4096
+"""Tokens per encoder pass of `hidden_states` (a longer chunk goes alone)."""
 TAGS = ("O", "B", "I")
 ORTHO = ("upper_initial", "all_caps", "all_lower", "has_digit", "continues_word", "after_hash", "after_at",
          "punctuation", "sentence_start", "shouted_text", "title_text", "word_upper_initial", "prev_word_upper",
@@ -115,32 +118,45 @@ def token_features(text: str, offsets: Any) -> Any:
     return np.concatenate([ortho_features(text, offsets), name_features(text, offsets)], axis=1)
 
 
-def hidden_states(texts: Sequence[str], layers: Sequence[int], batch_size: int = 32) -> list[tuple[Any, Any]]:
+def hidden_states(texts: Sequence[str], layers: Sequence[int], max_tokens: int = PACK_TOKENS) -> list[tuple[Any, Any]]:
     """For each text, (offsets (n, 2) int32, states (n, 384 * len(layers)) float32): the MiniLM
     hidden states of its WordPiece tokens at `layers` (0 = the input embeddings, 6 = the last
-    layer). Special tokens are left out."""
+    layer). Special tokens are left out.
+
+    The texts' chunks, ordered by their number of tokens, are encoded with no padding
+    (`sar_pz.language.minilm.MiniLM.packed_hidden_states`), up to `max_tokens` tokens per pass:
+    a text's states are those of the text encoded alone, bit for bit, whatever texts come with it."""
     import numpy as np
     import torch
 
     from sar_pz.language.index import model
 
     encoder = model()
-    pieces = [(t, off, piece) for t, text in enumerate(texts) for off, piece in _chunks(text)]
-    order = sorted(range(len(pieces)), key=lambda i: len(pieces[i][2]))
+    pieces = [(t, off) for t, text in enumerate(texts) for off, _ in _chunks(text)]
+    tokens = encoder.token_ids([piece for text in texts for _, piece in _chunks(text)])
+    order = sorted(range(len(pieces)), key=lambda i: len(tokens[i][0]))
     got: dict[int, tuple[Any, Any]] = {}
-    for s in range(0, len(order), batch_size):
-        idx = order[s:s + batch_size]
-        ids, attention, offs = encoder.tokenize([pieces[i][2] for i in idx])
-        hs = encoder.hidden_states(ids, attention)
+    s = 0
+    while s < len(order):
+        e, size = s, 0
+        while e < len(order) and (e == s or size + len(tokens[order[e]][0]) <= max_tokens):
+            size += len(tokens[order[e]][0])
+            e += 1
+        idx = order[s:e]
+        hs = encoder.packed_hidden_states([tokens[i][0] for i in idx])
         H = torch.cat([hs[k] for k in layers], dim=-1).numpy()
-        mask = attention.numpy().astype(bool)
-        for row, i in enumerate(idx):
-            keep = mask[row] & (offs[row, :, 1] > offs[row, :, 0])
-            got[i] = (offs[row][keep].astype(np.int32), H[row][keep].astype(np.float32))
+        row = 0
+        for i in idx:
+            offs = tokens[i][1]
+            n = len(offs)
+            keep = offs[:, 1] > offs[:, 0]
+            got[i] = (offs[keep].astype(np.int32), H[row:row + n][keep].astype(np.float32))
+            row += n
+        s = e
     out: list[tuple[Any, Any]] = []
     width = 384 * len(layers)
     parts_of: list[list[int]] = [[] for _ in texts]
-    for i, (t, _, _) in enumerate(pieces):
+    for i, (t, _) in enumerate(pieces):
         parts_of[t].append(i)
     for parts in parts_of:
         offs = [got[i][0] + pieces[i][1] for i in parts]
@@ -150,13 +166,13 @@ def hidden_states(texts: Sequence[str], layers: Sequence[int], batch_size: int =
     return out
 
 
-def encode(texts: Sequence[str], layers: Sequence[int], batch_size: int = 32) -> list[tuple[Any, Any]]:
+def encode(texts: Sequence[str], layers: Sequence[int], max_tokens: int = PACK_TOKENS) -> list[tuple[Any, Any]]:
     """For each text, (offsets (n, 2) int32, features (n, 384 * len(layers) + len(TOKEN_FEATURES))
     float32): its tokens' `hidden_states` and `token_features`, side by side."""
     import numpy as np
 
     return [(O, np.concatenate([H, token_features(text, O)], axis=1))
-            for text, (O, H) in zip(texts, hidden_states(texts, layers, batch_size))]
+            for text, (O, H) in zip(texts, hidden_states(texts, layers, max_tokens))]
 
 
 def windowed(X: Any, window: int) -> Any:
@@ -260,22 +276,39 @@ class MentionTagger:
         Path(path).with_suffix(".json").write_text(json.dumps(self.meta, indent=1, sort_keys=True) + "\n")
 
     def logp(self, features: Any) -> Any:
-        """The (n, 3) O/B/I log-probabilities of `features` (n, d). The two products run in
-        torch, on the encoder's threads: NumPy's BLAS would start threads of its own, which
-        fought torch's for the two cores and made this step cost more than the encoder."""
+        """The (n, 3) O/B/I log-probabilities of `features` (n, d): `logp_many` of one text."""
+        return self.logp_many([features])[0]
+
+    def logp_many(self, features: Sequence[Any]) -> list[Any]:
+        """`logp` of each text's `features`, the texts' windowed rows stacked for the two
+        products (one call each for all the texts, of at least `MIN_ROWS` rows: a text's floats
+        are those of the text alone, whatever texts come with it). The products run in torch, on
+        the encoder's threads: NumPy's BLAS would start threads of its own, which fought torch's
+        for the two cores and made this step cost more than the encoder."""
         import numpy as np
         import torch
 
+        from sar_pz.language.minilm import MIN_ROWS
+
         p = self.p
-        X = windowed(((features - p["mean"]) / p["std"]).astype(np.float32), self.window)
+        X = [windowed(((f - p["mean"]) / p["std"]).astype(np.float32), self.window) for f in features]
+        sizes = [len(x) for x in X]
+        total = sum(sizes)
+        if total < MIN_ROWS:
+            X.append(np.zeros((MIN_ROWS - total, self.p["W1"].shape[0]), np.float32))
         if self._torch is None:
             self._torch = {k: torch.from_numpy(v) for k, v in p.items()}
         w = self._torch
         with torch.inference_mode():
-            h = torch.clamp_min(torch.from_numpy(X) @ w["W1"] + w["b1"], 0.0)
-            z = (h @ w["W2"] + w["b2"]).numpy()
-        z = z - z.max(axis=1, keepdims=True)
-        return z - np.log(np.exp(z).sum(axis=1, keepdims=True))
+            h = torch.clamp_min(torch.from_numpy(np.concatenate(X)) @ w["W1"] + w["b1"], 0.0)
+            Z = (h @ w["W2"] + w["b2"]).numpy()
+        out, start = [], 0
+        for n in sizes:
+            z = Z[start:start + n]
+            z = z - z.max(axis=1, keepdims=True)
+            out.append(z - np.log(np.exp(z).sum(axis=1, keepdims=True)))
+            start += n
+        return out
 
     def decode(self, offsets: Any, features: Any, glue: Sequence[bool]) -> list[tuple[int, int]]:
         """The spans of one text from its tokens' offsets, features and `glued` flags."""
@@ -284,8 +317,13 @@ class MentionTagger:
         return decode_spans(offsets, self.logp(features), glue, self.p.get("T"))
 
     def tag(self, texts: Sequence[str], encoded: Sequence[tuple[Any, Any]]) -> list[list[tuple[int, int]]]:
-        """The spans of each text from its `encode` output."""
-        return [self.decode(offs, F, glued(t, offs)) for t, (offs, F) in zip(texts, encoded)]
+        """The spans of each text from its `encode` output (`decode` of each, the network's
+        products run once for all the texts)."""
+        encoded = list(encoded)
+        todo = [i for i, (offs, _) in enumerate(encoded) if len(offs)]
+        logps = dict(zip(todo, self.logp_many([encoded[i][1] for i in todo]))) if todo else {}
+        return [decode_spans(offs, logps[i], glued(t, offs), self.p.get("T")) if i in logps else []
+                for i, (t, (offs, _)) in enumerate(zip(texts, encoded))]
 
 
 @lru_cache(maxsize=1)
@@ -295,9 +333,10 @@ def tagger() -> MentionTagger:
 
 
 def place_mentions_batch(texts: Iterable[Any]) -> list[list[tuple[int, int]]]:
-    """`place_mentions` of each text, the texts encoded together in batches of similar length:
-    the same spans as one call per text would give up to the last bits of the floats (a batch
-    pads its texts to the longest), at several times its rate (see ``sar-pz bench throughput``)."""
+    """`place_mentions` of each text: the texts' chunks encoded together with no padding
+    (`hidden_states`) and the tagger's products run once for all of them (`MentionTagger.tag`),
+    so each text gets the spans of its own call, bit for bit in the floats, whatever texts come
+    with it, at several times its rate (see ``sar-pz bench throughput``)."""
     clean = [_SURROGATE.sub(" ", t[:MAX_CHARS]) if isinstance(t, str) else "" for t in texts]  # same offsets
     out: list[list[tuple[int, int]]] = [[] for _ in clean]
     todo = [i for i, t in enumerate(clean) if any(c.isalnum() for c in t)]
