@@ -14,7 +14,7 @@ from sar_pz.bench.throughput import GOALS, run
 NAMES = {"taxi", "minimal_aec", "rps_parallel", "aec_paper", "parallel_paper", "single_paper",
          "aec_32x32", "parallel_32x32", "single_32x32", "robots_parallel_paper", "robots_parallel_32x32_4r",
          "vector_paper", "sync_paper", "tabular_paper", "numpy_loop", "vector_team_3r", "parallel_team_3r",
-         "mentions_one", "minilm_one", "mentions_batch", "minilm_batch", "minilm_padded"}
+         "mentions_one", "minilm_one", "mentions_batch", "minilm_batch", "minilm_padded", "ppo_paper", "bc_ordered7"}
 
 
 @pytest.fixture(scope="module")
@@ -29,7 +29,7 @@ def test_structure(report: dict) -> None:
     assert {r["name"] for r in report["results"]} == NAMES
     for r in report["results"]:
         assert {"name", "kind", "scenario", "unit", "rate", "rates", "counts", "seconds"} <= set(r)
-        assert r["unit"] in ("turns/s", "cycles/s", "steps/s", "agent-steps/s", "calls/s", "tweets/s")
+        assert r["unit"] in ("turns/s", "cycles/s", "steps/s", "agent-steps/s", "calls/s", "tweets/s", "samples/s")
         assert len(r["rates"]) == len(r["counts"]) == len(r["seconds"]) == 1
     assert set(report["ratios"]) == set(GOALS)
     for key, ratio in report["ratios"].items():

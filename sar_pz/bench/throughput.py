@@ -84,6 +84,21 @@ reported, not checked: ``mentions_one`` at >= 50 calls/s (a p50 of 20 ms or less
 cores: its matrix products alone are 0.7 GFLOP a dev tweet (33 tokens), and a core of that
 machine multiplies at about 90 GFLOP/s (fp32, AVX2), so 2 cores top out near 250 tweets/s.
 
+Learners (issue 34; torch on one thread, as the scripts default): ``ppo_paper``, env steps/s of
+``baselines/ppo.py`` end to end (rollouts, advantages and updates; setup and the final greedy
+check excluded) with its throughput settings (paper map, 512 worlds x 64 steps, 4 epochs, the
+flat 64-unit MLP), one 32,768-step iteration per call; ``bc_ordered7``, samples/s of behaviour
+cloning's updates (`sar_pz.baselines.bc.train`: the egocentric view, 256 units, the eight
+symmetric images, batches of 512) on 4,096 steps of Ordered-7. Ratios over the native vector env
+of the paper map (``ppo_paper / vector_paper``, goal >= 0.008) and over PPO (``bc_ordered7 /
+ppo_paper``, goal >= 0.7): measured 0.0104 (rounds 0.0103-0.0106) and 0.92 at load 5 on the
+2-core machine of issue 34, so that a slowdown of either learner by a third trips the floor. Absolute
+goals, reported, not checked: PPO at >= 100,000 steps/s, BC at >= 1,000,000 samples/s. Neither is
+within this machine's reach at these networks: an env step of PPO's settings costs about 0.6
+MMAC of matrix products (4 epochs of forward and backward through two MLPs, plus the rollout's
+forward), a BC sample of the egocentric network about 1 MMAC, and a core multiplies at about 45
+GMAC/s (fp32, AVX2).
+
 ``--check`` exits with status 1 when a ratio falls under its floor: ``--floor`` (default 0.7)
 times its goal, generous so that noise on a shared machine does not trip it but a real regression
 does (CI runs ``sar-pz bench throughput --seconds 1 --repeats 3 --check --floor 0.7``).
@@ -102,6 +117,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import gzip
+import io
 import itertools
 import json
 import platform
@@ -145,7 +161,7 @@ TABULAR_EPISODES, QUICK_TABULAR_EPISODES = 300, 100
 FLOOR = 0.7  # --check: a ratio fails under FLOOR x its goal
 TEAM_ENVS, TEAM_ROBOTS, TEAM_LEVEL = 1024, 3, ("Ordered", 7)  # the multi-robot vector env row
 ABSOLUTE_GOALS = {"vector_paper": 1_000_000.0, "vector_team_3r": 1_000_000.0, "mentions_one": 50.0,
-                  "mentions_batch": 500.0}
+                  "mentions_batch": 500.0, "ppo_paper": 100_000.0, "bc_ordered7": 1_000_000.0}
 """Result name -> rate goal (reported, not checked). ``mentions_one``: 1 / p50, so 50 calls/s is 20 ms."""
 MENTION_TWEETS = Path(__file__).resolve().parents[2] / "data" / "idrisi_lmr_en"
 MENTION_THREADS = 2  # torch threads of the place-mention rows
@@ -165,6 +181,8 @@ GOALS: dict[str, tuple[str, str, float]] = {
     "mentions_batch/minilm": ("mentions_batch", "minilm_batch", 0.8),
     "mentions_batch/padded": ("mentions_batch", "minilm_padded", 1.2),
     "vector_team_3r/parallel": ("vector_team_3r", "parallel_team_3r", 25.0),
+    "ppo_paper/vector": ("ppo_paper", "vector_paper", 0.008),
+    "bc_ordered7/ppo": ("bc_ordered7", "ppo_paper", 0.7),
 }
 
 
@@ -418,6 +436,81 @@ def _speed_cases(n_envs: int, episodes: int) -> list[tuple]:
     ]
 
 
+def _ppo_loop(seconds: float) -> tuple[int, float]:
+    """`baselines/ppo.py`'s main with its throughput settings, one 32,768-step iteration per call,
+    until `seconds` of its own training time have passed: (env steps, their seconds)."""
+    from sar_pz.bench.levels import _load_ppo
+
+    main = _load_ppo().main
+    steps, spent = 0, 0.0
+    while spent < seconds:
+        with contextlib.redirect_stderr(io.StringIO()):  # its per-iteration progress line
+            doc = main(["--total-steps", "32768", "--log-every", "32768", "--eval-every", "1000000000",
+                        "--eval-envs", "1", "--seed", str(SEED)])
+        steps, spent = steps + doc["env_steps"], spent + doc["wall_s"]
+    return steps, spent
+
+
+class _BCData:
+    """4,096 steps of Ordered-7 (random allowed actions, 256 worlds x 16) and its layout, for the BC row."""
+
+    def __init__(self) -> None:
+        from sar_pz import levels
+        from sar_pz.baselines.bc import Data
+        from sar_pz.baselines.ego import spec_of
+
+        envs = levels.vector_env("Ordered", 256, size=7, infos=True)
+        rng = np.random.default_rng(SEED)
+        obs, infos = envs.reset(seed=SEED)
+        rows: list[tuple] = []
+        for _ in range(16):
+            mask = infos["action_mask"].astype(bool)
+            act = (rng.random(mask.shape) * mask).argmax(1)
+            rows.append((obs, act, mask))
+            obs, _, _, _, infos = envs.step(act)
+        self.spec = spec_of(envs)
+        envs.close()
+        self.data = Data(*(np.concatenate(x) for x in zip(*rows)), episodes=256)
+
+    def close(self) -> None:
+        pass
+
+
+def _bc_loop(d: _BCData, seconds: float) -> tuple[int, float]:
+    """`sar_pz.baselines.bc.train` in calls of 20 updates until `seconds` of training: (samples, seconds)."""
+    from sar_pz.baselines.bc import train
+
+    samples, spent = 0, 0.0
+    while spent < seconds:
+        _, rec = train(d.data, d.spec, epochs=1, min_updates=20, seed=SEED)
+        samples, spent = samples + rec["samples"] * rec["epochs"], spent + rec["train_s"]
+    return samples, spent
+
+
+def _learner_cases() -> list[tuple]:
+    """The PPO and BC rows (left out, with a note, without torch)."""
+    try:
+        import torch
+    except ImportError:
+        print("bench throughput: no torch: the ppo_paper and bc_ordered7 rows are left out", file=sys.stderr)
+        return []
+
+    def one_thread(loop: Any) -> Any:
+        def run(env: Any, s: float) -> tuple[int, float]:
+            threads = torch.get_num_threads()
+            torch.set_num_threads(1)
+            try:
+                return loop(env, s)
+            finally:
+                torch.set_num_threads(threads)
+        return run
+
+    return [("ppo_paper", "baselines/ppo.py, 512 x 64, 4 epochs", "paper", "steps/s", _NoEnv,
+             one_thread(lambda env, s: _ppo_loop(s))),
+            ("bc_ordered7", "BC updates, ego 256, 8 images", "Ordered-7", "samples/s", _BCData,
+             one_thread(_bc_loop))]
+
+
 def mention_tweets(folder: Path = MENTION_TWEETS) -> list[str]:
     """The texts of the dev tweets of the shipped IDRISI-R files, events in name order ([] without them)."""
     texts: list[str] = []
@@ -660,7 +753,7 @@ def run(quick: bool = False, seconds: float | None = None, repeats: int | None =
                 _robots_parallel_case(f"{rows}x{cols}_{MULTI_ROBOTS}r",
                                       scenarios.generate(rows, cols, seed=gen_seed, n_robots=MULTI_ROBOTS), 41)]
              + _speed_cases(n_envs, episodes) + _team_cases(TEAM_ENVS if not quick else n_envs)
-             + _mention_cases(QUICK_MENTION_BATCH if quick else MENTION_BATCH))
+             + _mention_cases(QUICK_MENTION_BATCH if quick else MENTION_BATCH) + _learner_cases())
     measured = {r["name"]: r for group in _groups(cases) for r in _measure_rounds(group, seconds, repeats, verbose)}
     results = [measured[case[0]] for case in cases]
     return {
