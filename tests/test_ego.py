@@ -112,3 +112,10 @@ def test_each_symmetry_maps_an_expert_episode_onto_the_mirrored_maps_episode(k: 
         assert (r, term, trunc) == (r2, term2, trunc2)
         done = term or trunc
     assert term and r > 0  # the expert's episode, and its image, end in the rescue
+
+
+def test_symmetries_refuse_blocks_they_cannot_move() -> None:
+    from sar_pz.baselines.symmetry import Dihedral
+
+    with pytest.raises(ValueError, match="cannot move the block"):
+        Dihedral(3, 3, {"cell": [0, 9], "utterance": [9, 41]})  # "north of the bank" does not turn

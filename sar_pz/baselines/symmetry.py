@@ -6,7 +6,9 @@ still stay put, and collecting or saving does not depend on direction. So an exp
 ``(obs, action, mask)`` seen on one map is also a correct step on the map's seven images, with the
 moves renamed (a quarter turn makes *up* into *right*). `Dihedral` holds, for each of the eight,
 the index permutation of the vector (every map-shaped block of `sar_pz.observation.VectorLayout`
-moved cell by cell; ``held`` and ``saved`` unchanged) and of the 14 actions.
+moved cell by cell; ``held`` and ``saved`` unchanged) and of the 14 actions. A block it does not
+know is an error, not left unmoved: the words of ``language="tokens"`` among them, since an
+informant's "just north of the bank" or "row 2, column 5" does not turn with the map.
 
 >>> import numpy as np
 >>> d = Dihedral(3, 3, {"cell": [0, 9], "held": [9, 10]})
@@ -25,7 +27,8 @@ import numpy as np
 
 from sar_pz.world import MOVE_DELTAS, N_ACTIONS
 
-GRID_BLOCKS = ("cell", "told", "others", "sensed", "map")
+GRID_BLOCKS = ("cell", "told", "others", "sensed", "map")  # whole channels of C cells each
+KEPT_BLOCKS = ("held", "saved")  # nothing spatial in them
 
 
 def _maps(n: int) -> list:
@@ -45,6 +48,9 @@ class Dihedral:
         if rows != cols:
             raise ValueError(f"a {rows} x {cols} map has no quarter turns: the symmetries need a square map")
         C = rows * cols
+        unknown = sorted(set(blocks) - {*GRID_BLOCKS, *KEPT_BLOCKS})
+        if unknown:
+            raise ValueError(f"the map's symmetries cannot move the block(s) {', '.join(unknown)}")
         n_obs = max(int(b) for _, b in blocks.values())
         maps = _maps(rows)
         self.obs_index = np.tile(np.arange(n_obs), (8, 1))
