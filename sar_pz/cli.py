@@ -340,6 +340,7 @@ BENCHMARKS = [
     ("ladder", "ladder", "tabular (and deep) arms on generated worlds of growing size"),
     ("expert", "expert", "the levels' reference rows: the expert and random on every test map, tabular arms on a few"),
     ("levels", "levels", "deep baselines on the levels (PPO, SB3 DQN / MaskablePPO, BC, BC -> PPO), reported with rliable"),
+    ("reading", "reading", "a reading agent (language='tokens') against agents given facts, on held-out wording and decoys"),
     ("all", "all", "every benchmark in one report (markdown, PNGs, JSON)"),
     ("fuzz", "fuzz", "random and hostile utterances through the extractor"),
     ("extraction", "extraction", "the extractor's accuracy on the labelled sets, its latency and cold start"),

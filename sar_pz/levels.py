@@ -40,7 +40,10 @@ robot: `LevelEnv`, the observation of ``sar_pz/SAR-v0``) and with PettingZoo's `
 "vector_entry_point")`` is the native vector env (`vector_env`), every world drawing its maps
 as `LevelEnv` does. Every id takes ``size=`` (default: the smallest),
 ``map_seed=`` (default ``"train"``) and the keyword arguments of the env it wraps (``reward``,
-``language``, ``expert_advice``, ``render_mode``, ...: `sar_pz.env.raw_env`).
+``language``, ``expert_advice``, ``render_mode``, ...: `sar_pz.env.raw_env`), and two level
+options for the informants' wording (`worded`): ``phrasing=`` ``"all"`` (default), ``"train"``
+or ``"test"`` (the held-out split of `informants.phrasing`) and ``decoys=True`` (the Y seat a
+``decoy`` of Z).
 """
 
 from __future__ import annotations
@@ -200,8 +203,9 @@ class MapSource:
     reset from the reset's seed. `env_for` builds (and caches) the inner env of a map."""
 
     def __init__(self, level: Level, size: int | None, map_seed: Any, n_robots: int,
-                 make: Callable[[scenarios.Scenario], Any]) -> None:
+                 make: Callable[[scenarios.Scenario], Any], phrasing: str = "all", decoys: bool = False) -> None:
         self.level, self.size, self.n_robots, self._make = level, level.check_size(size), n_robots, make
+        self.phrasing, self.decoys = check_wording(phrasing, decoys)
         if isinstance(map_seed, str) and map_seed in SPLITS:
             self.pool = level.seeds(map_seed)
         elif isinstance(map_seed, (int, np.integer)) and not isinstance(map_seed, bool) and map_seed >= 0:
@@ -218,7 +222,7 @@ class MapSource:
         return map_seed, inner
 
     def scenario_of(self, map_seed: int) -> scenarios.Scenario:
-        return self.level.scenario(self.size, map_seed, self.n_robots)
+        return worded(self.level.scenario(self.size, map_seed, self.n_robots), self.phrasing, self.decoys)
 
     def env_for(self, map_seed: int) -> Any:
         env = self._envs.pop(map_seed, None)
@@ -233,6 +237,50 @@ class MapSource:
         for env in self._envs.values():
             env.close()
         self._envs.clear()
+
+
+DECOY_SEAT, DECOY_OF = "Y", "Z"  # with decoys=True the seat at Y becomes a decoy of the one at Z
+
+
+def check_wording(phrasing: Any, decoys: Any) -> tuple[str, bool]:
+    """``(phrasing, decoys)`` checked: one of `informants.phrasing.PHRASINGS` and a bool."""
+    from informants.phrasing import check_phrasing
+
+    if not isinstance(decoys, bool):
+        raise ValueError(f"decoys must be True or False, got {decoys!r}")
+    return check_phrasing(phrasing), decoys
+
+
+def worded(scenario: scenarios.Scenario, phrasing: str = "all", decoys: bool = False) -> scenarios.Scenario:
+    """`scenario` with its scripted wording chosen: every ``witness`` seat phrasing from
+    `phrasing` (``"all"``: unchanged), and with `decoys` the seat at point ``Y`` a ``decoy`` of
+    the seat at ``Z`` (same phrasing; Messenger's stage 3: false statements about Z's places,
+    told only apart by who speaks). A scenario without both points cannot take decoys."""
+    phrasing, decoys = check_wording(phrasing, decoys)
+    if phrasing == "all" and not decoys:
+        return scenario
+    data = scenario.to_dict()
+    seats = data["informants"]
+    for seat in seats:
+        if seat["kind"] == "witness" and phrasing != "all":
+            seat["params"] = {**seat["params"], "phrasing": phrasing}
+    if decoys:
+        points = [seat.get("point") for seat in seats]
+        if DECOY_SEAT not in points or DECOY_OF not in points:
+            raise ValueError(f"decoys=True needs informant seats at {DECOY_SEAT} and {DECOY_OF}; "
+                             f"{scenario.name!r} has {points}")
+        seat = seats[points.index(DECOY_SEAT)]
+        seat.update(kind="decoy", params={"of": DECOY_OF, **({"phrasing": phrasing} if phrasing != "all" else {})})
+        z = seats[points.index(DECOY_OF)]
+        if phrasing == "all":
+            z["params"] = {**z["params"], "verbatim": False}
+    return scenarios.load(data)
+
+
+def _wording(options: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``(wording, the other options)``: the level options ``phrasing`` and ``decoys`` taken out."""
+    rest = dict(options)
+    return {k: rest.pop(k) for k in ("phrasing", "decoys") if k in rest}, rest
 
 
 def _env_options(level: Level, options: dict[str, Any]) -> dict[str, Any]:
@@ -254,9 +302,10 @@ class LevelEnv(gym.Env):
         from sar_pz.single_agent import SAREnv
 
         self.level = get(level)
+        wording, options = _wording(options)
         opts = _env_options(self.level, options)
         self.maps = MapSource(self.level, size, map_seed, 1,
-                              lambda sc: SAREnv(scenario=sc, render_mode=render_mode, **opts))
+                              lambda sc: SAREnv(scenario=sc, render_mode=render_mode, **opts), **wording)
         self.map_seed = self.maps.pool[0]
         self.env = self.maps.env_for(self.map_seed)
         self.observation_space = self.env.observation_space
@@ -290,9 +339,10 @@ def _robots_only(level: Level, size: int | None, map_seed: Any, n_robots: int, o
                  parallel: bool) -> MapSource:
     from sar_pz import sar_v0
 
+    wording, options = _wording(options)
     opts = _env_options(level, {"observation": "vector", **options})
     make = sar_v0.scripted_parallel_env if parallel else _scripted_aec
-    return MapSource(level, size, map_seed, n_robots, lambda sc: make(scenario=sc, **opts))
+    return MapSource(level, size, map_seed, n_robots, lambda sc: make(scenario=sc, **opts), **wording)
 
 
 def _scripted_aec(**kwargs: Any) -> Any:
@@ -422,7 +472,8 @@ def vector_env(level: str = "Rescue", num_envs: int = 1, size: int | None = None
     from sar_pz.vector import SARVectorEnv
 
     lv = get(level)
-    maps = MapSource(lv, size, map_seed, 1, lambda sc: None)
+    wording, options = _wording(options)
+    maps = MapSource(lv, size, map_seed, 1, lambda sc: None, **wording)
     return SARVectorEnv(num_envs, maps=maps, **_env_options(lv, options))
 
 

@@ -62,6 +62,45 @@ def load(level: str, size: int, episodes: int, datasets: str, policy: str = "exp
     return Data(np.concatenate(obs), np.concatenate(acts), np.concatenate(masks), episodes)
 
 
+RECORD_SEED = 1_000  # default reset seeds of `record`'s episodes: RECORD_SEED + i (train maps)
+
+
+def record(level: str, size: int, episodes: int, seed: int = RECORD_SEED, chunk: int = 250,
+           act: Any = None, **options: Any) -> Data:
+    """`episodes` expert episodes straight from the level's native vector env on its **train**
+    maps (``expert_advice=True``; world ``i`` of a chunk reset with ``seed + i``, one episode
+    each), with env `options` (``language="tokens"``, ``phrasing="train"``, ...): for a language
+    or wording the Minari datasets of ``sar-pz datasets create`` do not record. Every step's
+    observation, the expert's action and the action mask, as `load` gives them. With `act`
+    (``act(observations, infos) -> actions``, e.g. `act_fn` of a network) the worlds follow
+    `act` while the expert's actions are recorded: DAgger's relabelled rollouts."""
+    from sar_pz.baselines.greedy import level_envs
+
+    if episodes < 1 or chunk < 1:
+        raise ValueError(f"episodes and chunk must be >= 1, got {episodes} and {chunk}")
+    obs, acts, masks = [], [], []
+    for start in range(0, episodes, chunk):
+        n = min(chunk, episodes - start)
+        envs = level_envs(level, n, size, "train", infos=True, expert_advice=True, **options)
+        o, infos = envs.reset(seed=seed + start)
+        running = np.ones(n, bool)
+        while running.any():
+            a = np.asarray(infos["expert_action"], np.int64)
+            obs.append(o[running].astype(np.float32))
+            acts.append(a[running])
+            masks.append(infos["action_mask"][running].astype(bool))
+            o, _, term, trunc, infos = envs.step(a if act is None else np.asarray(act(o, infos), np.int64))
+            running &= ~(term | trunc)
+        envs.close()
+    return Data(np.concatenate(obs), np.concatenate(acts), np.concatenate(masks), episodes)
+
+
+def concat(parts: list[Data]) -> Data:
+    """The steps of several `Data` as one (DAgger's aggregate)."""
+    return Data(*(np.concatenate([getattr(d, k) for d in parts]) for k in ("obs", "actions", "masks")),
+                sum(d.episodes for d in parts))
+
+
 def train(data: Data, spec: dict[str, Any], view: str = "ego", hidden: int = 256, epochs: int = 10,
           batch_size: int = 512, lr: float = 1e-3, seed: int = 0, min_updates: int = 1000) -> tuple[Any, dict[str, Any]]:
     """Fit `sar_pz.baselines.ego.network` (`view` of the level's layout `spec`, `hidden` units) to
@@ -112,9 +151,10 @@ def act_fn(net: Any) -> Any:
     return act
 
 
-def evaluate(net: Any, level: str, size: int, episodes: int = EVAL_EPISODES) -> dict[str, Any]:
-    """The network's greedy, masked episodes on the level's test maps."""
-    return greedy_evaluate(act_fn(net), level, size, episodes)
+def evaluate(net: Any, level: str, size: int, episodes: int = EVAL_EPISODES, **options: Any) -> dict[str, Any]:
+    """The network's greedy, masked episodes on the level's test maps (env `options`, e.g.
+    ``language=``, ``phrasing=``, as `sar_pz.baselines.greedy.evaluate` takes them)."""
+    return greedy_evaluate(act_fn(net), level, size, episodes, **options)
 
 
 def save(net: Any, path: str) -> None:

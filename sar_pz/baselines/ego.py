@@ -20,7 +20,9 @@ is then one input, whichever cell the robot is in.
 True
 
 `network(view, spec, n_actions, hidden)` is the MLP every deep level arm uses (PPO's actor and
-critic, behaviour cloning), on the flat vector (``view="flat"``) or on this view (``"ego"``).
+critic, behaviour cloning), on the flat vector (``view="flat"``), on this view (``"ego"``) or,
+for ``language="tokens"``, on `sar_pz.baselines.reader.Reader` (``"reader"``: the words grounded
+per cell, then this view).
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ from torch import nn
 
 GRID_BLOCKS = ("told", "others", "sensed", "map")  # blocks of whole map-shaped channels, re-centred
 FLAT_BLOCKS = ("held", "saved")  # blocks kept as they are
-VIEWS = ("flat", "ego")
+VIEWS = ("flat", "ego", "reader")  # "reader": sar_pz.baselines.reader (language="tokens")
 
 
 def spec_of(env: Any) -> dict[str, Any]:
@@ -113,6 +115,11 @@ def network(view: str, spec: Mapping[str, Any], n_out: int, hidden: int = 64, ou
     if view == "ego":
         ego = Egocentric(spec["rows"], spec["cols"], spec["blocks"])
         head, n_in = [ego], ego.out_features
+    elif view == "reader":
+        from sar_pz.baselines.reader import Reader
+
+        reader = Reader(spec)
+        head, n_in = [reader], reader.out_features
     else:
         n_in = int(spec["n_obs"])
     return nn.Sequential(*head, _layer(n_in, hidden), nn.Tanh(), _layer(hidden, hidden), nn.Tanh(),

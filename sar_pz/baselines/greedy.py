@@ -9,7 +9,7 @@
 **test** maps (``map_seed="test"``; world ``i`` reset with seed ``EVAL_SEED + i``, so its map is
 drawn from the test split by that seed, and every arm and run sees the same episodes) and scores
 them with `sar_pz.metrics.summary` from each episode's last infos: success, return, milestone
-rates and the Crafter-style score. ``act(observations, infos) -> actions`` is the policy; the
+rates and the Crafter-style score, plus the mean ``hazard_entries`` and ``collisions`` per episode. ``act(observations, infos) -> actions`` is the policy; the
 infos are the vector env's (``infos["action_mask"]``, which an arm that does not mask ignores,
 and ``infos["expert_action"]``, which only the `expert` reference reads). `reference` scores the
 expert and the random policy (uniform among the allowed actions) on the same episodes: the ends
@@ -30,26 +30,31 @@ EVAL_SEED = 2_000_000  # reset seeds of the evaluation episodes: EVAL_SEED + i (
 EVAL_EPISODES = 100
 
 Act = Callable[[np.ndarray, dict], np.ndarray]
-_EVAL_ENVS: dict[tuple[str, int, int], Any] = {}
+_EVAL_ENVS: dict[tuple, Any] = {}
 
 
 def level_envs(level: str, num_envs: int, size: int, map_seed: str | int = "train", infos: bool = False,
-               autoreset_mode: str = "next_step", expert_advice: bool = False) -> Any:
+               autoreset_mode: str = "next_step", expert_advice: bool = False, **options: Any) -> Any:
     """The native vector env of `level` at `size` (``gymnasium.make_vec(..., vectorization_mode=
-    "vector_entry_point")``)."""
+    "vector_entry_point")``); `options` are further env or level options (``language``,
+    ``phrasing``, ``decoys``, ...)."""
     return levels.vector_env(level, num_envs, size=size, map_seed=map_seed, infos=infos,
-                             autoreset_mode=autoreset_mode, expert_advice=expert_advice)
+                             autoreset_mode=autoreset_mode, expert_advice=expert_advice, **options)
 
 
-def evaluate(act: Act, level: str, size: int, episodes: int = EVAL_EPISODES, seed: int = EVAL_SEED) -> dict[str, Any]:
-    """`act`'s greedy episodes on the test maps (see the module docstring): `sar_pz.metrics.summary`."""
-    key = (levels.get(level).name, int(size), int(episodes))
+def evaluate(act: Act, level: str, size: int, episodes: int = EVAL_EPISODES, seed: int = EVAL_SEED,
+             **options: Any) -> dict[str, Any]:
+    """`act`'s greedy episodes on the test maps (see the module docstring): `sar_pz.metrics.summary`.
+    `options` (``language=``, ``phrasing=``, ``decoys=``: none by default, the level's own) go to
+    `level_envs`; each set of them has its own kept evaluation env."""
+    key = (levels.get(level).name, int(size), int(episodes), tuple(sorted(options.items())))
     if key not in _EVAL_ENVS:
-        _EVAL_ENVS[key] = level_envs(level, episodes, size, "test", infos=True, expert_advice=True)
+        _EVAL_ENVS[key] = level_envs(level, episodes, size, "test", infos=True, expert_advice=True, **options)
     envs = _EVAL_ENVS[key]
     obs, infos = envs.reset(seed=seed)
     running = np.ones(episodes, bool)
     returns = np.zeros(episodes)
+    counts = {"hazard_entries": np.zeros(episodes), "collisions": np.zeros(episodes)}
     last: list[dict | None] = [None] * episodes
     while running.any():
         actions = np.asarray(act(obs, infos), dtype=np.int64)
@@ -59,8 +64,12 @@ def evaluate(act: Act, level: str, size: int, episodes: int = EVAL_EPISODES, see
         ms = infos["milestones"]
         for i in ended.nonzero()[0].tolist():
             last[i] = {"milestones": {k: bool(v[i]) for k, v in ms.items() if not k.startswith("_")}}
+            for name, count in counts.items():
+                count[i] = infos[name][i]
         running &= ~ended
-    return metrics.summary(returns.tolist(), last)
+    out = metrics.summary(returns.tolist(), last)
+    out.update({name: float(count.mean()) for name, count in counts.items()})  # per episode
+    return out
 
 
 def reference(level: str, size: int, episodes: int = EVAL_EPISODES, seed: int = EVAL_SEED) -> dict[str, dict[str, Any]]:

@@ -82,6 +82,7 @@ RENDERERS: dict[str, Callable[[dict], str]] = {
     "extraction": lambda doc: "```\n" + _module_table("extraction", "_table")(doc) + "\n```",
     "throughput": lambda doc: "```\n" + _module_table("throughput", "format_table")(doc) + "\n```",
     "marl": _module_table("marl", "markdown"),
+    "reading": _module_table("reading", "markdown"),
 }
 
 # Benchmarks whose page links figures: ``figures(doc, folder)`` draws them beside the page.
@@ -93,7 +94,8 @@ TITLES = {"paper": "The paper's experiment (Table I)", "ladder": "The ladder: wo
           "trust": "Trust: truthful, unreliable and lying informants", "extraction": "Language grounding",
           "throughput": "Throughput", "scale": "A 24 x 24 world",
           "explore": "How far random exploration gets on the paper map",
-          "marl": "Cooperative MARL on the multi-robot levels (BenchMARL)"}
+          "marl": "Cooperative MARL on the multi-robot levels (BenchMARL)",
+          "reading": "Reading: an agent that grounds the informants' words"}
 
 
 def page(doc: dict, source: str) -> str:
