@@ -73,8 +73,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--reward", default="dense", choices=("dense", "sparse"))
     p.add_argument("--ditch-reward", default="scenario", choices=("scenario", "below_limit"),
                    help="below_limit: a ditch scores below any episode that runs to the step limit")
-    p.add_argument("--language", default="oracle", choices=("none", "oracle"),
-                   help="observation: with 'oracle' the told channels hold what the informants said")
+    p.add_argument("--language", default=None, choices=("none", "oracle", "embedded", "tokens"),
+                   help="observation: with 'oracle' the told channels hold what the informants said; "
+                        "'tokens' the words (for --view reader); default: oracle, on a level the level's own")
+    p.add_argument("--phrasing", default="all", choices=("all", "train", "test"),
+                   help="with --level: the informants' wording (train it on 'train', sar_pz.levels.worded)")
     p.add_argument("--total-steps", type=int, default=1_000_000)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--num-envs", type=int, default=512)
@@ -90,7 +93,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--max-grad-norm", type=float, default=0.5)
     p.add_argument("--reward-scale", type=float, default=0.1, help="rewards are multiplied by this for learning")
     p.add_argument("--hidden", type=int, default=64)
-    p.add_argument("--view", default="flat", choices=("flat", "ego"),
+    p.add_argument("--view", default="flat", choices=("flat", "ego", "reader"),
                    help="the networks' input: the flat vector, or re-centred on the robot (sar_pz.baselines.ego)")
     p.add_argument("--mask", action=argparse.BooleanOptionalAction, default=False,
                    help="mask the logits with the env's action mask")
@@ -146,8 +149,11 @@ def main(argv: list[str] | None = None) -> dict:
     rng = np.random.default_rng(args.seed)
 
     # -- the vector env ------------------------------------------------------------------------
+    level_options = {**({"language": args.language} if args.language else {}),
+                     **({"phrasing": args.phrasing} if args.phrasing != "all" else {})}
+    args.language = args.language or "oracle"
     if args.level:  # the level's train maps, a map drawn per world at each reset
-        envs = level_envs(args.level, args.num_envs, args.size, "train")
+        envs = level_envs(args.level, args.num_envs, args.size, "train", **level_options)
     else:
         envs = SARVectorEnv(num_envs=args.num_envs, scenario=args.scenario, reward=args.reward,
                             language=args.language, ditch_reward=args.ditch_reward, autoreset_mode="next_step",
@@ -216,7 +222,7 @@ def main(argv: list[str] | None = None) -> dict:
                 m = torch.from_numpy(infos["action_mask"].astype(bool)) if args.mask else None
                 with torch.no_grad():
                     return policy_logits(torch.from_numpy(o), m).argmax(1).numpy()
-            return evaluate(act, args.level, args.size, args.eval_envs)
+            return evaluate(act, args.level, args.size, args.eval_envs, **level_options)
         ev = SARVectorEnv(num_envs=args.eval_envs, scenario=args.scenario, reward=args.reward,
                           language=args.language, ditch_reward=args.ditch_reward, infos=False)
         o, _ = ev.reset(seed=10_000 + args.seed)

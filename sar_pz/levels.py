@@ -42,8 +42,8 @@ as `LevelEnv` does. Every id takes ``size=`` (default: the smallest),
 ``map_seed=`` (default ``"train"``) and the keyword arguments of the env it wraps (``reward``,
 ``language``, ``expert_advice``, ``render_mode``, ...: `sar_pz.env.raw_env`), and two level
 options for the informants' wording (`worded`): ``phrasing=`` ``"all"`` (default), ``"train"``
-or ``"test"`` (the held-out split of `informants.phrasing`) and ``decoys=True`` (the Y seat a
-``decoy`` of Z).
+or ``"test"`` (the held-out split of `informants.phrasing`), ``references=`` (the ways the
+witnesses name places, e.g. ``["coords"]``) and ``decoys=True`` (the Y seat a ``decoy`` of Z).
 """
 
 from __future__ import annotations
@@ -203,9 +203,11 @@ class MapSource:
     reset from the reset's seed. `env_for` builds (and caches) the inner env of a map."""
 
     def __init__(self, level: Level, size: int | None, map_seed: Any, n_robots: int,
-                 make: Callable[[scenarios.Scenario], Any], phrasing: str = "all", decoys: bool = False) -> None:
+                 make: Callable[[scenarios.Scenario], Any], phrasing: str = "all", decoys: bool = False,
+                 references: Any = None) -> None:
         self.level, self.size, self.n_robots, self._make = level, level.check_size(size), n_robots, make
         self.phrasing, self.decoys = check_wording(phrasing, decoys)
+        self.references = None if references is None else list(references)
         if isinstance(map_seed, str) and map_seed in SPLITS:
             self.pool = level.seeds(map_seed)
         elif isinstance(map_seed, (int, np.integer)) and not isinstance(map_seed, bool) and map_seed >= 0:
@@ -222,7 +224,8 @@ class MapSource:
         return map_seed, inner
 
     def scenario_of(self, map_seed: int) -> scenarios.Scenario:
-        return worded(self.level.scenario(self.size, map_seed, self.n_robots), self.phrasing, self.decoys)
+        return worded(self.level.scenario(self.size, map_seed, self.n_robots), self.phrasing, self.decoys,
+                      self.references)
 
     def env_for(self, map_seed: int) -> Any:
         env = self._envs.pop(map_seed, None)
@@ -251,26 +254,35 @@ def check_wording(phrasing: Any, decoys: Any) -> tuple[str, bool]:
     return check_phrasing(phrasing), decoys
 
 
-def worded(scenario: scenarios.Scenario, phrasing: str = "all", decoys: bool = False) -> scenarios.Scenario:
+def worded(scenario: scenarios.Scenario, phrasing: str = "all", decoys: bool = False,
+           references: Any = None) -> scenarios.Scenario:
     """`scenario` with its scripted wording chosen: every ``witness`` seat phrasing from
-    `phrasing` (``"all"``: unchanged), and with `decoys` the seat at point ``Y`` a ``decoy`` of
-    the seat at ``Z`` (same phrasing; Messenger's stage 3: false statements about Z's places,
-    told only apart by who speaks). A scenario without both points cannot take decoys."""
+    `phrasing` (``"all"``: unchanged), naming places only in the ways `references` lists (a
+    list of `informants.phrasing.REFERENCE_KINDS`; None: every way), and with `decoys` the seat
+    at point ``Y`` a ``decoy`` of the seat at ``Z`` (same wording; Messenger's stage 3: false
+    statements about Z's places, told only apart by who speaks). A scenario without both points
+    cannot take decoys."""
     phrasing, decoys = check_wording(phrasing, decoys)
-    if phrasing == "all" and not decoys:
+    if phrasing == "all" and not decoys and references is None:
         return scenario
+    if references is not None:
+        from informants.witness import _references  # the witness's own check of the kinds
+
+        references = _references(references)
+    extra = {**({"phrasing": phrasing} if phrasing != "all" else {}),
+             **({"references": list(references)} if references is not None else {})}
     data = scenario.to_dict()
     seats = data["informants"]
     for seat in seats:
-        if seat["kind"] == "witness" and phrasing != "all":
-            seat["params"] = {**seat["params"], "phrasing": phrasing}
+        if seat["kind"] == "witness":
+            seat["params"] = {**seat["params"], **extra}
     if decoys:
         points = [seat.get("point") for seat in seats]
         if DECOY_SEAT not in points or DECOY_OF not in points:
             raise ValueError(f"decoys=True needs informant seats at {DECOY_SEAT} and {DECOY_OF}; "
                              f"{scenario.name!r} has {points}")
         seat = seats[points.index(DECOY_SEAT)]
-        seat.update(kind="decoy", params={"of": DECOY_OF, **({"phrasing": phrasing} if phrasing != "all" else {})})
+        seat.update(kind="decoy", params={"of": DECOY_OF, **extra})
         z = seats[points.index(DECOY_OF)]
         if phrasing == "all":
             z["params"] = {**z["params"], "verbatim": False}
@@ -278,9 +290,10 @@ def worded(scenario: scenarios.Scenario, phrasing: str = "all", decoys: bool = F
 
 
 def _wording(options: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
-    """``(wording, the other options)``: the level options ``phrasing`` and ``decoys`` taken out."""
+    """``(wording, the other options)``: the level options ``phrasing``, ``decoys`` and
+    ``references`` taken out."""
     rest = dict(options)
-    return {k: rest.pop(k) for k in ("phrasing", "decoys") if k in rest}, rest
+    return {k: rest.pop(k) for k in ("phrasing", "decoys", "references") if k in rest}, rest
 
 
 def _env_options(level: Level, options: dict[str, Any]) -> dict[str, Any]:

@@ -47,7 +47,7 @@ def evaluate(act: Act, level: str, size: int, episodes: int = EVAL_EPISODES, see
     """`act`'s greedy episodes on the test maps (see the module docstring): `sar_pz.metrics.summary`.
     `options` (``language=``, ``phrasing=``, ``decoys=``: none by default, the level's own) go to
     `level_envs`; each set of them has its own kept evaluation env."""
-    key = (levels.get(level).name, int(size), int(episodes), tuple(sorted(options.items())))
+    key = (levels.get(level).name, int(size), int(episodes), repr(sorted(options.items())))
     if key not in _EVAL_ENVS:
         _EVAL_ENVS[key] = level_envs(level, episodes, size, "test", infos=True, expert_advice=True, **options)
     envs = _EVAL_ENVS[key]

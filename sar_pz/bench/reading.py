@@ -1,6 +1,6 @@
 """``sar-pz bench reading``: an agent that reads the informants' words, against agents handed facts.
 
-    sar-pz bench reading [--sizes 7] [--seeds 5] [--episodes 500] [--quick] [--json FILE]
+    sar-pz bench reading [--sizes 7] [--seeds 5] [--episodes 1000] [--min-updates 1000] [--quick] [--json FILE]
 
 On the Words level (hazards known only from what the informants say), four agents, each the
 same deep network (`sar_pz.baselines.ego.network`, 256 units) trained by behaviour cloning from
@@ -17,7 +17,10 @@ the expert (`sar_pz.baselines.bc.record`: expert episodes from the native vector
 Each is evaluated greedily (`sar_pz.baselines.greedy.evaluate`) on the level's **test** maps
 under each condition: ``train`` (the training wording), ``test`` (held-out wording,
 ``phrasing="test"``) and ``decoys`` (held-out wording, and the Y seat a ``decoy`` of Z:
-`sar_pz.levels.worded`; no agent saw decoys in training). Metrics per run: success, hazard
+`sar_pz.levels.worded`; no agent saw decoys in training), and, to show which ways of naming a
+place it reads, ``test/<kind>``: held-out wording with every place named only by its landmark's
+``name``, an ``alias``, its ``coords`` or a ``direction`` from a landmark (a cell without the
+kind falls back to coordinates). Metrics per run: success, hazard
 entries per episode (the level's collisions: -10 each), robot collisions per episode (0 with
 one robot) and the milestone score; the page shows the IQM over seeds with a 95% stratified
 bootstrap interval (`sar_pz.bench.rl_stats`) and checks the issue's goal on ``test``.
@@ -26,6 +29,7 @@ bootstrap interval (`sar_pz.bench.rl_stats`) and checks the issue's goal on ``te
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from typing import Any, Sequence
@@ -35,7 +39,10 @@ import numpy as np
 ARMS = {"reader": ("tokens", "reader"), "oracle": ("oracle", "ego"), "embedded": ("embedded", "ego"),
         "none": ("none", "ego")}
 CONDITIONS = {"train": {"phrasing": "train"}, "test": {"phrasing": "test"},
-              "decoys": {"phrasing": "test", "decoys": True}}
+              "decoys": {"phrasing": "test", "decoys": True},
+              # where it fails: held-out wording with every place named one way
+              **{f"test/{kind}": {"phrasing": "test", "references": [kind]}
+                 for kind in ("name", "alias", "coords", "direction")}}
 METRICS = ("success", "hazard_entries", "collisions", "score")
 LEVEL = "Words"
 HIDDEN = 256
@@ -46,12 +53,13 @@ GOAL = {"success_ratio": 0.9, "extra_hazard_entries": 0.2}
 QUICK = {"sizes": [7], "seeds": 1, "episodes": 20, "eval_episodes": 10, "min_updates": 20, "epochs": 1}
 
 
-def run(sizes: Sequence[int] = (7,), seeds: int = 5, episodes: int = 500, eval_episodes: int = 100,
-        min_updates: int = 300, epochs: int = 10, arms: Sequence[str] = tuple(ARMS),
-        log: Any = print) -> dict[str, Any]:
+def run(sizes: Sequence[int] = (7,), seeds: int = 5, episodes: int = 1000, eval_episodes: int = 100,
+        min_updates: int = 1000, epochs: int = 10, arms: Sequence[str] = tuple(ARMS),
+        log: Any = print, partial: str | None = None) -> dict[str, Any]:
     """Train every arm for every size and seed, evaluate it under every condition; the result
     document (``runs``: one per arm, size and seed, with its training record and each
-    condition's evaluation; ``summary``: `summarise`)."""
+    condition's evaluation; ``summary``: `summarise`). With `partial`, the runs so far are
+    written to that JSON file after each run."""
     import torch
 
     from sar_pz import levels
@@ -82,6 +90,10 @@ def run(sizes: Sequence[int] = (7,), seeds: int = 5, episodes: int = 500, eval_e
                     evals[cond] = {**ev, "eval_s": time.perf_counter() - t1}
                 runs.append({"arm": arm, "language": language, "view": view, "size": size, "seed": seed,
                              "record_s": record_s, "train": train, "eval": evals})
+                if partial:
+                    from sar_pz.bench.jsonsafe import write_json
+
+                    write_json(partial, {"runs": runs})
                 log(f"{arm} size {size} seed {seed}: " + ", ".join(
                     f"{c} success {e['success']:.2f} hazards {e['hazard_entries']:.2f}" for c, e in evals.items()))
     doc = {"level": LEVEL, "settings": {"sizes": sizes, "seeds": seeds, "episodes": episodes,
@@ -155,9 +167,9 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     p = parser or argparse.ArgumentParser(prog="sar-pz bench reading", description=__doc__.split("\n\n")[0])
     p.add_argument("--sizes", default="7", help="comma-separated sizes of Words (default: 7)")
     p.add_argument("--seeds", type=int, default=5, help="training seeds per arm (default: 5)")
-    p.add_argument("--episodes", type=int, default=500, help="expert episodes to clone (default: 500)")
+    p.add_argument("--episodes", type=int, default=1000, help="expert episodes to clone (default: 1000)")
     p.add_argument("--eval-episodes", type=int, default=100, help="test-map episodes per condition (default: 100)")
-    p.add_argument("--min-updates", type=int, default=300, help="minibatch updates at least (default: 300)")
+    p.add_argument("--min-updates", type=int, default=1000, help="minibatch updates at least (default: 1000)")
     p.add_argument("--epochs", type=int, default=10, help="epochs at least (default: 10)")
     p.add_argument("--arms", default=",".join(ARMS), help=f"comma-separated arms (default: {','.join(ARMS)})")
     p.add_argument("--quick", action="store_true", help="size 7, 1 seed, 20 episodes, 10 evaluation episodes: a smoke run")
@@ -180,7 +192,10 @@ def main_args(args: argparse.Namespace) -> dict:
     else:
         kw = {"sizes": sizes, "seeds": args.seeds, "episodes": args.episodes, "eval_episodes": args.eval_episodes,
               "min_updates": args.min_updates, "epochs": args.epochs}
-    doc = run(arms=arms, log=lambda m: print(m, file=sys.stderr, flush=True), **kw)
+    partial = f"{args.json_path}.partial" if args.json_path else None
+    doc = run(arms=arms, log=lambda m: print(m, file=sys.stderr, flush=True), partial=partial, **kw)
+    if partial and os.path.exists(partial):
+        os.remove(partial)
     doc["meta"] = meta("reading", getattr(args, "argv", sys.argv[1:]))
     print(markdown(doc))
     if args.json_path:
