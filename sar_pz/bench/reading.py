@@ -21,8 +21,9 @@ under each condition: ``train`` (the training wording), ``test`` (held-out wordi
 place it reads, ``test/<kind>``: held-out wording with every place named only by its landmark's
 ``name``, an ``alias``, its ``coords`` or a ``direction`` from a landmark (a cell without the
 kind falls back to coordinates). Metrics per run: success, hazard
-entries per episode (the level's collisions: -10 each), robot collisions per episode (0 with
-one robot) and the milestone score; the page shows the IQM over seeds with a 95% stratified
+entries per episode (-10 each), collisions per episode (entries into a hazard once the robot
+holds the information type whose informant knows it: a hazard it was told of, the issue's
+measure) and the milestone score; the page shows the IQM over seeds with a 95% stratified
 bootstrap interval (`sar_pz.bench.rl_stats`) and checks the issue's goal on ``test``.
 """
 
@@ -49,7 +50,7 @@ HIDDEN = 256
 NOT_RUN = {"transcripts": "no human transcript of a Words map is in the repository (tests/data/"
                           "paper_z_transcript.jsonl is of the paper's fixed map, whose places the Words maps "
                           "do not have), so the replay condition was not run"}
-GOAL = {"success_ratio": 0.9, "extra_hazard_entries": 0.2}
+GOAL = {"success_ratio": 0.9, "extra_collisions": 0.2}
 QUICK = {"sizes": [7], "seeds": 1, "episodes": 20, "eval_episodes": 10, "min_updates": 20, "epochs": 1}
 
 
@@ -108,7 +109,8 @@ def run(sizes: Sequence[int] = (7,), seeds: int = 5, episodes: int = 1000, eval_
 def summarise(doc: dict) -> dict[str, Any]:
     """``{"iqm": {size: {condition: {arm: {metric: [IQM, low, high]}}}}, "goal": ...}``: the IQM
     over seeds of each metric with its 95% stratified bootstrap interval, and the issue's goal on
-    ``test`` (the reader keeps >= 90% of the oracle's success with <= 0.2 extra hazard entries)."""
+    ``test`` (the reader keeps >= 90% of the oracle's success with <= 0.2 extra collisions per
+    episode)."""
     from sar_pz.bench import rl_stats
 
     out: dict[str, Any] = {}
@@ -127,11 +129,11 @@ def summarise(doc: dict) -> dict[str, Any]:
         test = conds["test"]
         if "reader" in test and "oracle" in test:
             s_r, s_o = test["reader"]["success"][0], test["oracle"]["success"][0]
-            extra = test["reader"]["hazard_entries"][0] - test["oracle"]["hazard_entries"][0]
+            extra = test["reader"]["collisions"][0] - test["oracle"]["collisions"][0]
             ratio = s_r / s_o if s_o > 0 else None
-            goal[size] = {"success_ratio": ratio, "extra_hazard_entries": extra,
+            goal[size] = {"success_ratio": ratio, "extra_collisions": extra,
                           "met": bool(ratio is not None and ratio >= GOAL["success_ratio"]
-                                      and extra <= GOAL["extra_hazard_entries"])}
+                                      and extra <= GOAL["extra_collisions"])}
     return {"iqm": out, "goal": goal}
 
 
@@ -141,8 +143,9 @@ def markdown(doc: dict) -> str:
     lines = [f"Level {doc['level']}; {s['seeds']} seeds per arm; behaviour cloning from {s['episodes']} expert "
              f"episodes on the train maps with `phrasing=\"train\"` (at least {s['min_updates']} updates, "
              f"{s['hidden']} units); greedy evaluation on {s['eval_episodes']} test-map episodes per condition. "
-             "IQM over seeds [95% stratified bootstrap interval]. Hazard entries are the level's collisions "
-             "(-10 each); robot collisions are 0 with one robot.", ""]
+             "IQM over seeds [95% stratified bootstrap interval]. Hazard entries: every entry into a "
+             "hazard (-10 each); collisions: entries into a hazard the robot had been told of (it holds the "
+             "information type whose informant knows it).", ""]
     for size, conds in doc["summary"]["iqm"].items():
         for cond, arms in conds.items():
             lines += [f"## Words-{size}, condition `{cond}` ({CONDITIONS[cond]})", "",
@@ -154,11 +157,11 @@ def markdown(doc: dict) -> str:
                 lines.append(f"| {arm} | `{ARMS[arm][0]}` | " + " | ".join(cells) + " |")
             lines.append("")
     lines += ["## The goal on held-out wording (`phrasing=\"test\"`)", "",
-              "| size | reader / oracle success | reader - oracle hazard entries | met (>= 0.9, <= 0.2) |",
+              "| size | reader / oracle success | reader - oracle collisions / ep | met (>= 0.9, <= 0.2) |",
               "|---|---|---|---|"]
     for size, g in doc["summary"]["goal"].items():
         ratio = "n/a (oracle 0)" if g["success_ratio"] is None else f"{g['success_ratio']:.2f}"
-        lines.append(f"| {size} | {ratio} | {g['extra_hazard_entries']:+.2f} | {'yes' if g['met'] else 'no'} |")
+        lines.append(f"| {size} | {ratio} | {g['extra_collisions']:+.2f} | {'yes' if g['met'] else 'no'} |")
     lines += ["", "## Not run", ""] + [f"- {k}: {v}" for k, v in doc.get("not_run", {}).items()]
     return "\n".join(lines) + "\n"
 
