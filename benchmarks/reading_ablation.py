@@ -1,6 +1,6 @@
 """Does the reading agent of `sar-pz bench reading` read? Two checks on one trained reader.
 
-    python benchmarks/reading_ablation.py --seed 0 --json docs/reports/2026-12-22-reading.json
+    python benchmarks/reading_ablation.py --seed 0 --control --json docs/reports/2026-12-22-reading.json
 
 The reader is trained as the bench trains it (`sar_pz.baselines.bc.record` of 1,000 expert
 episodes on Words-7 train maps with ``phrasing="train"``, `sar_pz.baselines.bc.train`, 1,000
@@ -9,6 +9,10 @@ updates at least, 256 units), then, on the test maps:
 * **ablation**: its greedy success and hazard entries under ``phrasing="test"`` as it is, with
   the words removed (``utterance`` ids and ``utterance_len`` zeroed before the network), and with
   the landmark names removed too;
+* **control** (``--control``): the same network trained on the same steps with the words
+  removed (``utterance`` and ``utterance_len`` zeroed in training and at test), so that what it
+  gains over the egocentric MLP without reading shows (its landmark names, its cells' row and
+  column embeddings);
 * **grounding**: along the expert's test-map episodes (``phrasing="test"``), how well each channel
   of its per-cell told estimate (`sar_pz.baselines.reader.Reader.told`) separates the cells the
   informants have said are hazards from the others (ROC AUC; the labels are the ``hazard``
@@ -51,6 +55,7 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--episodes", type=int, default=1000)
     p.add_argument("--min-updates", type=int, default=1000)
     p.add_argument("--eval-episodes", type=int, default=100)
+    p.add_argument("--control", action="store_true", help="also train and test the network without words")
     p.add_argument("--json")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
@@ -75,6 +80,26 @@ def main(argv: list[str] | None = None) -> dict:
         ev = evaluate(fn, "Words", 7, args.eval_episodes, language="tokens", phrasing="test")
         ablation[name] = {k: ev[k] for k in ("success", "hazard_entries", "score")}
         print(name, ablation[name], file=sys.stderr, flush=True)
+
+    control = None
+    if args.control:
+        mute = bc.Data(data.obs.copy(), data.actions, data.masks, data.episodes)
+        for name in ("utterance", "utterance_len"):
+            mute.obs[:, slice(*b[name])] = 0.0
+        muted, mtrain = bc.train(mute, spec, "reader", 256, seed=args.seed, min_updates=args.min_updates)
+        mact = bc.act_fn(muted)
+
+        def muted_act(obs: np.ndarray, infos: dict) -> np.ndarray:
+            obs = obs.copy()
+            for name in ("utterance", "utterance_len"):
+                obs[:, slice(*b[name])] = 0.0
+            return mact(obs, infos)
+
+        ev = evaluate(muted_act, "Words", 7, args.eval_episodes, language="tokens", phrasing="test")
+        control = {"train_accuracy": mtrain["accuracy"], **{k: ev[k] for k in ("success", "hazard_entries",
+                                                                                "collisions", "score")},
+                   "milestones": ev["milestones"]}
+        print("control", control, file=sys.stderr, flush=True)
 
     # grounding: the estimate against what was said, along the expert's test-map episodes
     n = args.eval_episodes
@@ -104,12 +129,12 @@ def main(argv: list[str] | None = None) -> dict:
     print("grounding", grounding, file=sys.stderr)
     doc = {"meta": meta("reading-ablation", sys.argv[1:] if argv is None else argv,
                         program="python benchmarks/reading_ablation.py"),
-           "seed": args.seed, "train": train, "ablation": ablation, "grounding": grounding,
+           "seed": args.seed, "train": train, "ablation": ablation, "grounding": grounding, "control": control,
            "wall_s": time.perf_counter() - t0}
     if args.json:
         with open(args.json, "w", encoding="utf-8") as f:
             json.dump(doc, f, indent=1)
-    print(json.dumps({k: doc[k] for k in ("ablation", "grounding")}, indent=1))
+    print(json.dumps({k: doc[k] for k in ("ablation", "grounding", "control")}, indent=1))
     return doc
 
 
