@@ -52,7 +52,8 @@ def test_level_run_reproduces_at_a_fixed_seed(tmp_path) -> None:
                        check=True, capture_output=True)
         docs.append(json.loads(out.read_text()))
     a, b = docs
-    assert a["config"]["num_envs"] == 32 and a["config"]["mask"] is True and a["config"]["reward_scale"] == 1.0
+    assert a["config"]["num_envs"] == 128 and a["config"]["view"] == "ego" and a["config"]["mask"] is True
+    assert a["config"]["reward_scale"] == 1.0
     assert a["evaluations"][0]["env_steps"] == 0 and a["evaluations"][-1]["env_steps"] >= 4096
     assert a["evaluations"] == b["evaluations"] and a["final_greedy_success"] == b["final_greedy_success"]
     assert set(a["evaluations"][-1]) >= {"success", "return", "score", "milestones", "episodes"}

@@ -50,7 +50,8 @@ class Dihedral:
         C = rows * cols
         unknown = sorted(set(blocks) - {*GRID_BLOCKS, *KEPT_BLOCKS})
         if unknown:
-            raise ValueError(f"the map's symmetries cannot move the block(s) {', '.join(unknown)}")
+            raise ValueError(f"the map's symmetries cannot move the block(s) {', '.join(unknown)} "
+                             "(behaviour cloning: augment=False, --no-augment)")
         n_obs = max(int(b) for _, b in blocks.values())
         maps = _maps(rows)
         self.obs_index = np.tile(np.arange(n_obs), (8, 1))
