@@ -28,6 +28,7 @@ from informants import decoy as _decoy  # noqa: E402,F401
 from informants import replay as _replay  # noqa: E402,F401
 from informants import human as _human  # noqa: E402,F401
 from informants import llm as _llm  # noqa: E402,F401
+from informants.phrasing import check_phrasing, check_references  # noqa: E402  (wording options)
 
 __all__ = ["CATEGORIES", "ENTRY_POINT_GROUP", "MAX_UTTERANCE", "Fact", "Informant", "InformantError", "available",
-           "create", "lookup", "register"]
+           "check_phrasing", "check_references", "create", "lookup", "register"]

@@ -204,6 +204,18 @@ def _wording(phrasing: str) -> Wording:
 _WORDINGS = {p: _wording(p) for p in PHRASINGS}
 
 
+def check_references(value: Any) -> tuple[str, ...] | None:
+    """`value` as a tuple of reference kinds (`REFERENCE_KINDS`), None for every kind; else a ValueError."""
+    if value is None:
+        return None
+    if isinstance(value, str) or not isinstance(value, (list, tuple)) or not value:
+        raise ValueError(f"references must be a non-empty list drawn from {list(REFERENCE_KINDS)}, got {value!r}")
+    for v in value:
+        if v not in REFERENCE_KINDS:
+            raise ValueError(f"references: unknown kind {v!r}; kinds are {', '.join(REFERENCE_KINDS)}")
+    return tuple(value)
+
+
 def check_phrasing(phrasing: Any) -> str:
     """`phrasing` if it is one of `PHRASINGS`; a ValueError naming them otherwise."""
     return check_choice("phrasing", phrasing, PHRASINGS)

@@ -41,7 +41,7 @@ from informants.base import (
     check_int,
     check_probability,
 )
-from informants.phrasing import check_phrasing
+from informants.phrasing import check_phrasing, check_references
 from informants.registry import register
 
 Cell = tuple[int, int]
@@ -66,17 +66,6 @@ class Claim:
         return {"location": self.location, "cell": list(self.cell), "category": self.category}
 
 
-def _references(value: Any) -> tuple[str, ...] | None:
-    if value is None:
-        return None
-    if isinstance(value, str) or not isinstance(value, (list, tuple)) or not value:
-        raise ValueError(f"references must be a non-empty list drawn from {list(phrasing.REFERENCE_KINDS)}, got {value!r}")
-    for v in value:
-        if v not in phrasing.REFERENCE_KINDS:
-            raise ValueError(f"references: unknown kind {v!r}; kinds are {', '.join(phrasing.REFERENCE_KINDS)}")
-    return tuple(value)
-
-
 @register("witness")
 class Witness(Informant):
     """Truthful: tells every fact it knows when asked (see the module docstring)."""
@@ -92,7 +81,7 @@ class Witness(Informant):
             raise ValueError(f"verbatim reports are the scenario's own wording, in neither split: with "
                              f"phrasing={self.phrasing!r} verbatim must be false (its default there)")
         self.proactive_radius = check_int("proactive_radius", proactive_radius, 0, allow_none=True)
-        self.references = _references(references)
+        self.references = check_references(references)
         self.fillers = check_probability("fillers", fillers)
         self.hedges = check_probability("hedges", hedges)
         self.connectors = check_probability("connectors", connectors)

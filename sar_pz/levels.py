@@ -247,7 +247,7 @@ DECOY_SEAT, DECOY_OF = "Y", "Z"  # with decoys=True the seat at Y becomes a deco
 
 def check_wording(phrasing: Any, decoys: Any) -> tuple[str, bool]:
     """``(phrasing, decoys)`` checked: one of `informants.phrasing.PHRASINGS` and a bool."""
-    from informants.phrasing import check_phrasing
+    from informants import check_phrasing
 
     if not isinstance(decoys, bool):
         raise ValueError(f"decoys must be True or False, got {decoys!r}")
@@ -266,9 +266,9 @@ def worded(scenario: scenarios.Scenario, phrasing: str = "all", decoys: bool = F
     if phrasing == "all" and not decoys and references is None:
         return scenario
     if references is not None:
-        from informants.witness import _references  # the witness's own check of the kinds
+        from informants import check_references  # the witness's own check of the kinds
 
-        references = _references(references)
+        references = check_references(references)
     extra = {**({"phrasing": phrasing} if phrasing != "all" else {}),
              **({"references": list(references)} if references is not None else {})}
     data = scenario.to_dict()
