@@ -65,6 +65,8 @@ def level_settings(level: str, size: int, path: str = LEVEL_HPARAMS) -> dict:
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    from sar_pz.baselines.ego import VIEWS
+
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--level", help="a level of sar_pz.levels: train on its train maps, evaluate on its test maps")
     p.add_argument("--size", type=int, help="the level's size (default: its smallest)")
@@ -93,8 +95,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--max-grad-norm", type=float, default=0.5)
     p.add_argument("--reward-scale", type=float, default=0.1, help="rewards are multiplied by this for learning")
     p.add_argument("--hidden", type=int, default=64)
-    p.add_argument("--view", default="flat", choices=("flat", "ego", "reader"),
-                   help="the networks' input: the flat vector, or re-centred on the robot (sar_pz.baselines.ego)")
+    p.add_argument("--view", default="flat", choices=VIEWS,
+                   help="the networks' input: the flat vector, re-centred on the robot (ego), or read (reader, with --language tokens): sar_pz.baselines.ego")
     p.add_argument("--mask", action=argparse.BooleanOptionalAction, default=False,
                    help="mask the logits with the env's action mask")
     p.add_argument("--init-actor", help="start the actor from this behaviour-cloning network (sar_pz.baselines.bc)")

@@ -25,10 +25,11 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from sar_pz.baselines.ego import FLAT_BLOCKS, GRID_BLOCKS as MAP_BLOCKS
 from sar_pz.world import MOVE_DELTAS, N_ACTIONS
 
-GRID_BLOCKS = ("cell", "told", "others", "sensed", "map")  # whole channels of C cells each
-KEPT_BLOCKS = ("held", "saved")  # nothing spatial in them
+GRID_BLOCKS = ("cell", *MAP_BLOCKS)  # whole channels of C cells each: the robot's cell and the view's blocks
+KEPT_BLOCKS = FLAT_BLOCKS  # nothing spatial in them
 
 
 def _maps(n: int) -> list:

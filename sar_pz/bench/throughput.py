@@ -89,7 +89,7 @@ Learners (issue 34; torch on one thread, as the scripts default): ``ppo_paper``,
 check excluded) with its throughput settings (paper map, 512 worlds x 64 steps, 4 epochs, the
 flat 64-unit MLP), one 32,768-step iteration per call; ``bc_ordered7``, samples/s of behaviour
 cloning's updates (`sar_pz.baselines.bc.train`: the egocentric view, 256 units, the eight
-symmetric images, batches of 512) on 4,096 steps of Ordered-7. Ratios over the native vector env
+symmetric images, batches of 512) on the expert's steps of 200 Ordered-7 episodes. Ratios over the native vector env
 of the paper map (``ppo_paper / vector_paper``, goal >= 0.008) and over PPO (``bc_ordered7 /
 ppo_paper``, goal >= 0.7): measured 0.0104 (rounds 0.0103-0.0106) and 0.92 at load 5 on the
 2-core machine of issue 34, so that a slowdown of either learner by a third trips the floor. Absolute
@@ -452,25 +452,16 @@ def _ppo_loop(seconds: float) -> tuple[int, float]:
 
 
 class _BCData:
-    """4,096 steps of Ordered-7 (random allowed actions, 256 worlds x 16) and its layout, for the BC row."""
+    """The expert's steps of 200 Ordered-7 episodes on train maps (`sar_pz.baselines.bc.record`)
+    and the level's layout, for the BC row."""
 
     def __init__(self) -> None:
         from sar_pz import levels
-        from sar_pz.baselines.bc import Data
+        from sar_pz.baselines.bc import record
         from sar_pz.baselines.ego import spec_of
 
-        envs = levels.vector_env("Ordered", 256, size=7, infos=True)
-        rng = np.random.default_rng(SEED)
-        obs, infos = envs.reset(seed=SEED)
-        rows: list[tuple] = []
-        for _ in range(16):
-            mask = infos["action_mask"].astype(bool)
-            act = (rng.random(mask.shape) * mask).argmax(1)
-            rows.append((obs, act, mask))
-            obs, _, _, _, infos = envs.step(act)
-        self.spec = spec_of(envs)
-        envs.close()
-        self.data = Data(*(np.concatenate(x) for x in zip(*rows)), episodes=256)
+        self.data = record("Ordered", 7, 200)
+        self.spec = spec_of(levels.vector_env("Ordered", 1, size=7))
 
     def close(self) -> None:
         pass
